@@ -1,0 +1,207 @@
+"""Global matrices with an explicit DOF map (pipeline stage 5: elements -> **assembly** -> base motion -> solvers).
+
+Node-major DOF order (physics.md 1): ``[u_1, w_1, theta_1, psi_1, u_2, ...]``; ``dof(node, direction)`` maps a
+1-based node and a direction in ``('u', 'w', 'theta', 'psi')`` to a 0-based index and back.
+Speed- and time-dependent parts are kept as separate matrices (style.md habit 3)::
+
+    M q'' + (D_b + Omega G + D_i) q' + (K_s + K_b + Omega K_i) q = f          (fixed base)
+
+with ``D_i = beta K_s``, ``K_i = beta K_s R^T`` (physics.md 4.2). The plane-split matrices and rigid-body base
+vectors needed by :mod:`rotor_model.base_motion` are assembled here too.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .elements import R_NODE, bearing_element, disk_element, shaft_element
+from .errors import AnalysisError, RigError
+
+DIRS = ("u", "w", "theta", "psi")
+SPLIT_KEYS = ("Muu", "Mww", "Muw", "Mwu", "Dtt", "Dpp", "Dtp", "Dpt", "Ptt", "Ppp", "Ptp", "Ppt")
+
+
+@dataclass(frozen=True)
+class Unbalance:
+    node: int           #: 1-based
+    md: float           #: m_u d [kg m]
+    phase: float        #: [rad], from +z_s toward +x_s
+
+
+@dataclass(frozen=True)
+class BearingBlock:
+    station: str
+    node: int
+    K: np.ndarray       #: 2x2 on (u, w) [N/m]
+    D: np.ndarray       #: 2x2 [N s/m]
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """Assembled linear rotor model (arrays are not to be mutated)."""
+
+    y: np.ndarray                 #: node axial positions from the drive end [m]
+    y_origin: float               #: base-frame origin O_s [m]
+    M: np.ndarray
+    G: np.ndarray                 #: per unit spin
+    Ks: np.ndarray                #: shaft stiffness (bending + shear)
+    Kb: np.ndarray
+    Db: np.ndarray
+    Di: np.ndarray                #: beta K_s
+    Ki: np.ndarray                #: beta K_s R^T (multiplies Omega)
+    R: np.ndarray
+    split: dict
+    unbalances: tuple
+    bearings: tuple
+    stations: dict                #: name -> 1-based node
+    sensors: tuple                #: (name, dof index)
+    g: float = 9.81
+    gravity_enabled: bool = True
+    disk_nodes: tuple = ()
+    extra: dict = field(default_factory=dict)   #: model extensions (diagnosis effects) add matrices here
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.y)
+
+    @property
+    def n_dof(self) -> int:
+        return 4 * len(self.y)
+
+    def dof(self, node: int, direction: str) -> int:
+        """0-based global index of ``direction`` ('u', 'w', 'theta', 'psi' or 'x'/'z') at 1-based ``node``."""
+        d = {"x": "u", "z": "w"}.get(direction, direction)
+        if d not in DIRS:
+            raise AnalysisError(f"direction: expected one of {DIRS} or 'x'/'z', got {direction!r}")
+        if not (1 <= node <= self.n_nodes):
+            raise AnalysisError(f"node: expected an integer in [1, {self.n_nodes}], got {node!r}")
+        return 4 * (node - 1) + DIRS.index(d)
+
+    def dof_label(self, index: int) -> tuple:
+        """(1-based node, direction) of a 0-based global index."""
+        if not (0 <= index < self.n_dof):
+            raise AnalysisError(f"dof index: expected an integer in [0, {self.n_dof - 1}], got {index!r}")
+        return index // 4 + 1, DIRS[index % 4]
+
+    def station_dof(self, station, direction: str) -> int:
+        """Global index at a station name ('D2', 'B1', 'N12') or 1-based node number."""
+        if isinstance(station, str):
+            if station not in self.stations:
+                raise AnalysisError(f"station: expected one of {sorted(k for k in self.stations if k[0] != 'N')} "
+                                    f"or N1..N{self.n_nodes}, got {station!r}")
+            station = self.stations[station]
+        return self.dof(int(station), direction)
+
+    def K0(self, speed: float) -> np.ndarray:
+        """Fixed-base stiffness K_s + K_b + Omega K_i (+ extensions) at spin ``speed`` [rad/s]."""
+        return self.Ks + self.Kb + speed * self.Ki + self.extra.get("K_add", 0.0)
+
+    def C0(self, speed: float) -> np.ndarray:
+        """Fixed-base damping D_b + Omega G + D_i at spin ``speed`` [rad/s]."""
+        return self.Db + speed * self.G + self.Di + self.extra.get("D_add", 0.0)
+
+    def rigid_vectors(self) -> dict:
+        """Rigid-body base-mode vectors e_u, e_w, e_theta, e_psi (physics.md 6.3; y from O_s)."""
+        n = self.n_dof
+        yr = self.y - self.y_origin
+        e = {k: np.zeros(n) for k in ("u", "w", "theta", "psi")}
+        e["u"][0::4] = 1.0
+        e["w"][1::4] = 1.0
+        e["theta"][1::4] = yr
+        e["theta"][2::4] = 1.0
+        e["psi"][0::4] = -yr
+        e["psi"][3::4] = 1.0
+        return e
+
+    def gravity_force(self, g_s=None) -> np.ndarray:
+        """Weight vector M (g_x e_u + g_z e_w) for gravity ``g_s`` in R_s [m/s^2]; default fixed base (0, 0, -g)."""
+        if g_s is None:
+            g_s = (0.0, 0.0, -self.g if self.gravity_enabled else 0.0)
+        e = self.rigid_vectors()
+        return self.M @ (g_s[0] * e["u"] + g_s[2] * e["w"])
+
+
+def _scatter(A, a, idx):
+    A[np.ix_(idx, idx)] += a
+
+
+def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalances=(), stations=None,
+             sensors=(), y_origin=0.0, g=9.81, gravity_enabled=True, full_timoshenko_mass=True) -> Model:
+    """Assemble a model from raw parts (used by :func:`build_model` and by textbook-example tests).
+
+    Parameters
+    ----------
+    node_positions : increasing axial coordinates [m]
+    element_sections : one :class:`~rotor_model.sections.BeamSection` per element (or one for all)
+    disks : iterable of (node, mass [kg], Ip, Id [kg m^2])
+    bearings : iterable of (station, node, K 2x2 [N/m], D 2x2 [N s/m])
+    unbalances : iterable of :class:`Unbalance`
+    """
+    y = np.asarray(node_positions, dtype=float)
+    if y.ndim != 1 or y.size < 2 or np.any(np.diff(y) <= 0):
+        raise RigError("node_positions: expected at least 2 strictly increasing positions [m]")
+    ne = y.size - 1
+    secs = list(element_sections) if isinstance(element_sections, (list, tuple)) else [element_sections] * ne
+    if len(secs) != ne:
+        raise RigError(f"element_sections: expected {ne} sections (one per element), got {len(secs)}")
+    n = 4 * y.size
+    M = np.zeros((n, n)); G = np.zeros((n, n)); Ks = np.zeros((n, n)); Di = np.zeros((n, n))
+    split = {k: np.zeros((n, n)) for k in SPLIT_KEYS}
+    for e in range(ne):
+        el = shaft_element(secs[e], y[e + 1] - y[e], full_timoshenko_mass=full_timoshenko_mass)
+        idx = np.arange(4 * e, 4 * e + 8)
+        _scatter(M, el.M, idx)
+        _scatter(G, el.G, idx)
+        _scatter(Ks, el.K, idx)
+        _scatter(Di, secs[e].beta * el.K, idx)
+        for k in SPLIT_KEYS:
+            _scatter(split[k], el.split[k], idx)
+    disk_nodes = []
+    for node, m, Ip, Id in disks:
+        dm = disk_element(m, Id, Ip)
+        idx = np.arange(4 * (node - 1), 4 * node)
+        _scatter(M, dm.M, idx)
+        _scatter(G, dm.G, idx)
+        for k in SPLIT_KEYS:
+            _scatter(split[k], dm.split[k], idx)
+        disk_nodes.append(node)
+    Kb = np.zeros((n, n)); Db = np.zeros((n, n))
+    blocks = []
+    for station, node, K2, D2 in bearings:
+        K2 = np.asarray(K2, float); D2 = np.asarray(D2, float)
+        kb, db = bearing_element(K2[0, 0], K2[0, 1], K2[1, 0], K2[1, 1], D2[0, 0], D2[0, 1], D2[1, 0], D2[1, 1])
+        idx = np.arange(4 * (node - 1), 4 * node)
+        _scatter(Kb, kb, idx)
+        _scatter(Db, db, idx)
+        blocks.append(BearingBlock(station, node, K2, D2))
+    R = np.kron(np.eye(y.size), R_NODE)
+    Ki = Di @ R.T
+    st = {f"N{k}": k for k in range(1, y.size + 1)}
+    st.update(stations or {})
+    model = Model(y=y, y_origin=float(y_origin), M=M, G=G, Ks=Ks, Kb=Kb, Db=Db, Di=Di, Ki=Ki, R=R, split=split,
+                  unbalances=tuple(unbalances), bearings=tuple(blocks), stations=st, sensors=(), g=g,
+                  gravity_enabled=gravity_enabled, disk_nodes=tuple(disk_nodes))
+    sens = tuple((name, model.station_dof(stn, d)) for name, stn, d in sensors)
+    object.__setattr__(model, "sensors", sens)
+    return model
+
+
+def build_model(rig) -> Model:
+    """Assemble the :class:`Model` of a :class:`~rotor_model.rig.Rig`."""
+    sec = rig.beam_section()
+    disks = []
+    unb = []
+    for d in rig.disks:
+        m, Ip, Id = d.inertia
+        disks.append((d.node, m, Ip, Id))
+        if d.unbalance > 0:
+            unb.append(Unbalance(d.node, d.unbalance, math.radians(d.unbalance_phase_deg)))
+    brg = [(b.station, b.node, [[b.kxx, b.kxz], [b.kzx, b.kzz]], [[b.dxx, b.dxz], [b.dzx, b.dzz]])
+           for b in rig.bearings]
+    stations = {c.station: c.node for c in rig.disks + rig.bearings}
+    return assemble(rig.node_positions, sec, disks=disks, bearings=brg, unbalances=unb, stations=stations,
+                    sensors=[(s.name, s.station, s.direction) for s in rig.sensors], y_origin=rig.base_origin_y,
+                    g=rig.g, gravity_enabled=rig.gravity_enabled,
+                    full_timoshenko_mass=rig.model.full_timoshenko_mass)

@@ -1,0 +1,190 @@
+"""Static, modal, Campbell, stability, FRF and steady unbalance analyses of the fixed-base model.
+
+Equation (physics.md 0 with D*, K*, F* = 0)::
+
+    M q'' + (D_b + Omega G + D_i) q' + (K_s + K_b + Omega K_i) q = W + F_u
+
+All functions are pure: ``analysis(model, speed, ...) -> result``; speeds in rad/s, frequencies in Hz at the edges.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import brentq
+
+from ..errors import AnalysisError
+from ..results import CampbellResult, FRFResult, ModalResult, StabilityResult, StaticResult, UnbalanceResult
+
+
+def _check_speed(speed):
+    s = float(speed)
+    if not math.isfinite(s) or s < 0:
+        raise AnalysisError(f"speed: expected a finite value >= 0 rad/s, got {speed!r}")
+    return s
+
+
+def _sensor_values(model, vec):
+    return {name: vec[i] for name, i in model.sensors}
+
+
+def static(model, speed: float = 0.0) -> StaticResult:
+    """Static deflection under gravity, (K_s + K_b + Omega K_i) q = W (physics.md 5.4)."""
+    speed = _check_speed(speed)
+    q = np.linalg.solve(model.K0(speed), model.gravity_force())
+    return StaticResult(speed, q, {k: float(v) for k, v in _sensor_values(model, q).items()})
+
+
+def state_matrix(model, speed: float) -> np.ndarray:
+    """First-order matrix A of x' = A x, x = [q; q'] (fixed base)."""
+    n = model.n_dof
+    Minv = np.linalg.inv(model.M)
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -Minv @ model.K0(speed)
+    A[n:, n:] = -Minv @ model.C0(speed)
+    return A
+
+
+def whirl_ratio(model, shapes: np.ndarray) -> np.ndarray:
+    """Signed whirl measure of complex mode shapes: sum_n 2 Im(conj(U_n) W_n) / sum_n (|U_n|^2 + |W_n|^2).
+
+    +1 is a circular forward orbit (u/w = -i for e^{i w t}, i.e. the sense of spin; physics.md 1), -1 backward.
+    """
+    U = shapes[0::4]
+    W = shapes[1::4]
+    num = 2.0 * np.sum(np.imag(np.conj(U) * W), axis=0)
+    den = np.sum(np.abs(U) ** 2 + np.abs(W) ** 2, axis=0)
+    return num / np.where(den > 0, den, 1.0)
+
+
+def modal(model, speed: float = 0.0, *, n_modes: int | None = None, min_frequency_hz: float = 1e-3) -> ModalResult:
+    """Complex modes of the fixed-base model at ``speed`` [rad/s]: damped frequency, damping ratio, whirl.
+
+    Oscillatory modes are eigenvalues with Im(lambda) > 2 pi min_frequency_hz; real (overdamped) poles are
+    returned separately. Modes are sorted by damped frequency.
+    """
+    speed = _check_speed(speed)
+    n = model.n_dof
+    lam, vec = np.linalg.eig(state_matrix(model, speed))
+    osc = lam.imag > 2 * np.pi * min_frequency_hz
+    real = np.abs(lam.imag) <= 1e-9 * np.maximum(np.abs(lam), 1.0)
+    order = np.argsort(lam[osc].imag)
+    ev = lam[osc][order]
+    shapes = vec[:n, osc][:, order]
+    if n_modes is not None:
+        ev, shapes = ev[:n_modes], shapes[:, :n_modes]
+    # normalise each shape to unit max displacement (translational dofs)
+    trans = np.abs(shapes[np.r_[0:n:4, 1:n:4]])
+    k = np.argmax(trans, axis=0)
+    idx = np.where(k < n // 4, 4 * k, 4 * (k - n // 4) + 1)
+    shapes = shapes / shapes[idx, np.arange(shapes.shape[1])]
+    rp = np.sort(lam[real].real)[::-1]
+    return ModalResult(speed, ev, shapes, whirl_ratio(model, shapes), rp)
+
+
+def campbell(model, speeds, *, n_modes: int = 8, orders=(1.0,)) -> CampbellResult:
+    """Damped frequencies over ``speeds`` [rad/s] and the critical speeds where a mode crosses ``order`` x speed."""
+    sp = np.asarray([_check_speed(s) for s in speeds])
+    if sp.size < 2 or np.any(np.diff(sp) <= 0):
+        raise AnalysisError("speeds: expected at least 2 strictly increasing speeds [rad/s]")
+    F = np.full((sp.size, n_modes), np.nan); Z = F.copy(); W = F.copy()
+    for i, s in enumerate(sp):
+        r = modal(model, s, n_modes=n_modes)
+        k = r.eigenvalues.size
+        F[i, :k] = r.damped_frequency_hz
+        Z[i, :k] = r.damping_ratio
+        W[i, :k] = r.whirl_ratio
+    crit = []
+    for order in orders:
+        for m in range(n_modes):
+            g = F[:, m] - order * sp / (2 * np.pi)
+            for i in np.nonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)[0]:
+                def h(s, m=m):
+                    r = modal(model, s, n_modes=m + 1)
+                    return r.damped_frequency_hz[m] - order * s / (2 * np.pi)
+                try:
+                    s0 = brentq(h, sp[i], sp[i + 1], xtol=1e-6)
+                except ValueError:
+                    s0 = sp[i] - g[i] * (sp[i + 1] - sp[i]) / (g[i + 1] - g[i])
+                r = modal(model, s0, n_modes=m + 1)
+                crit.append({"speed_rad_s": float(s0), "speed_rpm": float(s0 * 30 / np.pi), "mode": m,
+                             "frequency_hz": float(r.damped_frequency_hz[m]), "whirl": r.whirl[m],
+                             "order": float(order)})
+    crit.sort(key=lambda c: c["speed_rad_s"])
+    return CampbellResult(sp, F, Z, W, tuple(crit))
+
+
+def _max_growth(model, speed):
+    lam = np.linalg.eigvals(state_matrix(model, speed))
+    osc = lam[lam.imag > 1e-6]
+    i = int(np.argmax(osc.real))
+    return osc[i]
+
+
+def stability_threshold(model, *, max_speed: float = 6000.0, n_grid: int = 60) -> StabilityResult:
+    """Lowest speed [rad/s] at which a mode's real part becomes positive (internal-damping instability, 4.3).
+
+    A grid of ``n_grid`` speeds up to ``max_speed`` brackets the first sign change, Brent's method refines it.
+    """
+    grid = np.linspace(0.0, float(max_speed), n_grid + 1)
+    prev = _max_growth(model, grid[0]).real
+    if prev > 0:
+        lam = _max_growth(model, 0.0)
+        return StabilityResult(0.0, lam.imag / (2 * np.pi), "n/a (unstable at rest)", float(max_speed))
+    for a, b in zip(grid[:-1], grid[1:]):
+        cur = _max_growth(model, b).real
+        if cur > 0:
+            s = brentq(lambda x: _max_growth(model, x).real, a, b, xtol=1e-6 * max(b, 1.0))
+            r = modal(model, s * (1 + 1e-6))
+            i = int(np.argmax(r.eigenvalues.real))
+            return StabilityResult(float(s), float(r.damped_frequency_hz[i]), r.whirl[i], float(max_speed))
+        prev = cur
+    return StabilityResult(math.inf, math.nan, "none", float(max_speed))
+
+
+def frf(model, speed: float, frequency_hz, excitation, response=None) -> FRFResult:
+    """Receptance [m/N] from a unit force at ``excitation = (station, 'x'|'z')`` to each response channel.
+
+    ``response``: list of (name, station, direction); default the model's sensors. Direct solve per frequency of
+    [-w^2 M + i w C0 + K0] h = e (physics.md 7.2).
+    """
+    speed = _check_speed(speed)
+    f = np.asarray(frequency_hz, dtype=float)
+    if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or np.any(f < 0):
+        raise AnalysisError("frequency_hz: expected a 1-D array of finite frequencies >= 0 Hz")
+    station, direction = excitation
+    j = model.station_dof(station, direction)
+    if response is None:
+        chans = list(model.sensors)
+    else:
+        chans = [(name, model.station_dof(s, d)) for name, s, d in response]
+    K, C, M = model.K0(speed), model.C0(speed), model.M
+    rhs = np.zeros(model.n_dof, dtype=complex)
+    rhs[j] = 1.0
+    out = {name: np.empty(f.size, dtype=complex) for name, _ in chans}
+    for k, fk in enumerate(f):
+        w = 2 * np.pi * fk
+        h = np.linalg.solve(K - w * w * M + 1j * w * C, rhs)
+        for name, i in chans:
+            out[name][k] = h[i]
+    return FRFResult(speed, f, (station, direction), out)
+
+
+def unbalance_response(model, speed: float) -> UnbalanceResult:
+    """Steady 1X response to the model's unbalances at ``speed`` [rad/s] (physics.md 5.3), plus the static sag.
+
+    Forcing on (u, w) of an unbalance m_u d at phase alpha: m_u d Omega^2 [sin(Omega t + alpha), cos(Omega t +
+    alpha)] = Re(F e^{i Omega t}) with F = m_u d Omega^2 e^{i alpha} [-i, 1].
+    """
+    speed = _check_speed(speed)
+    F = np.zeros(model.n_dof, dtype=complex)
+    for ub in model.unbalances:
+        a = ub.md * speed ** 2 * np.exp(1j * ub.phase)
+        F[model.dof(ub.node, "u")] += -1j * a
+        F[model.dof(ub.node, "w")] += a
+    Z = model.K0(speed) - speed ** 2 * model.M + 1j * speed * model.C0(speed)
+    X = np.linalg.solve(Z, F)
+    st = static(model, speed)
+    return UnbalanceResult(speed, {n: complex(X[i]) for n, i in model.sensors}, st.at_sensors)

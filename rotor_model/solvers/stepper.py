@@ -1,0 +1,229 @@
+"""Fixed-step time integration (physics.md 7.3): the stepper the FMU and :func:`simulate` share.
+
+Equation in physical (or reduced, q = T z) coordinates::
+
+    M q'' + C0 q' + K0 q = f(t) - D*(t) q' - K*(t) q,      f = W(t) + F*(t) + F_u(t)
+
+* The time-invariant part is discretised exactly with a first-order hold on the right-hand side
+  (augmented matrix exponential, computed once per step size):
+  ``x_{k+1} = Phi x_k + (Gamma1 - Gamma2) g_k + Gamma2 g_{k+1}``, x = [q; q'].
+* The time-varying onboard terms -D* q' - K* q are moved into g and handled by a predictor-corrector
+  (``corrections`` passes, default 1: a second pass changed the 1 ms error by <0.2 % in a roll+yaw check); they are small perturbations (physics.md 6.3 remarks). When the base does
+  not rotate they vanish and the step is exact for piecewise-linear forcing.
+* Time is ``t0 + k h`` from an integer counter (no drift); the state (x, k, t0, h, last forcing) can be saved and
+  restored exactly.
+* Optional modal reduction (:func:`reduction_basis`): undamped modes of (K_s + K_b, M) below ``f_max`` plus
+  static-correction vectors for every load pattern the model has (gravity, base loads, unbalances, bearing
+  forces), orthonormalised by Rayleigh-Ritz. It also removes most of the stiff bearing poles.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..base_motion import FastOnboard, OnboardOperator, fast_coefficients, kinematics
+from ..errors import AnalysisError
+
+
+def reduction_basis(model, f_max_hz: float = 1000.0) -> np.ndarray:
+    """Ritz basis T (n_dof x r): modes of (K_s + K_b, M) below ``f_max_hz`` plus static corrections."""
+    Ksym = model.Ks + model.Kb
+    w2, V = sla.eigh(Ksym, model.M)
+    keep = w2 < (2 * np.pi * f_max_hz) ** 2
+    modes = V[:, keep]
+    op = OnboardOperator(model)
+    loads = [op.f_terms[i] for i in range(op.f_terms.shape[0])]
+    loads += [op.unb_sel[:, j] for j in range(op.unb_sel.shape[1])]
+    for b in model.bearings:
+        for d in ("u", "w"):
+            e = np.zeros(model.n_dof)
+            e[model.dof(b.node, d)] = 1.0
+            loads.append(e)
+    for name, i in model.sensors:
+        e = np.zeros(model.n_dof)
+        e[i] = 1.0
+        loads.append(e)
+    S = np.linalg.solve(Ksym, np.array(loads).T)
+    S = S - modes @ (modes.T @ (model.M @ S))
+    # drop dependent static vectors (relative to their own size), then Rayleigh-Ritz on the whole span
+    Q, Rr, piv = sla.qr(S, mode="economic", pivoting=True)
+    rank = int(np.sum(np.abs(np.diag(Rr)) > 1e-8 * abs(Rr[0, 0]))) if S.size else 0
+    span = np.hstack([modes, Q[:, :rank]])
+    Mr = span.T @ model.M @ span
+    Kr = span.T @ Ksym @ span
+    _, W = sla.eigh(0.5 * (Kr + Kr.T), 0.5 * (Mr + Mr.T))
+    return span @ W
+
+
+@dataclass(frozen=True, eq=False)
+class Discretization:
+    h: float
+    Phi: np.ndarray
+    G1mG2: np.ndarray
+    G2: np.ndarray
+
+
+@dataclass
+class StepperState:
+    """Everything needed to continue a run bit-identically (picklable)."""
+
+    x: np.ndarray
+    k: int
+    t0: float
+    h: float
+    g: np.ndarray          #: right-hand side at the current time (generalised forces)
+    u: np.ndarray          #: base inputs at the current time
+
+
+class Stepper:
+    """Fixed-step integrator of the onboard rotor at constant spin ``speed`` [rad/s].
+
+    Parameters
+    ----------
+    model : :class:`~rotor_model.assembly.Model`
+    speed : spin relative to the base [rad/s], held by the drive
+    dt : internal step [s]
+    reduction : None (full order) or f_max [Hz] of the modal basis
+    corrections : predictor-corrector passes for the onboard terms
+    unbalance : include unbalance forces
+    """
+
+    def __init__(self, model, speed: float, *, dt: float = 1e-3, reduction: float | None = None,
+                 corrections: int = 1, unbalance: bool = True):
+        if not (math.isfinite(speed) and speed >= 0):
+            raise AnalysisError(f"speed: expected a finite value >= 0 rad/s, got {speed!r}")
+        self._check_dt(dt)
+        self.model = model
+        self.speed = float(speed)
+        self.unbalance = bool(unbalance)
+        self.corrections = int(corrections)
+        self.T = None if reduction is None else reduction_basis(model, reduction)
+        T = self.T
+        P = (lambda X: X) if T is None else (lambda X: T.T @ X @ T)
+        self.Mr = P(model.M)
+        self.Kr = P(model.K0(self.speed))
+        self.Cr = P(model.C0(self.speed))
+        self.r = self.Mr.shape[0]
+        self.op = OnboardOperator(model, T)
+        self.fast = FastOnboard(self.op, unbalance=self.unbalance)
+        self._g, self._grav = model.g, model.gravity_enabled
+        self._Minv = np.linalg.inv(self.Mr)
+        self._disc = {}
+        self._out_rows = None
+        self.state = None
+        self.h = float(dt)
+
+    # ---- discretisation ---------------------------------------------------------------------------------
+    @staticmethod
+    def _check_dt(dt):
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0 < dt <= 1.0):
+            raise AnalysisError(f"dt: expected a step in (0, 1] s, got {dt!r}")
+
+    def discretization(self, h: float) -> Discretization:
+        """Exact FOH discretisation for step ``h`` [s], cached with a relative tolerance of 1e-9."""
+        for key, d in self._disc.items():
+            if abs(key - h) <= 1e-9 * h:
+                return d
+        r = self.r
+        A = np.zeros((2 * r, 2 * r))
+        A[:r, r:] = np.eye(r)
+        A[r:, :r] = -self._Minv @ self.Kr
+        A[r:, r:] = -self._Minv @ self.Cr
+        B = np.zeros((2 * r, r))
+        B[r:] = self._Minv
+        n = 2 * r
+        E = np.zeros((n + 2 * r, n + 2 * r))
+        E[:n, :n] = A * h
+        E[:n, n:n + r] = B * h
+        E[n:n + r, n + r:] = np.eye(r)
+        X = sla.expm(E)
+        Phi, G1, G2 = X[:n, :n], X[:n, n:n + r], X[:n, n + r:]
+        d = Discretization(h, Phi, G1 - G2, G2)
+        if len(self._disc) > 16:
+            self._disc.pop(next(iter(self._disc)))
+        self._disc[h] = d
+        return d
+
+    # ---- forcing ---------------------------------------------------------------------------------------------
+    def _kin(self, u):
+        return kinematics(u, self.model.g, self.model.gravity_enabled)
+
+    def rhs(self, t: float, u, x) -> np.ndarray:
+        """Generalised right-hand side g = f(t) - D* q' - K* q at time t, inputs u (18), state x."""
+        cf, ck = fast_coefficients(tuple(map(float, u)), t, self.speed, self._g, self._grav)
+        g = np.asarray(cf) @ self.fast.F
+        if ck is not None:
+            g = g - np.asarray(ck) @ (self.fast.KA @ x).reshape(10, self.r)
+        return g
+
+    def equilibrium(self, t: float, u) -> np.ndarray:
+        """Static equilibrium state at time t under the base inputs u (no unbalance, zero velocity)."""
+        kin = self._kin(u)
+        f = self.op.external_force(t, kin, self.speed, unbalance=False)
+        K = self.Kr + self.op.K_star(kin, self.speed)
+        z = np.linalg.solve(K, f)
+        return np.concatenate([z, np.zeros(self.r)])
+
+    # ---- state -----------------------------------------------------------------------------------------------
+    def initialize(self, t0: float, u, x0=None) -> None:
+        """Start at time t0 [s] from x0 (default: static equilibrium) with base inputs u (18 values)."""
+        u = np.array(u, dtype=float)
+        x = self.equilibrium(t0, u) if x0 is None else np.array(x0, dtype=float)
+        self.state = StepperState(x=x, k=0, t0=float(t0), h=self.h, g=self.rhs(t0, u, x), u=u)
+
+    @property
+    def time(self) -> float:
+        s = self.state
+        return s.t0 + s.k * s.h
+
+    def get_state(self) -> StepperState:
+        s = self.state
+        return StepperState(s.x.copy(), s.k, s.t0, s.h, s.g.copy(), s.u.copy())
+
+    def set_state(self, s: StepperState) -> None:
+        self.state = StepperState(s.x.copy(), s.k, s.t0, s.h, s.g.copy(), s.u.copy())
+
+    def step(self, u_next, h: float | None = None) -> None:
+        """Advance one step of ``h`` (default the current step) to inputs ``u_next`` (18) at the new time."""
+        s = self.state
+        if h is not None and abs(h - s.h) > 1e-12 * s.h:
+            # restart the counter at the current time with the new step
+            s.t0, s.k, s.h = s.t0 + s.k * s.h, 0, float(h)
+        d = self.discretization(s.h)
+        t1 = s.t0 + (s.k + 1) * s.h
+        u1 = np.array(u_next, dtype=float)
+        cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
+        f1 = np.asarray(cf) @ self.fast.F
+        base = d.Phi @ s.x + d.G1mG2 @ s.g
+        if ck is None:
+            g1 = f1
+            x = base + d.G2 @ g1
+        else:
+            ckv = np.asarray(ck)
+            KA, r = self.fast.KA, self.r
+            x = s.x
+            for _ in range(1 + self.corrections):
+                g1 = f1 - ckv @ (KA @ x).reshape(10, r)
+                x = base + d.G2 @ g1
+            g1 = f1 - ckv @ (KA @ x).reshape(10, r)
+        s.x, s.g, s.u, s.k = x, g1, u1, s.k + 1
+
+    # ---- outputs ---------------------------------------------------------------------------------------------
+    def physical(self, x=None) -> np.ndarray:
+        """Physical displacement vector q [m, rad] of state x (default the current state)."""
+        x = self.state.x if x is None else x
+        z = x[:self.r]
+        return z if self.T is None else self.T @ z
+
+    def physical_velocity(self, x=None) -> np.ndarray:
+        x = self.state.x if x is None else x
+        v = x[self.r:]
+        return v if self.T is None else self.T @ v
+
+    def output_matrix(self, dofs) -> np.ndarray:
+        """Rows mapping the (reduced) displacement z to the physical dofs listed."""
+        dofs = list(dofs)
+        return np.eye(self.r)[dofs] if self.T is None else self.T[dofs]
