@@ -1,0 +1,379 @@
+"""Co-simulation adapter (pipeline: solvers -> results -> **FMU / scenarios**): the one interface table and the
+object the FMU slave drives. No FMI here and no physics in the slave: the slave only forwards calls.
+
+Semantics (documented in docs/fmu.md and the FMU's documentation/index.html):
+
+* Inputs: the 18 base inputs of :data:`~rotor_model.base_motion.INPUT_NAMES` (physics.md 6.1), set at each
+  communication point t. Inside a communication step [t, t+h] the inputs are extended by a Taylor hold that uses
+  the derivatives the master provides: positions to third order, velocities to second, accelerations to first
+  order with the jerk estimated from the last two communication points (zero on the first step). The right-hand
+  side at t is always re-evaluated with the inputs actually received at t.
+* Internal fixed substeps: n = ceil(h / dt_internal) substeps of h/n; discretisations are cached by step size
+  with a relative tolerance of 1e-9 (fmpy's communication steps jitter in the last bits).
+* The run starts from the static equilibrium at the start time under the inputs then (gravity, base loads).
+* Outputs: disk-centre displacements relative to the base (the rig's sensors), bearing forces on the base, absolute
+  disk-centre positions in the inertial frame.
+"""
+from __future__ import annotations
+
+import math
+import pickle
+from dataclasses import dataclass
+
+import numpy as np
+
+from .assembly import build_model
+from .base_motion import INPUT_NAMES, INPUT_UNITS, attitude_matrix
+from .errors import RigError
+from .rig import Rig, load_rig
+from .solvers.stepper import Stepper
+from .units import rpm_to_rad_s
+
+#: Table 3 bounds of the study for the identified parameters, (min, max); also the FMU parameter ranges
+TABLE3_BOUNDS = {
+    "ud.E_l": (70e9, 150e9), "ud.E_t": (70e9, 150e9), "woven.E": (20e9, 80e9),
+    "ud.G_lt": (1e8, 10e9), "woven.G_lt": (1e8, 10e9), "ud.nu_lt": (0.05, 0.5), "woven.nu_lt": (0.05, 0.5),
+    "damping.eta1": (1e-8, 1e-5), "damping.eta2": (1e-8, 1e-5), "damping.eta3": (1e-8, 1e-5),
+    "bearing1.kxx": (1e3, 1e7), "bearing1.kzz": (1e3, 1e7), "bearing1.dxx": (1e2, 1e6), "bearing1.dzz": (1e2, 1e6),
+    "bearing2.kxx": (1e3, 1e7), "bearing2.kzz": (1e3, 1e7), "bearing2.dxx": (1e2, 1e6), "bearing2.dzz": (1e2, 1e6),
+    "disk1.unbalance": (1e-6, 1e-2), "disk1.unbalance_phase_deg": (0.0, 360.0),
+    "disk2.unbalance": (1e-6, 1e-2), "disk2.unbalance_phase_deg": (0.0, 360.0),
+}
+_UNITS = {"E_l": "Pa", "E_t": "Pa", "E": "Pa", "G_lt": "Pa", "nu_lt": "1", "eta1": "s", "eta2": "s", "eta3": "s",
+          "kxx": "N/m", "kzz": "N/m", "kxz": "N/m", "kzx": "N/m", "dxx": "N.s/m", "dzz": "N.s/m", "dxz": "N.s/m",
+          "dzx": "N.s/m", "unbalance": "kg.m", "unbalance_phase_deg": "deg"}
+_DESC = {"E_l": "ply Young's modulus along the fibres", "E_t": "ply Young's modulus across the fibres",
+         "E": "woven ply Young's modulus (E_l = E_t)", "G_lt": "ply in-plane shear modulus",
+         "nu_lt": "ply major Poisson ratio", "eta1": "Kelvin-Voigt retardation time, fibre direction",
+         "eta2": "Kelvin-Voigt retardation time, transverse", "eta3": "Kelvin-Voigt retardation time, shear",
+         "kxx": "bearing stiffness x-x", "kzz": "bearing stiffness z-z", "kxz": "bearing cross stiffness x-z",
+         "kzx": "bearing cross stiffness z-x", "dxx": "bearing damping x-x", "dzz": "bearing damping z-z",
+         "dxz": "bearing cross damping x-z", "dzx": "bearing cross damping z-x",
+         "unbalance": "disk unbalance m_u d", "unbalance_phase_deg": "disk unbalance phase from +z_s toward +x_s"}
+#: parameters that may change during a run (they only scale a load vector)
+TUNABLE = ("unbalance", "unbalance_phase_deg")
+#: validity limits of the linear model, checked after every step (warnings, not errors)
+TILT_LIMIT = 0.05  # rad: physics.md 8.3, tilts of 0.02 rad already cost ~0.2 % through the rotor's own kinematics
+
+
+class CosimError(ValueError):
+    """Bad input, parameter or step; the message names the variable, the expected range and the value."""
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str
+    causality: str      #: 'input' | 'output' | 'parameter'
+    variability: str    #: 'continuous' | 'fixed' | 'tunable'
+    type: str           #: 'Real' | 'Boolean'
+    start: float
+    unit: str
+    description: str    #: ends with the unit in brackets
+    min: float | None = None
+    max: float | None = None
+
+
+def _input_descriptions():
+    axis = {"x": "translation of the base origin along X", "y": "translation of the base origin along Y",
+            "z": "translation of the base origin along Z (vertical)",
+            "rx": "base attitude angle theta_s (about x_s, pitch)", "ry": "base attitude angle phi_s (about y_s, "
+            "roll about the shaft axis)", "rz": "base attitude angle psi_s (about the vertical, yaw)"}
+    out = []
+    for name, unit in zip(INPUT_NAMES, INPUT_UNITS):
+        a = name[5:].replace("_ddot", "").replace("_dot", "")
+        kind = "second derivative of " if name.endswith("_ddot") else "first derivative of " \
+            if name.endswith("_dot") else ""
+        out.append((name, unit, f"{kind}{axis[a]} [{unit}]"))
+    return out
+
+
+def _output_variables(rig: Rig):
+    v = [Variable(s.name, "output", "continuous", "Real", 0.0, "m",
+                  f"displacement of station {s.station} along {s.direction}_s relative to the base (probe) [m]")
+         for s in rig.sensors]
+    for b in rig.bearings:
+        for d in ("x", "z"):
+            v.append(Variable(f"{b.station}_F{d}", "output", "continuous", "Real", 0.0, "N",
+                              f"force of the rotor on the base at bearing {b.station} along {d}_s [N]"))
+    for d in rig.disks:
+        for a in ("X", "Y", "Z"):
+            v.append(Variable(f"{d.station}_{a}", "output", "continuous", "Real", 0.0, "m",
+                              f"absolute position of the centre of disk {d.station} along inertial {a} [m]"))
+    return v
+
+
+def interface_table(rig: Rig | None = None) -> tuple:
+    """All FMU variables: 18 inputs, outputs, parameters (names, causality, variability, units, ranges)."""
+    rig = load_rig(None) if rig is None else rig
+    out = [Variable(n, "input", "continuous", "Real", 0.0, u, d) for n, u, d in _input_descriptions()]
+    out += _output_variables(rig)
+    out.append(Variable("rotor_speed", "parameter", "fixed", "Real", rpm_to_rad_s(rig.speed_rpm), "rad/s",
+                        "spin speed of the rotor relative to the base, held by the drive [rad/s]", 0.0, 5000.0))
+    out.append(Variable("gravity_on", "parameter", "fixed", "Boolean", bool(rig.gravity_enabled), "",
+                        "include gravity (re-projected into the moving base frame) [-]"))
+    out.append(Variable("dt_internal", "parameter", "fixed", "Real", 1e-3, "s",
+                        "largest internal integration step; communication steps are split into equal substeps "
+                        "not longer than this [s]", 1e-6, 1e-2))
+    out.append(Variable("reduction_f_max", "parameter", "fixed", "Real", 1000.0, "Hz",
+                        "modal reduction: keep undamped modes below this frequency plus static corrections; 0 = "
+                        "full order [Hz]", 0.0, 1e6))
+    names = set(rig.parameter_names())
+    for p in TABLE3_BOUNDS:
+        if p in names:
+            attr = p.rpartition(".")[2]
+            lo, hi = TABLE3_BOUNDS[p]
+            var = "tunable" if attr in TUNABLE else "fixed"
+            out.append(Variable(p, "parameter", var, "Real", float(rig.get(p)), _UNITS[attr],
+                                f"{_DESC[attr]} ({p.split('.')[0]}) [{_UNITS[attr]}]", lo, hi))
+    for b in rig.bearings:
+        for attr in ("kxz", "kzx", "dxz", "dzx"):
+            lim = 1e7 if attr[0] == "k" else 1e6
+            out.append(Variable(f"{b.key}.{attr}", "parameter", "fixed", "Real", float(getattr(b, attr)),
+                                _UNITS[attr], f"{_DESC[attr]} ({b.key}) [{_UNITS[attr]}]", -lim, lim))
+    return tuple(out)
+
+
+class CosimRotor:
+    """The rotor as a co-simulation slave (library side). See the module docstring for the semantics."""
+
+    def __init__(self, rig: Rig | str | None = None):
+        self.rig0 = rig if isinstance(rig, Rig) else load_rig(rig)
+        self.table = interface_table(self.rig0)
+        self.vars = {v.name: v for v in self.table}
+        self.output_names = tuple(v.name for v in self.table if v.causality == "output")
+        self.params = {v.name: v.start for v in self.table if v.causality == "parameter"}
+        self.stepper = None
+        self._t = 0.0
+        self._pending = []
+        self._flags = set()
+        self._prev = None  # (t, accelerations) at the previous communication point
+
+    # ---- parameters ----------------------------------------------------------------------------------------
+    def set_parameter(self, name: str, value) -> None:
+        v = self.vars.get(name)
+        if v is None or v.causality != "parameter":
+            raise CosimError(f"parameter {name!r}: unknown; expected one of "
+                             f"{sorted(k for k, x in self.vars.items() if x.causality == 'parameter')}")
+        if v.type == "Boolean":
+            value = bool(value)
+        else:
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise CosimError(f"parameter {name}: expected a number [{v.unit}], got {value!r}") from None
+            if not math.isfinite(value):
+                raise CosimError(f"parameter {name}: expected a finite number [{v.unit}], got {value!r}")
+            if (v.min is not None and value < v.min) or (v.max is not None and value > v.max):
+                raise CosimError(f"parameter {name}: expected a value in [{v.min:g}, {v.max:g}] {v.unit}, "
+                                 f"got {value!r}")
+        if self.stepper is not None:
+            if v.variability != "tunable":
+                raise CosimError(f"parameter {name} is fixed (variability 'fixed'): it can only be set before "
+                                 f"initialization; got {value!r} after it (current value {self.params[name]!r})")
+            self.params[name] = value
+            self._rebuild_loads()
+            return
+        self.params[name] = value
+
+    def get_parameter(self, name: str):
+        if name not in self.params:
+            raise CosimError(f"parameter {name!r}: unknown")
+        return self.params[name]
+
+    def _rig(self) -> Rig:
+        rp = {k: v for k, v in self.params.items() if k in set(self.rig0.parameter_names())}
+        try:
+            rig = self.rig0.with_params(rp)
+        except RigError as exc:
+            raise CosimError(str(exc)) from None
+        from dataclasses import replace
+        return replace(rig, gravity_enabled=bool(self.params["gravity_on"]))
+
+    def _rebuild_loads(self):
+        """Tunable unbalance changed: rebuild the unbalance load basis only (same discretisation)."""
+        model = build_model(self._rig())
+        st = self.stepper
+        from .base_motion import FastOnboard, OnboardOperator
+        op = OnboardOperator(model, st.T)
+        st.op, st.fast = op, FastOnboard(op, unbalance=st.unbalance)
+
+    # ---- run ---------------------------------------------------------------------------------------------
+    @staticmethod
+    def _inputs(u):
+        a = np.asarray(u, dtype=float).reshape(-1)
+        if a.size != 18:
+            raise CosimError(f"inputs: expected 18 values ({', '.join(INPUT_NAMES)}), got {a.size}")
+        bad = np.nonzero(~np.isfinite(a))[0]
+        if bad.size:
+            i = int(bad[0])
+            raise CosimError(f"input {INPUT_NAMES[i]}: expected a finite value, got {float(a[i])!r}")
+        return a
+
+    def initialize(self, t0: float, inputs) -> list:
+        """Build the model, start from static equilibrium at t0; returns warnings (e.g. unstable speed)."""
+        if not math.isfinite(t0):
+            raise CosimError(f"start time: expected a finite value [s], got {t0!r}")
+        u = self._inputs(inputs)
+        rig = self._rig()
+        self.model = build_model(rig)
+        red = self.params["reduction_f_max"]
+        self.stepper = Stepper(self.model, self.params["rotor_speed"], dt=self.params["dt_internal"],
+                               reduction=red if red > 0 else None)
+        self.stepper.initialize(t0, u)
+        self._t = float(t0)
+        self._prev = None
+        self._flags = set()
+        self._setup_outputs(rig)
+        self._pending = self._stability_warnings()
+        return list(self._pending)
+
+    def _stability_warnings(self):
+        st = self.stepper
+        r = st.r
+        A = np.zeros((2 * r, 2 * r))
+        A[:r, r:] = np.eye(r)
+        A[r:, :r] = -st._Minv @ st.Kr
+        A[r:, r:] = -st._Minv @ st.Cr
+        lam = np.linalg.eigvals(A)
+        i = int(np.argmax(lam.real))
+        if lam[i].real > 0:
+            return [f"rotor_speed = {st.speed:g} rad/s is in the unstable regime (above the internal-damping "
+                    f"stability threshold): mode at {abs(lam[i].imag) / 2 / math.pi:.2f} Hz grows at "
+                    f"{lam[i].real:.3g} 1/s; the response will diverge"]
+        return []
+
+    def _setup_outputs(self, rig):
+        st, m = self.stepper, self.model
+        rows = [i for _, i in m.sensors]
+        self._C = st.output_matrix(rows)
+        self._brg = []
+        for b in m.bearings:
+            iu, iw = m.dof(b.node, "u"), m.dof(b.node, "w")
+            self._brg.append((st.output_matrix([iu, iw]), b.K, b.D))
+        self._disks = []
+        for d in rig.disks:
+            iu, iw, it, ip = (m.dof(d.node, k) for k in ("u", "w", "theta", "psi"))
+            self._disks.append((st.output_matrix([iu, iw]), st.output_matrix([it, ip]),
+                                rig.node_positions[d.node - 1] - rig.base_origin_y))
+        self._lim_disp = rig.shaft.outer_diameter
+        self._tilt_rows = st.output_matrix([i for n in range(1, m.n_nodes + 1) for i in (m.dof(n, "theta"),
+                                                                                        m.dof(n, "psi"))])
+        self._trans_rows = st.output_matrix([i for n in range(1, m.n_nodes + 1) for i in (m.dof(n, "u"),
+                                                                                         m.dof(n, "w"))])
+
+    @property
+    def time(self) -> float:
+        return self._t
+
+    def _hold(self, u, tau, jerk):
+        """Inputs at tau after the communication point (Taylor hold; module docstring)."""
+        v = u.copy()
+        p, d, a = u[0::3], u[1::3], u[2::3]
+        v[0::3] = p + tau * d + tau * tau / 2 * a + tau ** 3 / 6 * jerk
+        v[1::3] = d + tau * a + tau * tau / 2 * jerk
+        v[2::3] = a + tau * jerk
+        return v
+
+    def do_step(self, t: float, h: float, inputs) -> list:
+        """Advance from t to t + h [s] with the inputs received at t; returns validity warnings."""
+        if self.stepper is None:
+            raise CosimError("do_step: the slave is not initialised (call initialize first)")
+        if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0):
+            raise CosimError(f"communication step size: expected a finite value > 0 s, got {h!r}")
+        if not math.isfinite(t) or abs(t - self._t) > 1e-9 * max(1.0, abs(t)) + 1e-3 * h:
+            raise CosimError(f"current communication point: expected t = {self._t!r} s (the end of the last step), "
+                             f"got {t!r}")
+        u = self._inputs(inputs)
+        st = self.stepper
+        s = st.state
+        # re-evaluate the right-hand side at t with the inputs actually received
+        s.g = st.rhs(t, u, s.x)
+        s.u = u
+        jerk = np.zeros(6)
+        if self._prev is not None and t - self._prev[0] > 0:
+            jerk = (u[2::3] - self._prev[1]) / (t - self._prev[0])
+        n = max(1, math.ceil(h / self.params["dt_internal"] * (1 - 1e-9)))
+        hs = h / n
+        # restart the stepper's counter at the master's time (no drift against the master)
+        s.t0, s.k = float(t), 0
+        for j in range(1, n + 1):
+            st.step(self._hold(u, j * hs, jerk), hs)
+        self._prev = (float(t), u[2::3].copy())
+        self._t = float(t) + float(h)
+        warnings, self._pending = self._pending, []
+        x = s.x
+        if not np.all(np.isfinite(x)):
+            raise CosimError(f"state became non-finite at t = {self._t:g} s: the model left its validity "
+                             f"(unstable or diverging); outputs are not usable")
+        z = x[:st.r]
+        dmax = float(np.max(np.abs(self._trans_rows @ z)))
+        if dmax > self._lim_disp and "disp" not in self._flags:
+            self._flags.add("disp")
+            warnings.append(f"t = {self._t:g} s: relative displacement {dmax:.4g} m exceeds the linear-range limit "
+                            f"{self._lim_disp:g} m (shaft outer diameter); results are outside the linear model's "
+                            f"validity (reported once per run)")
+        tmax = float(np.max(np.abs(self._tilt_rows @ z)))
+        if tmax > TILT_LIMIT and "tilt" not in self._flags:
+            self._flags.add("tilt")
+            warnings.append(f"t = {self._t:g} s: section tilt {tmax:.4g} rad exceeds the linear-range limit "
+                            f"{TILT_LIMIT:g} rad (reported once per run)")
+        return warnings
+
+    def outputs(self) -> np.ndarray:
+        st = self.stepper
+        if st is None:
+            return np.array([v.start for v in self.table if v.causality == "output"], dtype=float)
+        x = st.state.x
+        z, zd = x[:st.r], x[st.r:]
+        out = [self._C @ z]
+        for Cb, K, D in self._brg:
+            out.append(K @ (Cb @ z) + D @ (Cb @ zd))
+        u = st.state.u
+        Lam = attitude_matrix(u[9], u[12], u[15])
+        rO = u[[0, 3, 6]]
+        for Cd, _, yd in self._disks:
+            du, dw = Cd @ z
+            out.append(rO + Lam @ np.array([du, yd, dw]))
+        return np.concatenate(out)
+
+    # ---- state -----------------------------------------------------------------------------------------
+    def get_state(self) -> dict:
+        st = self.stepper
+        return {"params": dict(self.params), "t": self._t, "prev": None if self._prev is None else
+                (self._prev[0], self._prev[1].copy()), "flags": set(self._flags), "pending": list(self._pending),
+                "stepper": None if st is None else st.get_state()}
+
+    def set_state(self, state: dict) -> None:
+        rebuild = state["params"] != self.params or (self.stepper is None) != (state["stepper"] is None)
+        self.params = dict(state["params"])
+        if state["stepper"] is None:
+            self.stepper = None
+        elif rebuild or self.stepper is None:
+            s = state["stepper"]
+            self.initialize(s.t0 + s.k * s.h, s.u)
+        if state["stepper"] is not None:
+            self.stepper.set_state(state["stepper"])
+        self._t = state["t"]
+        self._prev = None if state["prev"] is None else (state["prev"][0], state["prev"][1].copy())
+        self._flags = set(state["flags"])
+        self._pending = list(state["pending"])
+
+    @staticmethod
+    def state_to_bytes(state: dict) -> bytes:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def state_from_bytes(data: bytes) -> dict:
+        return pickle.loads(data)
+
+
+def output_names(rig: Rig | None = None) -> tuple:
+    """Names of the outputs for ``rig`` (default rig): sensors first (D1x, D1z, D2x, D2z), then the extras."""
+    return tuple(v.name for v in interface_table(rig) if v.causality == "output")
+
+
+def __getattr__(name):
+    # OUTPUT_NAMES is computed on first use, not at import (nothing happens at import time)
+    if name == "OUTPUT_NAMES":
+        return output_names()
+    raise AttributeError(name)
