@@ -20,7 +20,9 @@ Records
 
 Channels are named ``<station><direction>``: the direction is the last character and must be ``x``
 (horizontal) or ``z`` (vertical); the station is the rest. Stations are the rig's named stations
-(default ``D1, D2, B1, B2``) or a node number written ``12`` or ``N12``.
+(default ``D1, D2, B1, B2``) or a node number written ``12`` or ``N12`` (stored and returned by
+:func:`parse_channel` as ``"N12"``; ``read_measurement_set(folder, stations=rig.stations())``
+checks against a rig). Channel names themselves are kept as written.
 
 What the reader rejects
 -----------------------
@@ -57,7 +59,6 @@ what was computed.
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import json
 import math
@@ -81,6 +82,7 @@ __all__ = [
     "TimeRecord",
     "MeasurementSet",
     "parse_channel",
+    "normalise_station",
     "read_measurement_set",
     "write_measurement_set",
 ]
@@ -171,6 +173,15 @@ def _node_number(station: str) -> int | None:
     return int(m.group(1)) if m else None
 
 
+def normalise_station(station: str | int) -> str:
+    """Canonical spelling of a station: node numbers (``12``, ``"12"``, ``"n12"``) become ``"N12"``,
+    the spelling of ``Rig.stations()``; named stations (``"D2"``) are returned unchanged."""
+    if isinstance(station, int) and not isinstance(station, bool):
+        return f"N{station}"
+    n = _node_number(station) if isinstance(station, str) else None
+    return f"N{n}" if n is not None else station
+
+
 class _Stations:
     """Which station names are accepted: the given ones, or the defaults plus any node number."""
 
@@ -216,7 +227,8 @@ def parse_channel(name: str) -> tuple[str, str]:
     Returns
     -------
     (station, direction) : tuple of str
-        Direction is ``"x"`` or ``"z"``.
+        Station in canonical spelling (node numbers as ``"N12"``, see :func:`normalise_station`);
+        direction is ``"x"`` or ``"z"``.
 
     Raises
     ------
@@ -229,7 +241,7 @@ def parse_channel(name: str) -> tuple[str, str]:
     station, direction = name[:-1], name[-1]
     if direction not in _DIRECTIONS:
         raise ValueError(f"channel name {name!r}: direction {direction!r} is not x or z")
-    return station, direction
+    return normalise_station(station), direction
 
 
 # --------------------------------------------------------------------------------------------------
@@ -306,7 +318,8 @@ class FrfRecord:
     speed_rpm : float
         Rotor speed during the test, rpm (the format's unit; :attr:`speed_rad_s` gives rad/s).
     station : str
-        Excitation station (``D1``, ``D2``, ``B1``, ``B2`` or a node number such as ``12``).
+        Excitation station (``D1``, ``D2``, ``B1``, ``B2`` or a node number; node numbers given as
+        ``12``, ``"12"`` or ``"N12"`` are stored as ``"N12"``, the spelling of ``Rig.stations()``).
     direction : str
         Excitation direction, ``"x"`` (horizontal) or ``"z"`` (vertical).
     frequency_hz : ndarray
@@ -336,8 +349,8 @@ class FrfRecord:
         what = f"FrfRecord {self.id!r}"
         s = object.__setattr__
         s(self, "speed_rpm", _check_real(self.speed_rpm, f"{what} speed_rpm"))
-        if isinstance(self.station, int) and not isinstance(self.station, bool):
-            s(self, "station", str(self.station))
+        if isinstance(self.station, (int, str)):
+            s(self, "station", normalise_station(self.station))
         if not isinstance(self.station, str) or not self.station:
             raise ValueError(f"{what} station: expected a station name, got {self.station!r}")
         if self.direction not in _DIRECTIONS:
@@ -848,7 +861,7 @@ def _read_frf(obj: Mapping, folder: Path, stations: _Stations, ctx: _JsonCtx) ->
             raise ctx.err("required key is missing", f"excitation.{k}")
     station = exc["station"]
     if isinstance(station, int) and not isinstance(station, bool):
-        station = str(station)
+        station = normalise_station(station)
     if not isinstance(station, str) or station not in stations:
         raise ctx.err(f"{station!r} is not a station of the rig; expected {stations.text}",
                       "excitation.station")
@@ -1082,7 +1095,9 @@ def write_measurement_set(set_or_records: MeasurementSet | Iterable[Record],
 
     Floats are written with 17 significant digits, so :func:`read_measurement_set` reads back the
     same float64 values. Of a base motion only the measured columns (:attr:`BaseMotion.measured`)
-    are written; the reader recomputes the derived ones identically.
+    are written; the reader recomputes the derived ones identically. File names are the record ids
+    with characters other than ``A-Za-z0-9._-`` replaced by ``_``. Of ``meta`` only the format's
+    keys (``sample_rate_hz``, ``description``, ``comment``) are written.
 
     Parameters
     ----------
