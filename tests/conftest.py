@@ -1,0 +1,15 @@
+"""Shared fixtures. The default test run is offline; slow tests are marked ``slow`` and still run in CI."""
+import pytest
+
+from rotor_model.assembly import build_model
+from rotor_model.rig import default_rig
+
+
+@pytest.fixture(scope="session")
+def rig():
+    return default_rig()
+
+
+@pytest.fixture(scope="session")
+def model(rig):
+    return build_model(rig)
