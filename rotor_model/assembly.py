@@ -128,7 +128,8 @@ def _scatter(A, a, idx):
 
 
 def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalances=(), stations=None,
-             sensors=(), y_origin=0.0, g=9.81, gravity_enabled=True, full_timoshenko_mass=True) -> Model:
+             sensors=(), y_origin=0.0, g=9.81, gravity_enabled=True, full_timoshenko_mass=True,
+             with_split=True) -> Model:
     """Assemble a model from raw parts (used by :func:`build_model` and by textbook-example tests).
 
     Parameters
@@ -138,6 +139,7 @@ def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalan
     disks : iterable of (node, mass [kg], Ip, Id [kg m^2])
     bearings : iterable of (station, node, K 2x2 [N/m], D 2x2 [N s/m])
     unbalances : iterable of :class:`Unbalance`
+    with_split : also assemble the plane-split matrices the onboard terms need (skip for fixed-base work)
     """
     y = np.asarray(node_positions, dtype=float)
     if y.ndim != 1 or y.size < 2 or np.any(np.diff(y) <= 0):
@@ -148,15 +150,20 @@ def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalan
         raise RigError(f"element_sections: expected {ne} sections (one per element), got {len(secs)}")
     n = 4 * y.size
     M = np.zeros((n, n)); G = np.zeros((n, n)); Ks = np.zeros((n, n)); Di = np.zeros((n, n))
-    split = {k: np.zeros((n, n)) for k in SPLIT_KEYS}
+    split = {k: np.zeros((n, n)) for k in SPLIT_KEYS} if with_split else {}
+    cache = {}
     for e in range(ne):
-        el = shaft_element(secs[e], y[e + 1] - y[e], full_timoshenko_mass=full_timoshenko_mass)
+        key = (id(secs[e]), round(y[e + 1] - y[e], 15))
+        if key not in cache:   # uniform meshes reuse one element
+            cache[key] = shaft_element(secs[e], y[e + 1] - y[e], full_timoshenko_mass=full_timoshenko_mass,
+                                       with_split=with_split)
+        el = cache[key]
         idx = np.arange(4 * e, 4 * e + 8)
         _scatter(M, el.M, idx)
         _scatter(G, el.G, idx)
         _scatter(Ks, el.K, idx)
         _scatter(Di, secs[e].beta * el.K, idx)
-        for k in SPLIT_KEYS:
+        for k in split:
             _scatter(split[k], el.split[k], idx)
     disk_nodes = []
     for node, m, Ip, Id in disks:
@@ -164,7 +171,7 @@ def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalan
         idx = np.arange(4 * (node - 1), 4 * node)
         _scatter(M, dm.M, idx)
         _scatter(G, dm.G, idx)
-        for k in SPLIT_KEYS:
+        for k in split:
             _scatter(split[k], dm.split[k], idx)
         disk_nodes.append(node)
     Kb = np.zeros((n, n)); Db = np.zeros((n, n))
@@ -188,8 +195,8 @@ def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalan
     return model
 
 
-def build_model(rig) -> Model:
-    """Assemble the :class:`Model` of a :class:`~rotor_model.rig.Rig`."""
+def build_model(rig, *, with_split: bool = True) -> Model:
+    """Assemble the :class:`Model` of a :class:`~rotor_model.rig.Rig` (``with_split=False``: fixed-base only)."""
     sec = rig.beam_section()
     disks = []
     unb = []
@@ -204,4 +211,4 @@ def build_model(rig) -> Model:
     return assemble(rig.node_positions, sec, disks=disks, bearings=brg, unbalances=unb, stations=stations,
                     sensors=[(s.name, s.station, s.direction) for s in rig.sensors], y_origin=rig.base_origin_y,
                     g=rig.g, gravity_enabled=rig.gravity_enabled,
-                    full_timoshenko_mass=rig.model.full_timoshenko_mass)
+                    full_timoshenko_mass=rig.model.full_timoshenko_mass, with_split=with_split)

@@ -286,38 +286,51 @@ class CosimRotor:
         u = self._inputs(inputs)
         st = self.stepper
         s = st.state
-        # re-evaluate the right-hand side at t with the inputs actually received
-        s.g = st.rhs(t, u, s.x)
-        s.u = u
-        jerk = np.zeros(6)
-        if self._prev is not None and t - self._prev[0] > 0:
-            jerk = (u[2::3] - self._prev[1]) / (t - self._prev[0])
-        n = max(1, math.ceil(h / self.params["dt_internal"] * (1 - 1e-9)))
+        # re-evaluate the right-hand side at t with the inputs actually received (unless the hold predicted them)
+        if not np.array_equal(u, s.u):
+            s.g = st.rhs(t, u, s.x)
+            s.u = u
+        prev = self._prev
+        if prev is not None and t - prev[0] > 0:
+            jerk = (u[2::3] - prev[1]) / (t - prev[0])
+            if not jerk.any():
+                jerk = None
+        else:
+            jerk = None
+        dt = self.params["dt_internal"]
+        n = 1 if h <= dt * (1 + 1e-9) else math.ceil(h / dt * (1 - 1e-9))
         hs = h / n
         # restart the stepper's counter at the master's time (no drift against the master)
         s.t0, s.k = float(t), 0
         for j in range(1, n + 1):
-            st.step(self._hold(u, j * hs, jerk), hs)
+            st.step(u if (jerk is None and not u[1::3].any() and not u[2::3].any()) else
+                    self._hold(u, j * hs, 0.0 if jerk is None else jerk), hs)
         self._prev = (float(t), u[2::3].copy())
         self._t = float(t) + float(h)
         warnings, self._pending = self._pending, []
         x = s.x
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             raise CosimError(f"state became non-finite at t = {self._t:g} s: the model left its validity "
                              f"(unstable or diverging); outputs are not usable")
-        z = x[:st.r]
+        if len(self._flags) < 2:
+            warnings += self._validity(x[:st.r])
+        return warnings
+
+    def _validity(self, z):
+        """Linear-range checks (each reported once per run)."""
+        out = []
         dmax = float(np.max(np.abs(self._trans_rows @ z)))
         if dmax > self._lim_disp and "disp" not in self._flags:
             self._flags.add("disp")
-            warnings.append(f"t = {self._t:g} s: relative displacement {dmax:.4g} m exceeds the linear-range limit "
-                            f"{self._lim_disp:g} m (shaft outer diameter); results are outside the linear model's "
-                            f"validity (reported once per run)")
+            out.append(f"t = {self._t:g} s: relative displacement {dmax:.4g} m exceeds the linear-range limit "
+                       f"{self._lim_disp:g} m (shaft outer diameter); results are outside the linear model's "
+                       f"validity (reported once per run)")
         tmax = float(np.max(np.abs(self._tilt_rows @ z)))
         if tmax > TILT_LIMIT and "tilt" not in self._flags:
             self._flags.add("tilt")
-            warnings.append(f"t = {self._t:g} s: section tilt {tmax:.4g} rad exceeds the linear-range limit "
-                            f"{TILT_LIMIT:g} rad (reported once per run)")
-        return warnings
+            out.append(f"t = {self._t:g} s: section tilt {tmax:.4g} rad exceeds the linear-range limit "
+                       f"{TILT_LIMIT:g} rad (reported once per run)")
+        return out
 
     def outputs(self) -> np.ndarray:
         st = self.stepper

@@ -152,8 +152,8 @@ def _split_matrices(rhoS: float, rhoI: float, L: float, phi: float) -> dict:
                 Ptt=2.0 * Dtt, Ppp=2.0 * Dpp, Ptp=2.0 * Dtp, Ppt=2.0 * Dtp.T)
 
 
-def shaft_element(section: BeamSection, length: float, *, full_timoshenko_mass: bool = True
-                  ) -> ShaftElementMatrices:
+def shaft_element(section: BeamSection, length: float, *, full_timoshenko_mass: bool = True,
+                  with_split: bool = True) -> ShaftElementMatrices:
     """Matrices of a Timoshenko shaft element of ``length`` [m] (physics.md 2.2, 2.3, 6.3)."""
     phi = section.shear_parameter(length)
     phi_m = phi if full_timoshenko_mass else 0.0
@@ -162,7 +162,7 @@ def shaft_element(section: BeamSection, length: float, *, full_timoshenko_mass: 
         Mt=_translational_mass(section.rhoS, length, phi_m),
         Mr=_rotary_mass(section.rhoI, length, phi_m),
         G=_gyroscopic(section.rhoI, length, phi_m),
-        split=_split_matrices(section.rhoS, section.rhoI, length, phi_m))
+        split=_split_matrices(section.rhoS, section.rhoI, length, phi_m) if with_split else {})
 
 
 @dataclass(frozen=True)

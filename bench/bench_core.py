@@ -1,0 +1,64 @@
+"""Benchmark of the core stepper (issue 2): speed against real time, and accuracy at 1 ms against 0.1 ms.
+
+Run: ``OPENBLAS_NUM_THREADS=1 python bench/bench_core.py`` (prints a table; exits 0). Cases on the default rig at
+992 rpm, 10 s at 1 ms output:
+  * fixed base, unbalance + gravity (the study's Fig. 8 run);
+  * the study's Fig. 11 base motion: psi_s = 0.1 sin(Omega t) about z_s plus a 0.01 m base "impact" along x0
+    (cosine pulse of 50 ms at t = 2 s; the duration is an assumption, the study gives none).
+Speed: wall time of ``simulate`` (setup included) for the reduced model (modes < 1 kHz + static corrections, the
+FMU's default) and the full 272-state model; ratio = simulated time / wall time (target >= 20).
+Accuracy: max deviation of the 1 ms run from a full-order 0.1 ms run, relative to each channel's
+peak-to-peak, worst channel.
+"""
+import argparse
+import time
+
+import numpy as np
+
+from rotor_model import signals
+from rotor_model.assembly import build_model
+from rotor_model.rig import default_rig
+from rotor_model.solvers.time_response import simulate
+from rotor_model.units import rpm_to_rad_s
+
+
+def fig11_base(speed):
+    return signals.base_motion(rz=signals.sine(0.1, speed / (2 * np.pi)),
+                               x=signals.cosine_pulse(0.01, 2.0, 0.05))
+
+
+def err(a, ref, every):
+    return max(np.max(np.abs(a.channels[k][::every][:ref.channels[k].size] - ref.channels[k]))
+               / np.ptp(ref.channels[k]) for k in ref.channels)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--t-end", type=float, default=10.0)
+    ap.add_argument("--skip-reference", action="store_true", help="skip the 0.1 ms reference runs")
+    a = ap.parse_args(argv)
+    model = build_model(default_rig())
+    W = rpm_to_rad_s(992)
+    rows = []
+    for name, base in (("fixed base (Fig. 8)", None), ("Fig. 11 base motion", fig11_base(W))):
+        ref = None
+        if not a.skip_reference:
+            t0 = time.perf_counter()
+            ref = simulate(model, W, a.t_end, dt=1e-4, base=base, output_every=10, corrections=2)
+            t_ref = time.perf_counter() - t0
+        for label, red in (("reduced 1 kHz", 1000.0), ("full order", None)):
+            t0 = time.perf_counter()
+            r = simulate(model, W, a.t_end, dt=1e-3, base=base, reduction=red)
+            wall = time.perf_counter() - t0
+            e = err(r, ref, 1) if ref is not None else float("nan")
+            rows.append((name, label, r.info["n_states"], wall, a.t_end / wall, e))
+        if ref is not None:
+            rows.append((name, "reference 0.1 ms full", ref.info["n_states"], t_ref, a.t_end / t_ref, 0.0))
+    print(f"{'case':24s} {'model':24s} {'states':>6s} {'wall [s]':>9s} {'x real time':>11s} {'err vs 0.1 ms':>14s}")
+    for row in rows:
+        print(f"{row[0]:24s} {row[1]:24s} {row[2]:6d} {row[3]:9.3f} {row[4]:11.1f} {row[5]:14.2e}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

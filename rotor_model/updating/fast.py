@@ -1,0 +1,83 @@
+"""Fast fixed-base frequency-domain evaluation for updating (no time integration).
+
+Per parameter set: assemble the fixed-base matrices (no onboard plane-split matrices), build a Ritz basis (modes
+of (K_s + K_b, M) below ``f_max`` plus static corrections for unit loads at every DOF the records excite or
+observe, at the bearings and at the unbalances), then
+
+* FRFs by modal superposition of the reduced first-order system, vectorised over frequency:
+  H(w) = C V diag(1 / (i w - lambda)) V^-1 B;
+* the steady 1X unbalance response by one reduced complex solve.
+
+Accuracy against the full-order direct solve is checked in the tests (~1e-10 relative below 250 Hz).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..assembly import build_model
+
+
+class FastFixedBase:
+    def __init__(self, rig, dofs_of_interest, f_max_hz: float = 1000.0):
+        m = build_model(rig, with_split=False)
+        self.model = m
+        Ksym = m.Ks + m.Kb
+        w2, V = sla.eigh(Ksym, m.M, subset_by_value=(-np.inf, (2 * np.pi * f_max_hz) ** 2), driver="gvx")
+        dofs = set(int(i) for i in dofs_of_interest)
+        for b in m.bearings:
+            dofs.update((m.dof(b.node, "u"), m.dof(b.node, "w")))
+        for ub in m.unbalances:
+            dofs.update((m.dof(ub.node, "u"), m.dof(ub.node, "w")))
+        dofs.update(i for _, i in m.sensors)
+        E = np.zeros((m.n_dof, len(dofs) + 2))
+        for k, i in enumerate(sorted(dofs)):
+            E[i, k] = 1.0
+        E[:, -2] = m.gravity_force((0.0, 0.0, -1.0))
+        E[:, -1] = m.gravity_force((-1.0, 0.0, 0.0))
+        S = np.linalg.solve(Ksym, E)
+        S -= V @ (V.T @ (m.M @ S))
+        Q, R, _ = sla.qr(S, mode="economic", pivoting=True)
+        rank = int(np.sum(np.abs(np.diag(R)) > 1e-9 * abs(R[0, 0])))
+        span = np.hstack([V, Q[:, :rank]])
+        _, W = sla.eigh(span.T @ Ksym @ span, span.T @ m.M @ span)
+        self.T = span @ W
+        self.Mr = self.T.T @ m.M @ self.T
+        self._modal = {}
+
+    def _reduced(self, speed):
+        key = round(float(speed), 9)
+        if key not in self._modal:
+            m, T = self.model, self.T
+            K = T.T @ m.K0(speed) @ T
+            C = T.T @ m.C0(speed) @ T
+            r = K.shape[0]
+            Minv = np.linalg.inv(self.Mr)
+            A = np.zeros((2 * r, 2 * r))
+            A[:r, r:] = np.eye(r)
+            A[r:, :r] = -Minv @ K
+            A[r:, r:] = -Minv @ C
+            lam, V = np.linalg.eig(A)
+            self._modal[key] = (lam, V, np.linalg.inv(V), Minv, K, C)
+        return self._modal[key]
+
+    def frf(self, speed: float, frequency_hz, in_dof: int, out_dofs) -> np.ndarray:
+        """Receptance [m/N] from a unit force at ``in_dof`` to ``out_dofs``: (len(out_dofs), n_freq) complex."""
+        lam, V, Vi, Minv, _, _ = self._reduced(speed)
+        r = self.T.shape[1]
+        B = np.concatenate([np.zeros(r), Minv @ self.T[in_dof]])
+        C = np.hstack([self.T[list(out_dofs)], np.zeros((len(out_dofs), r))])
+        w = 2 * np.pi * np.asarray(frequency_hz, dtype=float)
+        return (C @ V) @ ((Vi @ B)[:, None] / (1j * w[None, :] - lam[:, None]))
+
+    def unbalance(self, speed: float, out_dofs) -> np.ndarray:
+        """Complex 1X amplitudes X (x = Re(X e^{i speed t})) at ``out_dofs`` [m] (solvers.frequency convention)."""
+        m, T = self.model, self.T
+        F = np.zeros(m.n_dof, dtype=complex)
+        for ub in m.unbalances:
+            a = ub.md * speed ** 2 * np.exp(1j * ub.phase)
+            F[m.dof(ub.node, "u")] += -1j * a
+            F[m.dof(ub.node, "w")] += a
+        _, _, _, _, K, C = self._reduced(speed)
+        Z = K - speed ** 2 * self.Mr + 1j * speed * C
+        return T[list(out_dofs)] @ np.linalg.solve(Z, T.T @ F)
