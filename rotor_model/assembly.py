@@ -149,22 +149,25 @@ def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalan
     if len(secs) != ne:
         raise RigError(f"element_sections: expected {ne} sections (one per element), got {len(secs)}")
     n = 4 * y.size
-    M = np.zeros((n, n)); G = np.zeros((n, n)); Ks = np.zeros((n, n)); Di = np.zeros((n, n))
-    split = {k: np.zeros((n, n)) for k in SPLIT_KEYS} if with_split else {}
+    # element matrices, stacked (ne, 8, 8); uniform meshes reuse one element
     cache = {}
+    els = []
     for e in range(ne):
         key = (id(secs[e]), round(y[e + 1] - y[e], 15))
-        if key not in cache:   # uniform meshes reuse one element
+        if key not in cache:
             cache[key] = shaft_element(secs[e], y[e + 1] - y[e], full_timoshenko_mass=full_timoshenko_mass,
                                        with_split=with_split)
-        el = cache[key]
-        idx = np.arange(4 * e, 4 * e + 8)
-        _scatter(M, el.M, idx)
-        _scatter(G, el.G, idx)
-        _scatter(Ks, el.K, idx)
-        _scatter(Di, secs[e].beta * el.K, idx)
-        for k in split:
-            _scatter(split[k], el.split[k], idx)
+        els.append(cache[key])
+    rows = (4 * np.arange(ne)[:, None] + np.arange(8)[None, :])            # (ne, 8) global dofs
+    flat = (rows[:, :, None] * n + rows[:, None, :]).ravel()              # (ne*64,) flattened (i, j)
+
+    def add(mats):
+        return np.bincount(flat, weights=np.asarray(mats).ravel(), minlength=n * n).reshape(n, n)
+    M = add([el.M for el in els])
+    G = add([el.G for el in els])
+    Ks = add([el.K for el in els])
+    Di = add([secs[e].beta * els[e].K for e in range(ne)])
+    split = {k: add([el.split[k] for el in els]) for k in SPLIT_KEYS} if with_split else {}
     disk_nodes = []
     for node, m, Ip, Id in disks:
         dm = disk_element(m, Id, Ip)
