@@ -75,8 +75,11 @@ class StabilityResult:
     searched_up_to: float        #: [rad/s]
 
     def to_dict(self):
-        return {"threshold_speed_rad_s": self.threshold_speed, "threshold_speed_rpm":
-                self.threshold_speed * 60 / (2 * np.pi), "frequency_hz": self.frequency_hz, "whirl": self.whirl,
+        """JSON-safe: no threshold found up to ``searched_up_to`` gives nulls (JSON has no infinity)."""
+        found = bool(np.isfinite(self.threshold_speed))
+        return {"threshold_speed_rad_s": self.threshold_speed if found else None,
+                "threshold_speed_rpm": self.threshold_speed * 60 / (2 * np.pi) if found else None,
+                "frequency_hz": self.frequency_hz if found else None, "whirl": self.whirl,
                 "searched_up_to_rad_s": self.searched_up_to}
 
 

@@ -129,8 +129,7 @@ def stability_threshold(model, *, max_speed: float = 6000.0, n_grid: int = 60) -
     A grid of ``n_grid`` speeds up to ``max_speed`` brackets the first sign change, Brent's method refines it.
     """
     grid = np.linspace(0.0, float(max_speed), n_grid + 1)
-    prev = _max_growth(model, grid[0]).real
-    if prev > 0:
+    if _max_growth(model, grid[0]).real > 0:
         lam = _max_growth(model, 0.0)
         return StabilityResult(0.0, lam.imag / (2 * np.pi), "n/a (unstable at rest)", float(max_speed))
     for a, b in zip(grid[:-1], grid[1:]):
@@ -140,7 +139,6 @@ def stability_threshold(model, *, max_speed: float = 6000.0, n_grid: int = 60) -
             r = modal(model, s * (1 + 1e-6))
             i = int(np.argmax(r.eigenvalues.real))
             return StabilityResult(float(s), float(r.damped_frequency_hz[i]), r.whirl[i], float(max_speed))
-        prev = cur
     return StabilityResult(math.inf, math.nan, "none", float(max_speed))
 
 

@@ -59,6 +59,9 @@ class _DaskMap:
         futs = self.client.map(func, list(iterable), pure=False)
         return self.client.gather(futs)
 
+    def close(self):
+        self.client.close()
+
 
 def identifiability(obj: UpdateObjective, z, rel_std_limit=0.25, h=1e-4):
     p = len(z)
@@ -111,9 +114,13 @@ def update(rig, mset, names, *, bounds=None, seed: int = 0, workers: int = 1, da
             progress(f"generation {gen[0]}/{maxiter}: best J = {obj(xk):.6g}")
         return False
 
-    de = differential_evolution(obj, [(0.0, 1.0)] * len(names), seed=seed, maxiter=maxiter, popsize=popsize,
-                                tol=tol, polish=False, updating="deferred", workers=mapper, x0=z0, callback=cb,
-                                init="sobol" if False else "latinhypercube")
+    try:
+        de = differential_evolution(obj, [(0.0, 1.0)] * len(names), seed=seed, maxiter=maxiter, popsize=popsize,
+                                    tol=tol, polish=False, updating="deferred", workers=mapper, x0=z0, callback=cb,
+                                    init="latinhypercube")
+    finally:
+        if dask:
+            mapper.close()
     z = de.x
     nfev = de.nfev
     if polish:

@@ -1,0 +1,167 @@
+"""Command-line tool ``onboard-rotor`` (pipeline: solvers -> results -> report -> **cli**).
+
+Subcommands: ``modal``, ``campbell``, ``frf``, ``unbalance``, ``static``, ``simulate``, ``stability``,
+``ply-table`` and ``main`` (the README's main job). Each takes ``--rig FILE`` (default: the packaged default rig),
+``--out DIR`` (default ``results/<subcommand>``; ``results`` for ``main``), ``--speed RPM`` where a speed applies
+(default: the rig's ``operation.speed_rpm``), writes CSV tables and a PNG figure, and prints where it wrote
+them. With ``--json`` the main results are printed as one JSON document on stdout (frequencies in Hz, damping
+ratios, whirl directions, amplitudes in m, speeds in rpm, station names as in the rig file) and the "wrote ..."
+lines go to stderr. Bad input (:class:`~rotor_model.errors.RigError`, :class:`~rotor_model.errors.AnalysisError`)
+ends with a one-line message on stderr and exit code 2.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .errors import AnalysisError, RigError
+
+EXIT_BAD_INPUT = 2
+
+
+def _common(p, *, speed=True, out_default=None):
+    p.add_argument("--rig", metavar="FILE", default=None,
+                   help="rig TOML file (default: the packaged default rig, rotor_model/data/default_rig.toml)")
+    p.add_argument("--out", metavar="DIR", default=out_default,
+                   help=f"output directory (default: {out_default or 'results/<subcommand>'})")
+    p.add_argument("--json", action="store_true",
+                   help="print the main results as one JSON document on stdout (messages go to stderr)")
+    p.add_argument("--no-figures", action="store_true", help="write the CSV tables only")
+    if speed:
+        p.add_argument("--speed", metavar="RPM", type=float, default=None,
+                       help="rotor speed [rpm] (default: the rig's operation.speed_rpm)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="onboard-rotor",
+        description="Composite-shaft rotor on a moving base: modal, Campbell, FRF, unbalance, static, time "
+                    "response and stability analyses of a rig file.")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("modal", help="complex modes: frequencies [Hz], damping ratios, whirl")
+    _common(p)
+    p.add_argument("--n-modes", type=int, default=8, help="number of modes reported (default 8)")
+    p.add_argument("--undamped", action="store_true",
+                   help="remove bearing dashpots and internal damping (undamped reference modes)")
+
+    p = sub.add_parser("campbell", help="Campbell diagram and 1X critical speeds")
+    _common(p, speed=False)
+    p.add_argument("--max-speed", metavar="RPM", type=float, default=3000.0, help="top speed [rpm] (default 3000)")
+    p.add_argument("--n-speeds", type=int, default=31, help="number of speeds 0..max (default 31)")
+    p.add_argument("--n-modes", type=int, default=6, help="number of modes tracked (default 6)")
+
+    p = sub.add_parser("frf", help="receptance FRFs from one station/direction to every sensor")
+    _common(p)
+    p.add_argument("--station", default="D2", help="excitation station name or N<k> (default D2)")
+    p.add_argument("--direction", default="x", choices=("x", "z"), help="excitation direction (default x)")
+    p.add_argument("--fmax", metavar="HZ", type=float, default=250.0, help="top frequency [Hz] (default 250)")
+    p.add_argument("--n", type=int, default=1000, help="number of frequencies 0..fmax (default 1000)")
+
+    p = sub.add_parser("unbalance", help="steady 1X unbalance response and orbits")
+    _common(p)
+
+    p = sub.add_parser("static", help="static deflection under gravity")
+    _common(p)
+
+    p = sub.add_parser("simulate", help="time response, fixed base or sinusoidal base motion")
+    _common(p)
+    p.add_argument("--t-end", metavar="S", type=float, default=1.0, help="end time [s] (default 1)")
+    p.add_argument("--dt", metavar="S", type=float, default=1e-3, help="time step [s] (default 0.001)")
+    for axis, unit in (("x", "M"), ("y", "M"), ("z", "M"), ("rx", "RAD"), ("ry", "RAD"), ("rz", "RAD")):
+        p.add_argument(f"--base-{axis}-amp", metavar=unit, type=float, default=0.0,
+                       help=f"amplitude of base_{axis} = A sin(2 pi f t) [{unit.lower()}]")
+    p.add_argument("--base-freq", metavar="HZ", type=float, default=1.0,
+                   help="frequency f of the sinusoidal base motion [Hz] (default 1)")
+    p.add_argument("--reduction", metavar="HZ", type=float, default=None,
+                   help="modal reduction: keep modes below HZ plus static corrections (default: full model)")
+
+    p = sub.add_parser("stability", help="internal-damping stability threshold speed")
+    _common(p, speed=False)
+    p.add_argument("--max-speed", metavar="RPM", type=float, default=30000.0,
+                   help="search limit [rpm] (default 30000)")
+    p.add_argument("--n-grid", type=int, default=40, help="bracketing grid size (default 40)")
+
+    p = sub.add_parser("ply-table", help="SHBT ply table and homogenised section")
+    _common(p, speed=False)
+
+    p = sub.add_parser("main", help="the main job: every analysis, summary.json and report.md")
+    _common(p, speed=False, out_default="results")
+    p.add_argument("--max-speed", metavar="RPM", type=float, default=3000.0,
+                   help="Campbell top speed [rpm] (default 3000)")
+    p.add_argument("--n-speeds", type=int, default=31, help="Campbell speeds (default 31)")
+    p.add_argument("--n", type=int, default=1000, help="FRF frequencies (default 1000)")
+    return ap
+
+
+def _run(args, progress):
+    from . import report
+    from .assembly import build_model
+    from .rig import load_rig
+
+    rig = load_rig(args.rig)
+    out = Path(args.out) if args.out else Path("results") / args.command
+    figs = not args.no_figures
+    speed = getattr(args, "speed", None)
+    if speed is None:
+        speed = rig.speed_rpm
+    cmd = args.command
+    if cmd == "ply-table":
+        return report.run_ply_table(rig, out, figures=figs)
+    if cmd == "main":
+        return report.run_main(rig, out, progress=progress, campbell_max_rpm=args.max_speed,
+                               campbell_n=args.n_speeds, frf_n=args.n, figures=figs)
+    model = build_model(rig)
+    if cmd == "modal":
+        return report.run_modal(rig, model, out, speed_rpm=speed, n_modes=args.n_modes, undamped=args.undamped,
+                                figures=figs)
+    if cmd == "campbell":
+        return report.run_campbell(rig, model, out, max_speed_rpm=args.max_speed, n_speeds=args.n_speeds,
+                                   n_modes=args.n_modes, figures=figs)
+    if cmd == "frf":
+        return report.run_frf(rig, model, out, station=args.station, direction=args.direction, speed_rpm=speed,
+                              fmax_hz=args.fmax, n=args.n, stem="frf", figures=figs)
+    if cmd == "unbalance":
+        return report.run_unbalance(rig, model, out, speed_rpm=speed, figures=figs)
+    if cmd == "static":
+        return report.run_static(rig, model, out, speed_rpm=speed, figures=figs)
+    if cmd == "simulate":
+        amps = {a: getattr(args, f"base_{a}_amp") for a in ("x", "y", "z", "rx", "ry", "rz")}
+        return report.run_simulate(rig, model, out, speed_rpm=speed, t_end=args.t_end, dt=args.dt,
+                                   base_amplitudes=amps, base_frequency_hz=args.base_freq,
+                                   reduction_hz=args.reduction, figures=figs)
+    if cmd == "stability":
+        return report.run_stability(rig, model, out, max_speed_rpm=args.max_speed, n_grid=args.n_grid,
+                                    figures=figs)
+    raise AssertionError(cmd)  # argparse restricts the choices
+
+
+def main(argv=None) -> int:
+    """Entry point of ``onboard-rotor``; returns the exit code (0 ok, 2 bad input)."""
+    args = build_parser().parse_args(argv)
+    msg_stream = sys.stderr if args.json else sys.stdout
+
+    def progress(msg):
+        print(msg, file=sys.stderr, flush=True)
+
+    t0 = time.perf_counter()
+    try:
+        res = _run(args, progress)
+    except (RigError, AnalysisError) as exc:
+        print(f"onboard-rotor {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for f in res.files:
+        print(f"wrote {f}", file=msg_stream)
+    if args.command == "main":
+        print(f"main job done in {time.perf_counter() - t0:.1f} s", file=msg_stream)
+    if args.json:
+        from .io_results import dumps
+        sys.stdout.write(dumps(res.doc) + "\n")
+        sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
