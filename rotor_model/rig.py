@@ -6,7 +6,10 @@ FMU, model updating and the scenarios (style.md habit 8). Everything is SI insid
 fields whose name says so (``unbalance_phase_deg``, ``speed_rpm``).
 
 Loading rejects bad input with :class:`~rotor_model.errors.RigError` naming the field, the expected range and the
-value received.
+value received. Besides the physical conditions (inner < outer diameter, positive thicknesses, stiffnesses, masses
+and densities, components on mesh nodes, plies filling the wall, a positive-definite ply compliance...), numbers
+are held to generous plausibility limits (``MAX_*``/``MIN_*`` below) so that every accepted rig assembles into
+finite matrices; :meth:`Rig.with_params` applies the same checks and accepts real numbers only (no str, no bool).
 """
 from __future__ import annotations
 
@@ -16,13 +19,45 @@ from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 
-from .errors import RigError, check_positive, check_range
+from .errors import RigError, check_positive, check_range, show
 from .laminate import LaminateSection, Ply, homogenize, plies_from_sequence
 from .materials import PlyMaterial
 from .sections import BeamSection, tube_section
 
 FORMAT = "rotor-rig/1"
 DIRECTIONS = ("x", "z")
+
+# Plausibility limits (SI). They are far outside any real rig; their job is to keep every number that reaches
+# the element matrices finite (a 1e300 m shaft or a 1e300 Pa modulus overflows to inf/NaN in K and M).
+MAX_LENGTH = 1e3            #: shaft length [m]
+MIN_LENGTH = 1e-3           #: shaft length [m]: shorter elements make EI/L^3 overflow
+MAX_DIAMETER = 10.0         #: shaft and disk diameters, disk thickness [m]
+MIN_DIAMETER = 1e-4         #: shaft outer diameter [m]: below this I ~ d^4 underflows towards 0
+MIN_WALL = 1e-6             #: (outer - inner) / outer of the shaft [-]
+MAX_DENSITY = 1e5           #: [kg/m^3] (osmium: 2.26e4)
+MIN_DENSITY = 1e-3          #: [kg/m^3]: M must stay positive definite
+MAX_MODULUS = 1e13          #: E_l, E_t, G_lt [Pa] (diamond: 1.2e12)
+MAX_BEARING = 1e15          #: |k..| [N/m] and |d..| [N s/m]
+MIN_ELEMENT = 1e-6          #: shortest element, relative to the shaft length [-]
+REL_TOL_NODE = 1e-9         #: relative tolerance of node_positions[-1] = shaft.length
+
+
+def _set_float(obj, attr: str, value: float):
+    """Store the validated float back into a frozen dataclass (so an int or numpy scalar becomes a float)."""
+    object.__setattr__(obj, attr, value)
+
+
+def _real(name: str, value, unit: str = "") -> float:
+    """``float(value)`` for a finite real number (not bool, not str), else :class:`RigError` naming ``name``."""
+    if isinstance(value, (bool, str, bytes)):
+        raise RigError(f"{name}: expected a finite number {unit}, got {show(value)}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise RigError(f"{name}: expected a finite number {unit}, got {show(value)}") from None
+    if not math.isfinite(v):
+        raise RigError(f"{name}: expected a finite number {unit}, got {show(value)}")
+    return v
 
 
 @dataclass(frozen=True)
@@ -33,10 +68,15 @@ class Shaft:
     density: float           #: homogeneous density of the laminate [kg/m^3]
 
     def __post_init__(self):
-        check_positive("shaft.length", self.length, "m")
-        check_positive("shaft.outer_diameter", self.outer_diameter, "m")
-        check_range("shaft.inner_diameter", self.inner_diameter, 0.0, self.outer_diameter, "m", hi_open=True)
-        check_positive("shaft.density", self.density, "kg/m^3")
+        _set_float(self, "length", check_range("shaft.length", self.length, MIN_LENGTH, MAX_LENGTH, "m"))
+        od = check_range("shaft.outer_diameter", self.outer_diameter, MIN_DIAMETER, MAX_DIAMETER, "m")
+        _set_float(self, "outer_diameter", od)
+        idia = check_range("shaft.inner_diameter", self.inner_diameter, 0.0, od, "m", hi_open=True)
+        if idia > od * (1.0 - MIN_WALL):
+            raise RigError(f"shaft.inner_diameter: expected a value in [0, {od * (1.0 - MIN_WALL):.9g}] m "
+                           f"(a wall of at least {MIN_WALL:g} of the outer diameter {od:g} m), got {show(self.inner_diameter)}")
+        _set_float(self, "inner_diameter", idia)
+        _set_float(self, "density", check_range("shaft.density", self.density, MIN_DENSITY, MAX_DENSITY, "kg/m^3"))
 
 
 @dataclass(frozen=True)
@@ -56,9 +96,9 @@ class Damping:
 
     def __post_init__(self):
         for k in ("eta1", "eta2", "eta3"):
-            check_range(f"damping.{k}", getattr(self, k), 0.0, 1e-2, "s")
-        if self.model not in ("directional", "family"):
-            raise RigError(f"damping.model: expected 'directional' or 'family', got {self.model!r}")
+            _set_float(self, k, check_range(f"damping.{k}", getattr(self, k), 0.0, 1e-2, "s"))
+        if not isinstance(self.model, str) or self.model not in ("directional", "family"):
+            raise RigError(f"damping.model: expected 'directional' or 'family', got {show(self.model)}")
 
 
 @dataclass(frozen=True)
@@ -70,13 +110,13 @@ class ModelSwitches:
     internal_damping: bool = True          #: include D_i, K_i
 
     def __post_init__(self):
-        if self.shear_model not in ("shbt_inplane", "G_lt", "none"):
-            raise RigError(f"model.shear_model: expected 'shbt_inplane', 'G_lt' or 'none', got {self.shear_model!r}")
-        if self.poisson_form not in ("seed", "textbook"):
-            raise RigError(f"model.poisson_form: expected 'seed' or 'textbook', got {self.poisson_form!r}")
+        if not isinstance(self.shear_model, str) or self.shear_model not in ("shbt_inplane", "G_lt", "none"):
+            raise RigError(f"model.shear_model: expected 'shbt_inplane', 'G_lt' or 'none', got {show(self.shear_model)}")
+        if not isinstance(self.poisson_form, str) or self.poisson_form not in ("seed", "textbook"):
+            raise RigError(f"model.poisson_form: expected 'seed' or 'textbook', got {show(self.poisson_form)}")
         for k in ("full_timoshenko_mass", "internal_damping"):
             if not isinstance(getattr(self, k), bool):
-                raise RigError(f"model.{k}: expected true or false, got {getattr(self, k)!r}")
+                raise RigError(f"model.{k}: expected true or false, got {show(getattr(self, k))}")
 
 
 @dataclass(frozen=True)
@@ -93,12 +133,15 @@ class Disk:
 
     def __post_init__(self):
         p = f"disks.{self.key}"
-        check_positive(f"{p}.thickness", self.thickness, "m")
-        check_positive(f"{p}.outer_diameter", self.outer_diameter, "m")
-        check_range(f"{p}.inner_diameter", self.inner_diameter, 0.0, self.outer_diameter, "m", hi_open=True)
-        check_positive(f"{p}.density", self.density, "kg/m^3")
-        check_range(f"{p}.unbalance", self.unbalance, 0.0, 1.0, "kg m")
-        check_range(f"{p}.unbalance_phase_deg", self.unbalance_phase_deg, -360.0, 360.0, "deg")
+        _set_float(self, "thickness", check_positive(f"{p}.thickness", self.thickness, "m", hi=MAX_DIAMETER))
+        od = check_positive(f"{p}.outer_diameter", self.outer_diameter, "m", hi=MAX_DIAMETER)
+        _set_float(self, "outer_diameter", od)
+        _set_float(self, "inner_diameter", check_range(f"{p}.inner_diameter", self.inner_diameter, 0.0, od, "m",
+                                                       hi_open=True))
+        _set_float(self, "density", check_range(f"{p}.density", self.density, MIN_DENSITY, MAX_DENSITY, "kg/m^3"))
+        _set_float(self, "unbalance", check_range(f"{p}.unbalance", self.unbalance, 0.0, 1.0, "kg m"))
+        _set_float(self, "unbalance_phase_deg", check_range(f"{p}.unbalance_phase_deg", self.unbalance_phase_deg,
+                                                            -360.0, 360.0, "deg"))
 
     @property
     def inertia(self):
@@ -123,14 +166,12 @@ class Bearing:
 
     def __post_init__(self):
         p = f"bearings.{self.key}"
-        check_positive(f"{p}.kxx", self.kxx, "N/m")
-        check_positive(f"{p}.kzz", self.kzz, "N/m")
+        for k in ("kxx", "kzz"):
+            _set_float(self, k, check_positive(f"{p}.{k}", getattr(self, k), "N/m", hi=MAX_BEARING))
         for k in ("dxx", "dzz"):
-            check_range(f"{p}.{k}", getattr(self, k), 0.0, math.inf, "N s/m", hi_open=True)
-        for k in ("kxz", "kzx", "dxz", "dzx"):
-            v = getattr(self, k)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-                raise RigError(f"{p}.{k}: expected a finite number, got {v!r}")
+            _set_float(self, k, check_range(f"{p}.{k}", getattr(self, k), 0.0, MAX_BEARING, "N s/m"))
+        for k, unit in (("kxz", "N/m"), ("kzx", "N/m"), ("dxz", "N s/m"), ("dzx", "N s/m")):
+            _set_float(self, k, check_range(f"{p}.{k}", getattr(self, k), -MAX_BEARING, MAX_BEARING, unit))
 
 
 @dataclass(frozen=True)
@@ -157,7 +198,7 @@ class Rig:
     gravity_enabled: bool = True
     g: float = 9.81                #: [m/s^2]
     base_origin_y: float = 0.0     #: axial coordinate of the base-frame origin O_s [m]
-    speed_rpm: float = 992.0       #: default operating speed [rpm]
+    speed_rpm: float = 0.0         #: default operating speed [rpm] (a file without [operation] is at rest)
     assumptions: tuple = ()        #: human-readable notes, printed by tools
     source: str | None = None
 
@@ -197,7 +238,7 @@ class Rig:
         if isinstance(station, str) and station in st:
             return st[station]
         raise RigError(f"station: expected one of {sorted(k for k in st if not k.startswith('N'))} or N1..N"
-                       f"{self.n_nodes}, got {station!r}")
+                       f"{self.n_nodes}, got {show(station)}")
 
     # ----- parameter vocabulary ---------------------------------------------------------------------------
     def parameter_names(self) -> tuple:
@@ -219,6 +260,8 @@ class Rig:
 
     def get(self, name: str) -> float:
         """Value of the parameter ``name`` (SI, or the unit its name says)."""
+        if not isinstance(name, str):
+            raise RigError(f"parameter name: expected a string such as 'bearing1.kzz', got {show(name)}")
         head, _, attr = name.rpartition(".")
         if head in self.materials:
             m = self.materials[head]
@@ -240,13 +283,16 @@ class Rig:
             for c in self.bearings + self.disks:
                 if c.key == head and attr in {f.name for f in fields(c)} - {"key", "station", "node"}:
                     return getattr(c, attr)
-        raise RigError(f"parameter name: expected one of {list(self.parameter_names())}, got {name!r}")
+        raise RigError(f"parameter name: expected one of {list(self.parameter_names())}, got {show(name)}")
 
     def with_params(self, values: dict) -> "Rig":
         """A new rig with the named parameters replaced (validated as on loading)."""
+        if not isinstance(values, dict):
+            raise RigError(f"parameters: expected a dict {{name: value}}, got {type(values).__name__} {show(values)}")
         rig = self
         for name, v in values.items():
             rig.get(name)  # raises on unknown names
+            v = _real(name, v)
             head, _, attr = name.rpartition(".")
             if head in rig.materials:
                 m = rig.materials[head]
@@ -256,10 +302,14 @@ class Rig:
                 rig = replace(rig, damping=replace(rig.damping, **{attr: v}))
             elif head == "shaft":
                 shaft = replace(rig.shaft, **{attr: v})
-                lam = rig.laminate
+                lam, nodes = rig.laminate, rig.node_positions
                 if attr in ("outer_diameter", "inner_diameter"):
                     lam = _rescale_plies(lam, rig.shaft, shaft)
-                rig = replace(rig, shaft=shaft, laminate=lam)
+                if attr == "length" and shaft.length != rig.shaft.length:
+                    # the mesh follows the shaft: every node (and so every component) keeps its relative place
+                    f = shaft.length / rig.shaft.length
+                    nodes = tuple(y * f for y in nodes[:-1]) + (shaft.length,)
+                rig = replace(rig, shaft=shaft, laminate=lam, node_positions=nodes)
             elif head == "gravity":
                 rig = replace(rig, g=check_range("gravity.g", v, 0.0, 100.0, "m/s^2"))
             elif head == "base":
@@ -284,6 +334,30 @@ _TOP_KEYS = {"format", "name", "assumptions", "operation", "shaft", "materials",
              "mesh", "base", "gravity", "bearings", "disks", "sensors"}
 
 
+_RESERVED = ("damping", "shaft", "gravity", "base", "operation")
+
+
+def _check_material(m: PlyMaterial, poisson_form: str | None = None):
+    """Plausibility of a ply material beyond :class:`PlyMaterial`'s own checks.
+
+    Moduli are bounded (finite matrices), and the ply compliance used by Eq. (4) must be positive definite:
+    ``1/E_y = c^4/E_l + s^4/E_t + c^2 s^2 (1/G_lt - 2 nu_lt/E_x) > 0`` for every angle (E_x = E_t for
+    ``poisson_form='seed'``, E_l for 'textbook'), i.e. ``1/G_lt - 2 nu_lt/E_x > -2/sqrt(E_l E_t)``; otherwise
+    E_y is negative or infinite for some fibre angle.
+    """
+    p = f"materials.{m.name}"
+    for k in ("E_l", "E_t", "G_lt"):
+        check_positive(f"{p}.{k}", getattr(m, k), "Pa", hi=MAX_MODULUS)
+    if poisson_form is None:
+        return  # the switch is not parsed yet; _validate_rig checks again with it
+    E_x = m.E_t if poisson_form == "seed" else m.E_l
+    nu_max = 0.5 * E_x * (1.0 / m.G_lt + 2.0 / math.sqrt(m.E_l * m.E_t))
+    if not m.nu_lt < nu_max * (1.0 - 1e-9):
+        raise RigError(f"{p}.nu_lt: expected a value in [0, {min(nu_max, 1.0):.6g}) (positive-definite ply "
+                       f"compliance for E_l = {m.E_l:g} Pa, E_t = {m.E_t:g} Pa, G_lt = {m.G_lt:g} Pa and "
+                       f"model.poisson_form = {show(poisson_form)}), got {show(m.nu_lt)}")
+
+
 def _table(d, key, where, required=True):
     if key not in d:
         if required:
@@ -291,14 +365,14 @@ def _table(d, key, where, required=True):
         return {}
     v = d[key]
     if not isinstance(v, dict):
-        raise RigError(f"{where}{key}: expected a table, got {type(v).__name__} {v!r}")
+        raise RigError(f"{where}{key}: expected a table, got {type(v).__name__} {show(v)}")
     return v
 
 
 def _check_keys(d: dict, allowed: set, where: str):
     for k in d:
         if k not in allowed:
-            raise RigError(f"{where}{k}: unknown key; expected one of {sorted(allowed)}")
+            raise RigError(f"{where}{k}: unknown key {show(k)}; expected one of {sorted(allowed)}")
 
 
 def _num(d, key, where, default=None):
@@ -308,23 +382,27 @@ def _num(d, key, where, default=None):
         return default
     v = d[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise RigError(f"{where}{key}: expected a number, got {v!r}")
-    if not math.isfinite(v):
-        raise RigError(f"{where}{key}: expected a finite number, got {v!r}")
-    return float(v)
+        raise RigError(f"{where}{key}: expected a number, got {show(v)}")
+    try:
+        f = float(v)
+    except OverflowError:   # an int beyond the float range (possible from a dict, not from TOML)
+        f = math.inf
+    if not math.isfinite(f):
+        raise RigError(f"{where}{key}: expected a finite number, got {show(v)}")
+    return f
 
 
 def _str(d, key, where, default=None):
     v = d.get(key, default)
     if not isinstance(v, str):
-        raise RigError(f"{where}{key}: expected a string, got {v!r}")
+        raise RigError(f"{where}{key}: expected a string, got {show(v)}")
     return v
 
 
 def _bool(d, key, where, default):
     v = d.get(key, default)
     if not isinstance(v, bool):
-        raise RigError(f"{where}{key}: expected true or false, got {v!r}")
+        raise RigError(f"{where}{key}: expected true or false, got {show(v)}")
     return v
 
 
@@ -335,7 +413,7 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
     _check_keys(data, _TOP_KEYS, "")
     fmt = data.get("format")
     if fmt != FORMAT:
-        raise RigError(f"format: expected {FORMAT!r}, got {fmt!r}")
+        raise RigError(f"format: expected {show(FORMAT)}, got {show(fmt)}")
 
     s = _table(data, "shaft", "")
     _check_keys(s, {"length", "outer_diameter", "inner_diameter", "density"}, "shaft.")
@@ -347,17 +425,18 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
     for mk, md in _table(data, "materials", "").items():
         w = f"materials.{mk}."
         if not isinstance(md, dict):
-            raise RigError(f"materials.{mk}: expected a table, got {md!r}")
+            raise RigError(f"materials.{mk}: expected a table, got {show(md)}")
         _check_keys(md, {"E", "E_l", "E_t", "G_lt", "nu_lt"}, w)
         if "E" in md:
             if "E_l" in md or "E_t" in md:
                 raise RigError(f"{w}E: give either E (woven, E_l = E_t) or E_l and E_t, not both")
-            E_l = E_t = _num(md, "E", w)
+            E_l = E_t = check_positive(w + "E", _num(md, "E", w), "Pa", hi=MAX_MODULUS)
         else:
             E_l, E_t = _num(md, "E_l", w), _num(md, "E_t", w)
-        if mk in ("damping", "shaft", "gravity", "base", "operation"):
-            raise RigError(f"materials.{mk}: the name {mk!r} is reserved; choose another material key")
+        if mk in _RESERVED:
+            raise RigError(f"materials.{mk}: the name {show(mk)} is reserved; choose another material key")
         mats[mk] = PlyMaterial(mk, E_l, E_t, _num(md, "G_lt", w), _num(md, "nu_lt", w))
+        _check_material(mats[mk])
     if not mats:
         raise RigError("materials: expected at least one material table, got none")
 
@@ -366,18 +445,30 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
                 "laminate.")
     order = _str(lt, "ply_order", "laminate.", "inner_first")
     if order not in ("inner_first", "outer_first"):
-        raise RigError(f"laminate.ply_order: expected 'inner_first' or 'outer_first', got {order!r}")
+        raise RigError(f"laminate.ply_order: expected 'inner_first' or 'outer_first', got {show(order)}")
     if ("sequence" in lt) == ("plies" in lt):
         raise RigError("laminate: expected exactly one of 'sequence' (printed stacking sequence) or 'plies' "
                        "(explicit list)")
     if "sequence" in lt:
         seq = lt["sequence"]
-        if not isinstance(seq, list):
-            raise RigError(f"laminate.sequence: expected a list of angles or '0/90', got {seq!r}")
-        wtf = _num(lt, "woven_thickness_factor", "laminate.", 2.0)
+        if not isinstance(seq, list) or not seq:
+            raise RigError(f"laminate.sequence: expected a non-empty list of angles or '0/90', got {show(seq)}")
+        for i, e in enumerate(seq, start=1):
+            if isinstance(e, bool) or not isinstance(e, (int, float, str)):
+                raise RigError(f"laminate.sequence[{i}]: expected an angle in [-180, 180] deg or '0/90', got {show(e)}")
+            if not isinstance(e, str):
+                check_range(f"laminate.sequence[{i}]", _num({"": e}, "", f"laminate.sequence[{i}]"), -180.0,
+                            180.0, "deg")
+        wtf = check_range("laminate.woven_thickness_factor", _num(lt, "woven_thickness_factor", "laminate.", 2.0),
+                          0.0, 100.0, "", lo_open=True)
+        ud_m = _str(lt, "ud_material", "laminate.", "ud")
+        wo_m = _str(lt, "woven_material", "laminate.", "woven")
+        for fld, mname, used in (("ud_material", ud_m, any(not isinstance(e, str) for e in seq)),
+                                 ("woven_material", wo_m, any(isinstance(e, str) for e in seq))):
+            if used and mname not in mats:
+                raise RigError(f"laminate.{fld}: expected one of {sorted(mats)}, got {show(mname)}")
         plies = plies_from_sequence(seq, r_in, r_out, woven_thickness_factor=wtf, ply_order=order,
-                                    ud_material=_str(lt, "ud_material", "laminate.", "ud"),
-                                    woven_material=_str(lt, "woven_material", "laminate.", "woven"))
+                                    ud_material=ud_m, woven_material=wo_m)
         lam = Laminate(plies, order, tuple(seq), wtf)
     else:
         if "woven_thickness_factor" in lt:
@@ -385,14 +476,15 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
                            "their own thickness")
         pl = lt["plies"]
         if not isinstance(pl, list) or not pl:
-            raise RigError(f"laminate.plies: expected a non-empty list of tables, got {pl!r}")
+            raise RigError(f"laminate.plies: expected a non-empty list of tables, got {show(pl)}")
         plies = []
         for i, p in enumerate(pl, start=1):
             w = f"laminate.plies[{i}]."
             if not isinstance(p, dict):
-                raise RigError(f"laminate.plies[{i}]: expected a table, got {p!r}")
+                raise RigError(f"laminate.plies[{i}]: expected a table, got {show(p)}")
             _check_keys(p, {"angle_deg", "thickness", "material"}, w)
-            plies.append(Ply(_num(p, "angle_deg", w), check_positive(w + "thickness", _num(p, "thickness", w), "m"),
+            plies.append(Ply(check_range(w + "angle_deg", _num(p, "angle_deg", w), -180.0, 180.0, "deg"),
+                             check_positive(w + "thickness", _num(p, "thickness", w), "m"),
                              _str(p, "material", w)))
         if order == "outer_first":
             plies.reverse()
@@ -419,22 +511,22 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
     if "elements" in me:
         ne = me["elements"]
         if isinstance(ne, bool) or not isinstance(ne, int) or not (1 <= ne <= 2000):
-            raise RigError(f"mesh.elements: expected an integer in [1, 2000], got {ne!r}")
+            raise RigError(f"mesh.elements: expected an integer in [1, 2000], got {show(ne)}")
         nodes = tuple(shaft.length * k / ne for k in range(ne + 1))
     else:
         npos = me["node_positions"]
         if not isinstance(npos, list) or len(npos) < 2:
-            raise RigError(f"mesh.node_positions: expected a list of at least 2 numbers [m], got {npos!r}")
+            raise RigError(f"mesh.node_positions: expected a list of at least 2 numbers [m], got {show(npos)}")
         vals = []
         for i, v in enumerate(npos, start=1):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise RigError(f"mesh.node_positions[{i}]: expected a finite number [m], got {v!r}")
-            vals.append(float(v))
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise RigError(f"mesh.node_positions[{i}]: expected a finite number [m], got {show(v)}")
+            vals.append(_num({"": v}, "", f"mesh.node_positions[{i}]"))
         for i in range(1, len(vals)):
             if not vals[i] > vals[i - 1]:
                 raise RigError(f"mesh.node_positions[{i + 1}]: expected > {vals[i - 1]:g} m (strictly "
                                f"increasing), got {vals[i]:g} m")
-        if abs(vals[0]) > 1e-9 or abs(vals[-1] - shaft.length) > 1e-9:
+        if abs(vals[0]) > 1e-9 or abs(vals[-1] - shaft.length) > max(1e-9, REL_TOL_NODE * shaft.length):
             raise RigError(f"mesh.node_positions: expected to run from 0 to shaft.length = {shaft.length:g} m, got "
                            f"{vals[0]:g} .. {vals[-1]:g} m")
         nodes = tuple(vals)
@@ -445,22 +537,23 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
         if "node" in d:
             n = d["node"]
             if isinstance(n, bool) or not isinstance(n, int) or not (1 <= n <= len(nodes)):
-                raise RigError(f"{where}.node: expected an integer in [1, {len(nodes)}], got {n!r}")
+                raise RigError(f"{where}.node: expected an integer in [1, {len(nodes)}], got {show(n)}")
             return n
         y = _num(d, "y", where + ".")
         if not (-1e-12 <= y <= shaft.length + 1e-12):
             raise RigError(f"{where}.y: expected a position on the shaft [0, {shaft.length:g}] m, got {y:g} m")
         k = min(range(len(nodes)), key=lambda i: abs(nodes[i] - y))
         if abs(nodes[k] - y) > 1e-6:
-            raise RigError(f"{where}.y = {y:g} m: the mesh has no node there (nearest node {k + 1} at "
-                           f"y = {nodes[k]:g} m); add one with mesh.node_positions or give 'node'")
+            raise RigError(f"{where}.y: expected the position of a mesh node (within 1e-06 m; nearest is node "
+                           f"{k + 1} at y = {nodes[k]:g} m), got {y:g} m: the mesh has no node there; add one "
+                           f"with mesh.node_positions or give 'node'")
         return k + 1
 
     bearings = []
     for bk, bd in _table(data, "bearings", "").items():
         w = f"bearings.{bk}"
         if not isinstance(bd, dict):
-            raise RigError(f"{w}: expected a table, got {bd!r}")
+            raise RigError(f"{w}: expected a table, got {show(bd)}")
         _check_keys(bd, {"station", "node", "y", "kxx", "kzz", "dxx", "dzz", "kxz", "kzx", "dxz", "dzx"}, w + ".")
         n = locate(bd, w)
         vals = {k: _num(bd, k, w + ".", 0.0 if k not in ("kxx", "kzz") else None)
@@ -470,7 +563,7 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
     for dk, dd in _table(data, "disks", "", required=False).items():
         w = f"disks.{dk}"
         if not isinstance(dd, dict):
-            raise RigError(f"{w}: expected a table, got {dd!r}")
+            raise RigError(f"{w}: expected a table, got {show(dd)}")
         _check_keys(dd, {"station", "node", "y", "thickness", "outer_diameter", "inner_diameter", "density",
                          "unbalance", "unbalance_phase_deg"}, w + ".")
         n = locate(dd, w)
@@ -484,7 +577,7 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
     for sk, sv in sd.items():
         w = f"sensors.{sk}"
         if not isinstance(sv, dict):
-            raise RigError(f"{w}: expected a table {{station = ..., direction = ...}}, got {sv!r}")
+            raise RigError(f"{w}: expected a table {{station = ..., direction = ...}}, got {show(sv)}")
         _check_keys(sv, {"station", "direction"}, w + ".")
         sensors.append(Sensor(sk, _str(sv, "station", w + "."), _str(sv, "direction", w + ".")))
     if not sd:
@@ -494,19 +587,20 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
     _check_keys(gr, {"enabled", "g"}, "gravity.")
     ba = _table(data, "base", "", required=False)
     _check_keys(ba, {"origin_y"}, "base.")
+    origin_y = check_range("base.origin_y", _num(ba, "origin_y", "base.", 0.0), -1e3, 1e3, "m")
     op = _table(data, "operation", "", required=False)
     _check_keys(op, {"speed_rpm"}, "operation.")
     assumptions = data.get("assumptions", [])
     if not isinstance(assumptions, list) or not all(isinstance(a, str) for a in assumptions):
-        raise RigError(f"assumptions: expected a list of strings, got {assumptions!r}")
+        raise RigError(f"assumptions: expected a list of strings, got {show(assumptions)}")
     name = data.get("name", "unnamed rig")
     if not isinstance(name, str):
-        raise RigError(f"name: expected a string, got {name!r}")
+        raise RigError(f"name: expected a string, got {show(name)}")
     rig = Rig(name=name, shaft=shaft, materials=mats, laminate=lam, damping=damping, model=switches,
               node_positions=nodes, disks=tuple(disks), bearings=tuple(bearings), sensors=tuple(sensors),
               gravity_enabled=_bool(gr, "enabled", "gravity.", True),
               g=check_range("gravity.g", _num(gr, "g", "gravity.", 9.81), 0.0, 100.0, "m/s^2"),
-              base_origin_y=_num(ba, "origin_y", "base.", 0.0),
+              base_origin_y=origin_y,
               speed_rpm=check_range("operation.speed_rpm", _num(op, "speed_rpm", "operation.", 0.0), 0.0, 1e6,
                                     "rpm"),
               assumptions=tuple(assumptions), source=source)
@@ -518,37 +612,70 @@ def _validate_rig(rig: Rig):
     """Cross-field checks (also run after :meth:`Rig.with_params`)."""
     if not rig.bearings:
         raise RigError("bearings: expected at least one bearing (the rotor is free-free otherwise), got none")
+    L = rig.shaft.length
+    y = rig.node_positions
+    if len(y) < 2 or abs(y[0]) > 1e-9 or abs(y[-1] - L) > max(1e-9, REL_TOL_NODE * L):
+        raise RigError(f"mesh.node_positions: expected to run from 0 to shaft.length = {L:g} m, got "
+                       f"{y[0] if y else None} .. {y[-1] if y else None} m")
+    for i in range(1, len(y)):
+        if not y[i] - y[i - 1] >= MIN_ELEMENT * L:
+            raise RigError(f"mesh.node_positions[{i + 1}]: expected >= {y[i - 1] + MIN_ELEMENT * L:.9g} m (elements "
+                           f"of at least {MIN_ELEMENT:g} shaft.length), got {y[i]:.9g} m")
+    # one parameter vocabulary: '<key>.<attr>' must name exactly one thing
+    heads = {}
+    for kind, keys in (("materials", list(rig.materials)), ("bearings", [b.key for b in rig.bearings]),
+                       ("disks", [d.key for d in rig.disks])):
+        for k in keys:
+            if not isinstance(k, str) or not k or k in _RESERVED:
+                raise RigError(f"{kind}.{k}: expected a key other than {list(_RESERVED)} (they name parameter "
+                               f"groups), got {show(k)}")
+            if k in heads:
+                raise RigError(f"{kind}.{k}: expected a key not already used by {heads[k]}.{k} (parameter names "
+                               f"'{k}.<attr>' must be unambiguous), got {show(k)}")
+            heads[k] = kind
     seen = {}
     for c in rig.bearings + rig.disks:
         kind = "bearing" if isinstance(c, Bearing) else "disk"
         if not (1 <= c.node <= rig.n_nodes):
             raise RigError(f"{kind}s.{c.key}.node: expected an integer in [1, {rig.n_nodes}], got {c.node}")
+        if not isinstance(c.station, str) or not c.station.strip():
+            raise RigError(f"{kind}s.{c.key}.station: expected a non-empty name such as 'D1', got {show(c.station)}")
         if c.station in seen:
-            raise RigError(f"{kind}s.{c.key}.station: {c.station!r} is already used by {seen[c.station]}")
+            raise RigError(f"{kind}s.{c.key}.station: {show(c.station)} is already used by {seen[c.station]}")
         if c.station.startswith("N") and c.station[1:].isdigit():
-            raise RigError(f"{kind}s.{c.key}.station: names N<k> are reserved for nodes, got {c.station!r}")
+            raise RigError(f"{kind}s.{c.key}.station: names N<k> are reserved for nodes, got {show(c.station)}")
         seen[c.station] = f"{kind}s.{c.key}"
     for group, name in ((rig.disks, "disks"), (rig.bearings, "bearings")):
         nodes = {}
         for c in group:
             if c.node in nodes:
-                raise RigError(f"{name}.{c.key}.node: node {c.node} already carries {name}.{nodes[c.node]}; two "
-                               f"{name} need two nodes (refine the mesh)")
+                raise RigError(f"{name}.{c.key}.node: expected a node not already carrying one of the {name} "
+                               f"(node {c.node} carries {name}.{nodes[c.node]}), got {c.node}; two {name} need "
+                               f"two nodes (refine the mesh)")
             nodes[c.node] = c.key
     st = rig.stations()
     for s in rig.sensors:
         if s.station not in st:
-            raise RigError(f"sensors.{s.name}.station: expected one of {sorted(k for k in st if k[0] != 'N')} or a "
-                           f"node N1..N{rig.n_nodes}, got {s.station!r}")
+            raise RigError(f"sensors.{s.name}.station: expected one of {sorted(k for k in st if not k.startswith('N'))} or a "
+                           f"node N1..N{rig.n_nodes}, got {show(s.station)}")
         if s.direction not in DIRECTIONS:
-            raise RigError(f"sensors.{s.name}.direction: expected 'x' or 'z', got {s.direction!r}")
+            raise RigError(f"sensors.{s.name}.direction: expected 'x' or 'z', got {show(s.direction)}")
     if rig.model.kappa_material not in rig.materials:
         raise RigError(f"model.kappa_material: expected one of {sorted(rig.materials)}, got "
-                       f"{rig.model.kappa_material!r}")
+                       f"{show(rig.model.kappa_material)}")
+    for m in rig.materials.values():
+        _check_material(m, rig.model.poisson_form)
     for i, p in enumerate(rig.laminate.plies, start=1):
         if p.material not in rig.materials:
-            raise RigError(f"laminate ply {i}: material expected one of {sorted(rig.materials)}, got {p.material!r}")
-    rig.laminate_section()  # wall fill and switch checks
+            raise RigError(f"laminate.plies[{i}].material: expected one of {sorted(rig.materials)}, got "
+                           f"{show(p.material)}")
+    lam = rig.laminate_section()  # wall fill and switch checks
+    if not (lam.EI > 0 and math.isfinite(lam.EI)):
+        raise RigError(f"materials: the homogenised bending stiffness EI must be finite and > 0 N m^2, got {show(lam.EI)}")
+    if not lam.etaEI >= 0:
+        raise RigError(f"damping.eta1..eta3: expected retardation times giving (eta EI) >= 0 (effective beta >= 0 s) "
+                       f"with these plies and materials.*.nu_lt, got beta = {lam.beta_eff:.6g} s from eta = "
+                       f"({rig.damping.eta1:g}, {rig.damping.eta2:g}, {rig.damping.eta3:g}) s")
 
 
 def load_rig(path=None) -> Rig:
@@ -557,11 +684,19 @@ def load_rig(path=None) -> Rig:
         text = resources.files("rotor_model").joinpath("data/default_rig.toml").read_text(encoding="utf-8")
         src = "default_rig.toml (packaged)"
     else:
+        if not isinstance(path, (str, Path)):
+            raise RigError(f"rig file: expected a path (str or pathlib.Path), got {type(path).__name__} {show(path)}")
         p = Path(path)
         if not p.is_file():
-            raise RigError(f"rig file: expected an existing file, got {str(p)!r}")
-        text = p.read_text(encoding="utf-8")
+            raise RigError(f"rig file: expected an existing file, got {show(str(p))}")
         src = str(p)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise RigError(f"rig file {src}: expected UTF-8 text (TOML), got undecodable bytes at offset "
+                           f"{exc.start}: {exc.reason}") from None
+        except OSError as exc:
+            raise RigError(f"rig file {src}: expected a readable file, got {type(exc).__name__}: {exc}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
