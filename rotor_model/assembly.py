@@ -36,6 +36,9 @@ class BearingBlock:
     node: int
     K: np.ndarray       #: 2x2 on (u, w) [N/m]
     D: np.ndarray       #: 2x2 [N s/m]
+    support: tuple | None = None   #: (ix, iz) auxiliary DOFs of a flexible housing, or None (rigid to the base)
+    Ks: np.ndarray | None = None   #: 2x2 housing-to-base stiffness [N/m]
+    Ds: np.ndarray | None = None   #: 2x2 housing-to-base damping [N s/m]
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,15 +63,21 @@ class Model:
     g: float = 9.81
     gravity_enabled: bool = True
     disk_nodes: tuple = ()
-    extra: dict = field(default_factory=dict)   #: model extensions (diagnosis effects) add matrices here
+    extra: dict = field(default_factory=dict)   #: model extensions: 'effects' (time-domain effect operators)
+    aux: dict = field(default_factory=dict)     #: support name -> (ix, iz, y): housing DOFs after the shaft DOFs
 
     @property
     def n_nodes(self) -> int:
         return len(self.y)
 
     @property
-    def n_dof(self) -> int:
+    def n_shaft_dof(self) -> int:
+        """4 per node; auxiliary (support) DOFs, if any, follow them."""
         return 4 * len(self.y)
+
+    @property
+    def n_dof(self) -> int:
+        return self.M.shape[0]
 
     def dof(self, node: int, direction: str) -> int:
         """0-based global index of ``direction`` ('u', 'w', 'theta', 'psi' or 'x'/'z') at 1-based ``node``."""
@@ -86,7 +95,10 @@ class Model:
         return index // 4 + 1, DIRS[index % 4]
 
     def station_dof(self, station, direction: str) -> int:
-        """Global index at a station name ('D2', 'B1', 'N12') or 1-based node number."""
+        """Global index at a station name ('D2', 'B1', 'N12', a support 'S_B2') or 1-based node number."""
+        if isinstance(station, str) and station in self.aux and direction in ("x", "z", "u", "w"):
+            ix, iz, _ = self.aux[station]
+            return ix if direction in ("x", "u") else iz
         if isinstance(station, str):
             if station not in self.stations:
                 raise AnalysisError(f"station: expected one of {sorted(k for k in self.stations if k[0] != 'N')} "
@@ -104,15 +116,20 @@ class Model:
 
     def rigid_vectors(self) -> dict:
         """Rigid-body base-mode vectors e_u, e_w, e_theta, e_psi (physics.md 6.3; y from O_s)."""
-        n = self.n_dof
+        n, ns = self.n_dof, self.n_shaft_dof
         yr = self.y - self.y_origin
         e = {k: np.zeros(n) for k in ("u", "w", "theta", "psi")}
-        e["u"][0::4] = 1.0
-        e["w"][1::4] = 1.0
-        e["theta"][1::4] = yr
-        e["theta"][2::4] = 1.0
-        e["psi"][0::4] = -yr
-        e["psi"][3::4] = 1.0
+        e["u"][0:ns:4] = 1.0
+        e["w"][1:ns:4] = 1.0
+        e["theta"][1:ns:4] = yr
+        e["theta"][2:ns:4] = 1.0
+        e["psi"][0:ns:4] = -yr
+        e["psi"][3:ns:4] = 1.0
+        for ix, iz, ya in self.aux.values():   # support masses move with the base as points at y
+            e["u"][ix] = 1.0
+            e["w"][iz] = 1.0
+            e["theta"][iz] = ya - self.y_origin
+            e["psi"][ix] = -(ya - self.y_origin)
         return e
 
     def gravity_force(self, g_s=None) -> np.ndarray:
@@ -129,7 +146,7 @@ def _scatter(A, a, idx):
 
 def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalances=(), stations=None,
              sensors=(), y_origin=0.0, g=9.81, gravity_enabled=True, full_timoshenko_mass=True,
-             with_split=True) -> Model:
+             with_split=True, supports=()) -> Model:
     """Assemble a model from raw parts (used by :func:`build_model` and by textbook-example tests).
 
     Parameters
@@ -140,6 +157,8 @@ def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalan
     bearings : iterable of (station, node, K 2x2 [N/m], D 2x2 [N s/m])
     unbalances : iterable of :class:`Unbalance`
     with_split : also assemble the plane-split matrices the onboard terms need (skip for fixed-base work)
+    supports : iterable of (bearing station, mass [kg], Ks 2x2 [N/m], Ds 2x2 [N s/m]): the bearing's housing is a
+        mass on springs to the base; its (x, z) DOFs are appended after the shaft DOFs
     """
     y = np.asarray(node_positions, dtype=float)
     if y.ndim != 1 or y.size < 2 or np.any(np.diff(y) <= 0):
@@ -177,29 +196,69 @@ def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalan
         for k in split:
             _scatter(split[k], dm.split[k], idx)
         disk_nodes.append(node)
+    sup = {st: (m_s, np.asarray(k2, float), np.asarray(d2, float)) for st, m_s, k2, d2 in supports}
+    unknown = set(sup) - {b[0] for b in bearings}
+    if unknown:
+        raise RigError(f"supports: expected bearing stations {[b[0] for b in bearings]}, got {sorted(unknown)}")
+    ns, na = n, 2 * len(sup)
+    if na:   # grow every matrix by the auxiliary DOFs
+        def grow(A):
+            B = np.zeros((ns + na, ns + na)); B[:ns, :ns] = A
+            return B
+        M, G, Ks, Di = grow(M), grow(G), grow(Ks), grow(Di)
+        split = {k: grow(v) for k, v in split.items()}
+        n = ns + na
     Kb = np.zeros((n, n)); Db = np.zeros((n, n))
     blocks = []
+    aux = {}
     for station, node, K2, D2 in bearings:
         K2 = np.asarray(K2, float); D2 = np.asarray(D2, float)
         kb, db = bearing_element(K2[0, 0], K2[0, 1], K2[1, 0], K2[1, 1], D2[0, 0], D2[0, 1], D2[1, 0], D2[1, 1])
         idx = np.arange(4 * (node - 1), 4 * node)
         _scatter(Kb, kb, idx)
         _scatter(Db, db, idx)
-        blocks.append(BearingBlock(station, node, K2, D2))
-    R = np.kron(np.eye(y.size), R_NODE)
+        if station in sup:
+            m_s, k2s, d2s = sup[station]
+            ia = ns + 2 * len(aux) + np.arange(2)
+            iu = idx[:2]
+            for A, X in ((Kb, K2), (Db, D2)):      # bearing between shaft node and housing
+                A[np.ix_(iu, ia)] -= X
+                A[np.ix_(ia, iu)] -= X
+                A[np.ix_(ia, ia)] += X
+            Kb[np.ix_(ia, ia)] += k2s               # housing to base
+            Db[np.ix_(ia, ia)] += d2s
+            M[ia, ia] += m_s
+            if split:
+                split["Muu"][ia[0], ia[0]] += m_s
+                split["Mww"][ia[1], ia[1]] += m_s
+                split["Muw"][ia[0], ia[1]] += m_s
+                split["Mwu"][ia[1], ia[0]] += m_s
+            aux[f"S_{station}"] = (int(ia[0]), int(ia[1]), float(y[node - 1]))
+            blocks.append(BearingBlock(station, node, K2, D2, (int(ia[0]), int(ia[1])), k2s, d2s))
+        else:
+            blocks.append(BearingBlock(station, node, K2, D2))
+    R = np.zeros((n, n))
+    R[:ns, :ns] = np.kron(np.eye(y.size), R_NODE)
+    for ix, iz, _ in aux.values():
+        R[ix, iz], R[iz, ix] = 1.0, -1.0
     Ki = Di @ R.T
     st = {f"N{k}": k for k in range(1, y.size + 1)}
     st.update(stations or {})
     model = Model(y=y, y_origin=float(y_origin), M=M, G=G, Ks=Ks, Kb=Kb, Db=Db, Di=Di, Ki=Ki, R=R, split=split,
                   unbalances=tuple(unbalances), bearings=tuple(blocks), stations=st, sensors=(), g=g,
-                  gravity_enabled=gravity_enabled, disk_nodes=tuple(disk_nodes))
+                  gravity_enabled=gravity_enabled, disk_nodes=tuple(disk_nodes), aux=aux)
     sens = tuple((name, model.station_dof(stn, d)) for name, stn, d in sensors)
     object.__setattr__(model, "sensors", sens)
     return model
 
 
 def build_model(rig, *, with_split: bool = True) -> Model:
-    """Assemble the :class:`Model` of a :class:`~rotor_model.rig.Rig` (``with_split=False``: fixed-base only)."""
+    """Assemble the :class:`Model` of a :class:`~rotor_model.rig.Rig` (``with_split=False``: fixed-base only).
+
+    Model-level effects of the rig (added masses, flexible bearing housings) change the matrices; the other
+    effects become time-domain operators in ``model.extra['effects']`` (see :mod:`rotor_model.effect_ops`).
+    """
+    from . import effect_ops as ops
     sec = rig.beam_section()
     disks = []
     unb = []
@@ -208,10 +267,41 @@ def build_model(rig, *, with_split: bool = True) -> Model:
         disks.append((d.node, m, Ip, Id))
         if d.unbalance > 0:
             unb.append(Unbalance(d.node, d.unbalance, math.radians(d.unbalance_phase_deg)))
+    by_key = {b.key: b for b in rig.bearings}
+    supports = []
+    for e in rig.effects:
+        if e.type == "added_mass":
+            disks.append((e.node, e.mass, e.Ip, e.Id))
+        elif e.type == "base_flexibility":
+            supports.append((by_key[e.bearing].station, e.mass, np.diag([e.kxx, e.kzz]), np.diag([e.dxx, e.dzz])))
     brg = [(b.station, b.node, [[b.kxx, b.kxz], [b.kzx, b.kzz]], [[b.dxx, b.dxz], [b.dzx, b.dzz]])
            for b in rig.bearings]
     stations = {c.station: c.node for c in rig.disks + rig.bearings}
-    return assemble(rig.node_positions, sec, disks=disks, bearings=brg, unbalances=unb, stations=stations,
-                    sensors=[(s.name, s.station, s.direction) for s in rig.sensors], y_origin=rig.base_origin_y,
-                    g=rig.g, gravity_enabled=rig.gravity_enabled,
-                    full_timoshenko_mass=rig.model.full_timoshenko_mass, with_split=with_split)
+    model = assemble(rig.node_positions, sec, disks=disks, bearings=brg, unbalances=unb, stations=stations,
+                     sensors=[(s.name, s.station, s.direction) for s in rig.sensors], y_origin=rig.base_origin_y,
+                     g=rig.g, gravity_enabled=rig.gravity_enabled,
+                     full_timoshenko_mass=rig.model.full_timoshenko_mass, with_split=with_split,
+                     supports=supports)
+    effects = []
+    disk_by_key = {d.key: d for d in rig.disks}
+    for e in rig.effects:
+        if e.type == "shaft_bow":
+            effects.append(ops.ShaftBowOp(model, e, rig.shaft.length))
+        elif e.type == "disk_skew":
+            d = disk_by_key[e.disk]
+            _, Ip, Id = d.inertia
+            effects.append(ops.DiskSkewOp(model, e, d.node, Id, Ip))
+        elif e.type == "stiffness_asymmetry":
+            effects.append(ops.asymmetry_op(model, sec, e))
+        elif e.type == "breathing_crack":
+            q = np.linalg.solve(model.K0(0.0), model.gravity_force((0.0, 0.0, -1.0)))
+            k = e.element - 1
+            curv = q[4 * (k + 1) + 2] - q[4 * k + 2]       # d theta over the element ~ w'' L
+            effects.append(ops.crack_op(model, sec, e, 1.0 if curv >= 0 else -1.0))
+        elif e.type == "bearing_nonlinearity":
+            effects.append(ops.CubicBearingOp(model, e, by_key[e.bearing].node))
+        elif e.type == "misalignment":
+            effects.append(ops.MisalignmentOp(model, e))
+    if effects:
+        model.extra["effects"] = tuple(effects)
+    return model

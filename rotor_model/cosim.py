@@ -125,6 +125,11 @@ def interface_table(rig: Rig | None = None) -> tuple:
             var = "tunable" if attr in TUNABLE else "fixed"
             out.append(Variable(p, "parameter", var, "Real", float(rig.get(p)), _UNITS[attr],
                                 f"{_DESC[attr]} ({p.split('.')[0]}) [{_UNITS[attr]}]", lo, hi))
+    from .effects import effect_fields
+    for e in rig.effects:     # model extensions selected in the rig file (rotor_model.effects)
+        for attr in effect_fields(e):
+            out.append(Variable(f"{e.key}.{attr}", "parameter", "fixed", "Real", float(getattr(e, attr)), "",
+                                f"{e.type} effect '{e.key}': {attr} (SI; see rotor_model.effects) [-]"))
     for b in rig.bearings:
         for attr in ("kxz", "kzx", "dxz", "dzx"):
             lim = 1e7 if attr[0] == "k" else 1e6

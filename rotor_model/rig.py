@@ -20,6 +20,7 @@ from importlib import resources
 from pathlib import Path
 
 from .errors import RigError, check_positive, check_range, show
+from .effects import effect_fields, effect_to_dict, parse_effects
 from .laminate import LaminateSection, Ply, homogenize, plies_from_sequence
 from .materials import PlyMaterial
 from .sections import BeamSection, tube_section
@@ -201,6 +202,7 @@ class Rig:
     speed_rpm: float = 0.0         #: default operating speed [rpm] (a file without [operation] is at rest)
     assumptions: tuple = ()        #: human-readable notes, printed by tools
     source: str | None = None
+    effects: tuple = ()            #: model extensions (rotor_model.effects), from [effects.<key>]
 
     # ----- derived properties -------------------------------------------------------------------------------
     @property
@@ -255,6 +257,8 @@ class Rig:
         for d in self.disks:
             names += [f"{d.key}.{k}" for k in ("unbalance", "unbalance_phase_deg", "thickness", "outer_diameter",
                                                  "inner_diameter", "density")]
+        for e in self.effects:
+            names += [f"{e.key}.{k}" for k in effect_fields(e)]
         names += ["gravity.g", "base.origin_y", "operation.speed_rpm"]
         return tuple(names)
 
@@ -283,6 +287,9 @@ class Rig:
             for c in self.bearings + self.disks:
                 if c.key == head and attr in {f.name for f in fields(c)} - {"key", "station", "node"}:
                     return getattr(c, attr)
+            for e in self.effects:
+                if e.key == head and attr in effect_fields(e):
+                    return getattr(e, attr)
         raise RigError(f"parameter name: expected one of {list(self.parameter_names())}, got {show(name)}")
 
     def with_params(self, values: dict) -> "Rig":
@@ -316,6 +323,9 @@ class Rig:
                 rig = replace(rig, base_origin_y=check_range("base.origin_y", v, -1e3, 1e3, "m"))
             elif head == "operation":
                 rig = replace(rig, speed_rpm=check_range("operation.speed_rpm", v, 0.0, 1e6, "rpm"))
+            elif head in {e.key for e in rig.effects}:
+                rig = replace(rig, effects=tuple(replace(e, **{attr: v}) if e.key == head else e
+                                                 for e in rig.effects))
             else:
                 rig = replace(rig, bearings=tuple(replace(b, **{attr: v}) if b.key == head else b
                                                   for b in rig.bearings),
@@ -331,7 +341,7 @@ def _rescale_plies(lam: Laminate, old: Shaft, new: Shaft) -> Laminate:
 
 # ================================================================================================ loading ==
 _TOP_KEYS = {"format", "name", "assumptions", "operation", "shaft", "materials", "laminate", "damping", "model",
-             "mesh", "base", "gravity", "bearings", "disks", "sensors"}
+             "mesh", "base", "gravity", "bearings", "disks", "sensors", "effects"}
 
 
 _RESERVED = ("damping", "shaft", "gravity", "base", "operation")
@@ -604,6 +614,11 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
               speed_rpm=check_range("operation.speed_rpm", _num(op, "speed_rpm", "operation.", 0.0), 0.0, 1e6,
                                     "rpm"),
               assumptions=tuple(assumptions), source=source)
+    eff = _table(data, "effects", "", required=False)
+    if eff:
+        parts = {"stations": rig.stations(), "n_nodes": rig.n_nodes, "n_elements": rig.n_nodes - 1,
+                 "bearings": [b.key for b in rig.bearings], "disks": [d.key for d in rig.disks]}
+        rig = replace(rig, effects=parse_effects(eff, parts))
     _validate_rig(rig)
     return rig
 
@@ -624,7 +639,7 @@ def _validate_rig(rig: Rig):
     # one parameter vocabulary: '<key>.<attr>' must name exactly one thing
     heads = {}
     for kind, keys in (("materials", list(rig.materials)), ("bearings", [b.key for b in rig.bearings]),
-                       ("disks", [d.key for d in rig.disks])):
+                       ("disks", [d.key for d in rig.disks]), ("effects", [e.key for e in rig.effects])):
         for k in keys:
             if not isinstance(k, str) or not k or k in _RESERVED:
                 raise RigError(f"{kind}.{k}: expected a key other than {list(_RESERVED)} (they name parameter "
@@ -738,6 +753,8 @@ def rig_to_dict(rig: Rig) -> dict:
                   for d in rig.disks},
         "sensors": {s.name: {"station": s.station, "direction": s.direction} for s in rig.sensors},
     }
+    if rig.effects:
+        doc["effects"] = {e.key: effect_to_dict(e) for e in rig.effects}
     return doc
 
 

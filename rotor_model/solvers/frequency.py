@@ -30,9 +30,9 @@ def _sensor_values(model, vec):
 
 
 def static(model, speed: float = 0.0) -> StaticResult:
-    """Static deflection under gravity, (K_s + K_b + Omega K_i) q = W (physics.md 5.4)."""
+    """Static deflection under gravity, (K_s + K_b + Omega K_i) q = W (physics.md 5.4); shaft DOFs."""
     speed = _check_speed(speed)
-    q = np.linalg.solve(model.K0(speed), model.gravity_force())
+    q = np.linalg.solve(model.K0(speed), model.gravity_force())[:model.n_shaft_dof]
     return StaticResult(speed, q, {k: float(v) for k, v in _sensor_values(model, q).items()})
 
 
@@ -66,7 +66,7 @@ def modal(model, speed: float = 0.0, *, n_modes: int | None = None, min_frequenc
     returned separately. Modes are sorted by damped frequency.
     """
     speed = _check_speed(speed)
-    n = model.n_dof
+    n = model.n_shaft_dof      # shapes are reported on the shaft DOFs (support DOFs, if any, are left out)
     lam, vec = np.linalg.eig(state_matrix(model, speed))
     osc = lam.imag > 2 * np.pi * min_frequency_hz
     real = np.abs(lam.imag) <= 1e-9 * np.maximum(np.abs(lam), 1.0)

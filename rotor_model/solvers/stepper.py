@@ -110,6 +110,13 @@ class Stepper:
         self.op = OnboardOperator(model, T)
         self.fast = FastOnboard(self.op, unbalance=self.unbalance)
         self._g, self._grav = model.g, model.gravity_enabled
+        # effects (rotor_model.effects): forcing terms join the load, state terms the corrector loop
+        self._eff_force, self._eff_state = [], []
+        for op in model.extra.get("effects", ()):
+            kind, fn = op.prepare(T, self.speed)
+            (self._eff_force if kind == "forcing" else self._eff_state).append(fn)
+        if self._eff_state:
+            self.corrections = max(self.corrections, 2)
         self._Minv = np.linalg.inv(self.Mr)
         self._disc = {}
         self._out_rows = None
@@ -155,8 +162,12 @@ class Stepper:
         """Generalised right-hand side g = f(t) - D* q' - K* q at time t, inputs u (18), state x."""
         cf, ck = fast_coefficients(tuple(map(float, u)), t, self.speed, self._g, self._grav)
         g = np.asarray(cf) @ self.fast.F
+        for fn in self._eff_force:
+            g = g + fn(t)
         if ck is not None:
             g = g - np.asarray(ck) @ (self.fast.KA @ x).reshape(10, self.r)
+        for fn in self._eff_state:
+            g = g + fn(t, x[:self.r], x[self.r:])
         return g
 
     def equilibrium(self, t: float, u) -> np.ndarray:
@@ -165,6 +176,22 @@ class Stepper:
         f = self.op.external_force(t, kin, self.speed, unbalance=False)
         K = self.Kr + self.op.K_star(kin, self.speed)
         z = np.linalg.solve(K, f)
+        if self._eff_state:   # effects that depend on the state (cubic bearing, stiffness variation) at t
+            zero = np.zeros(self.r)
+
+            def resid(z):
+                return K @ z - f - sum(fn(t, z, zero) for fn in self._eff_state)
+            scale = max(np.max(np.abs(f)), 1e-30)
+            for _ in range(30):   # Newton, Jacobian by central differences (the effects are smooth)
+                r0 = resid(z)
+                if np.max(np.abs(r0)) <= 1e-12 * scale:
+                    break
+                h = 1e-7 * max(np.max(np.abs(z)), 1e-9)
+                J = np.empty((self.r, self.r))
+                for j in range(self.r):
+                    e = np.zeros(self.r); e[j] = h
+                    J[:, j] = (resid(z + e) - resid(z - e)) / (2 * h)
+                z = z - np.linalg.solve(J, r0)
         return np.concatenate([z, np.zeros(self.r)])
 
     # ---- state -----------------------------------------------------------------------------------------------
@@ -197,18 +224,26 @@ class Stepper:
         u1 = np.array(u_next, dtype=float)
         cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
         f1 = np.asarray(cf) @ self.fast.F
+        for fn in self._eff_force:
+            f1 = f1 + fn(t1)
         base = d.Phi @ s.x + d.G1mG2 @ s.g
-        if ck is None:
+        if ck is None and not self._eff_state:
             g1 = f1
             x = base + d.G2 @ g1
         else:
-            ckv = np.asarray(ck)
             KA, r = self.fast.KA, self.r
+            eff = self._eff_state
+
+            def g_of(x):
+                g = f1 if ck is None else f1 - np.asarray(ck) @ (KA @ x).reshape(10, r)
+                for fn in eff:
+                    g = g + fn(t1, x[:r], x[r:])
+                return g
             x = s.x
             for _ in range(1 + self.corrections):
-                g1 = f1 - ckv @ (KA @ x).reshape(10, r)
+                g1 = g_of(x)
                 x = base + d.G2 @ g1
-            g1 = f1 - ckv @ (KA @ x).reshape(10, r)
+            g1 = g_of(x)
         s.x, s.g, s.u, s.k = x, g1, u1, s.k + 1
 
     # ---- outputs ---------------------------------------------------------------------------------------------

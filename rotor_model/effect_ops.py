@@ -1,0 +1,192 @@
+"""Time-domain operators of the forcing / time-varying / nonlinear effects (pipeline: assembly -> **effect
+operators** -> solvers). Formulas in :mod:`rotor_model.effects`.
+
+Each operator is built once from the assembled model and offers ``prepare(T, speed)``, returning
+``(kind, fn)`` with ``kind`` 'forcing' (``fn(t) -> generalised force``) or 'state' (``fn(t, z, zd) -> force``),
+in the coordinates of the basis ``T`` (None: physical). The stepper adds forcing terms to the load and iterates
+state terms with the onboard terms in its predictor-corrector.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .elements import shape_functions
+
+
+def _proj(T, v):
+    return v if T is None else T.T @ v
+
+
+def _projm(T, A):
+    return A if T is None else T.T @ A @ T
+
+
+def curvature_matrices(L: float, phi: float):
+    """B_tt, B_pp, B_tp = int N'^T N' dy of the section rotations theta, psi over an element (8x8).
+
+    N_theta, N_psi are quadratic in xi, so central differences of the shape functions are exact up to round-off
+    and 3-point Gauss quadrature integrates the products exactly.
+    """
+    gx, gw = np.polynomial.legendre.leggauss(3)
+    h = 1e-4
+    Btt = np.zeros((8, 8)); Bpp = np.zeros((8, 8)); Btp = np.zeros((8, 8))
+    for x, w in zip(gx, gw):
+        xi = 0.5 * (x + 1)
+        _, _, tp, pp = shape_functions(xi + h, L, phi)
+        _, _, tm, pm = shape_functions(xi - h, L, phi)
+        dt = (tp - tm) / (2 * h * L)
+        dp = (pp - pm) / (2 * h * L)
+        ww = 0.5 * w * L
+        Btt += ww * np.outer(dt, dt)
+        Bpp += ww * np.outer(dp, dp)
+        Btp += ww * np.outer(dt, dp)
+    return Btt, Bpp, Btp
+
+
+def _global_curvature(model, section, elements):
+    """Global S = B_tt + B_pp, A = B_tt - B_pp, B = B_tp + B_pt (times EI) over the listed 0-based elements."""
+    n = model.n_dof
+    S = np.zeros((n, n)); A = np.zeros((n, n)); B = np.zeros((n, n))
+    for e in elements:
+        L = model.y[e + 1] - model.y[e]
+        Btt, Bpp, Btp = curvature_matrices(L, section.shear_parameter(L))
+        idx = np.arange(4 * e, 4 * e + 8)
+        ix = np.ix_(idx, idx)
+        S[ix] += section.EI * (Btt + Bpp)
+        A[ix] += section.EI * (Btt - Bpp)
+        B[ix] += section.EI * (Btp + Btp.T)
+    return S, A, B
+
+
+class ShaftBowOp:
+    def __init__(self, model, effect, length):
+        n = model.n_dof
+        P = np.zeros(n); Q = np.zeros(n)
+        a = effect.amplitude
+        y = model.y
+        b = np.sin(np.pi * y / length)
+        db = np.pi / length * np.cos(np.pi * y / length)
+        P[0:model.n_shaft_dof:4] = a * b           # u = a b sin(phi)
+        P[3:model.n_shaft_dof:4] = -a * db         # psi = -du/dy
+        Q[1:model.n_shaft_dof:4] = a * b           # w = a b cos(phi)
+        Q[2:model.n_shaft_dof:4] = a * db          # theta = dw/dy
+        self.model, self.P, self.Q = model, P, Q
+        self.beta = math.radians(effect.phase_deg)
+
+    def bow(self, t, speed):
+        """The bow shape q_b(t) [m, rad] (physical)."""
+        ph = speed * t + self.beta
+        return math.sin(ph) * self.P + math.cos(ph) * self.Q
+
+    def prepare(self, T, speed):
+        m = self.model
+        K = m.Ks + speed * m.Ki
+        As = _proj(T, K @ self.P - speed * (m.Di @ self.Q))
+        Bc = _proj(T, K @ self.Q + speed * (m.Di @ self.P))
+        beta = self.beta
+
+        def fn(t):
+            ph = speed * t + beta
+            return math.sin(ph) * As + math.cos(ph) * Bc
+        return "forcing", fn
+
+
+class DiskSkewOp:
+    def __init__(self, model, effect, disk_node, Id, Ip):
+        self.i_t, self.i_p = model.dof(disk_node, "theta"), model.dof(disk_node, "psi")
+        self.amp = (Id - Ip) * effect.angle
+        self.beta = math.radians(effect.phase_deg)
+        self.n = model.n_dof
+
+    def prepare(self, T, speed):
+        vc = np.zeros(self.n); vs = np.zeros(self.n)
+        vc[self.i_t] = self.amp * speed ** 2          # theta: cos(phi)
+        vs[self.i_p] = -self.amp * speed ** 2         # psi: -sin(phi)
+        vc, vs = _proj(T, vc), _proj(T, vs)
+        beta = self.beta
+
+        def fn(t):
+            ph = speed * t + beta
+            return math.cos(ph) * vc + math.sin(ph) * vs
+        return "forcing", fn
+
+
+class StiffnessVariationOp:
+    """Delta K(t) = c0(phi) S + c_c(phi) A + c_s(phi) B on some elements (asymmetry and breathing crack)."""
+
+    def __init__(self, model, section, elements, coeffs, phase_deg):
+        self.S, self.A, self.B = _global_curvature(model, section, elements)
+        self.coeffs = coeffs       # phi -> (c0, cc, cs)
+        self.beta = math.radians(phase_deg)
+
+    def delta_K(self, t, speed):
+        c0, cc, cs = self.coeffs(speed * t + self.beta)
+        return c0 * self.S + cc * self.A + cs * self.B
+
+    def prepare(self, T, speed):
+        S, A, B = _projm(T, self.S), _projm(T, self.A), _projm(T, self.B)
+        r = S.shape[0]
+        stack = np.vstack([S, A, B])
+        coeffs, beta = self.coeffs, self.beta
+
+        def fn(t, z, zd):
+            c0, cc, cs = coeffs(speed * t + beta)
+            y = (stack @ z).reshape(3, r)
+            return -(c0 * y[0] + cc * y[1] + cs * y[2])
+        return "state", fn
+
+
+def asymmetry_op(model, section, effect):
+    eps = effect.ratio
+    return StiffnessVariationOp(model, section, range(model.n_nodes - 1),
+                                lambda ph: (0.0, eps * math.cos(2 * ph), -eps * math.sin(2 * ph)), effect.phase_deg)
+
+
+def crack_op(model, section, effect, sag_sign):
+    """Breathing (Mayes & Davies): open fraction f = (1 - s cos phi)/2 with s the sign of the static curvature
+    (s = +1: sagging, bottom fibres in tension, the crack opens when it is at the bottom, phi = 180 deg)."""
+    kap = effect.depth
+
+    def coeffs(ph):
+        f = 0.5 * (1.0 - sag_sign * math.cos(ph))
+        c = -0.5 * kap * f
+        return c, c * math.cos(2 * ph), -c * math.sin(2 * ph)
+    return StiffnessVariationOp(model, section, [effect.element - 1], coeffs, effect.phase_deg)
+
+
+class CubicBearingOp:
+    def __init__(self, model, effect, node):
+        self.iu, self.iw = model.dof(node, "u"), model.dof(node, "w")
+        self.k3 = effect.k3
+        self.n = model.n_dof
+
+    def prepare(self, T, speed):
+        rows = [self.iu, self.iw]
+        C = np.eye(self.n)[rows] if T is None else T[rows]
+        k3 = self.k3
+
+        def fn(t, z, zd):
+            u, w = C @ z
+            r2 = u * u + w * w
+            return -k3 * r2 * (C[0] * u + C[1] * w)
+        return "state", fn
+
+
+class MisalignmentOp:
+    def __init__(self, model, effect):
+        v = np.zeros(model.n_dof)
+        a = math.radians(effect.angle_deg)
+        v[model.dof(effect.node, "u")] = effect.force * math.sin(a)
+        v[model.dof(effect.node, "w")] = effect.force * math.cos(a)
+        self.v = v
+        self.beta = math.radians(effect.phase_deg)
+
+    def prepare(self, T, speed):
+        v = _proj(T, self.v)
+        beta = self.beta
+
+        def fn(t):
+            return math.cos(2 * speed * t + beta) * v
+        return "forcing", fn

@@ -1,0 +1,307 @@
+"""Model extensions of rotor_model.effects: each against a reference of a different kind than its implementation.
+"""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from rotor_model.assembly import Model, assemble, build_model
+from rotor_model.effect_ops import DiskSkewOp, asymmetry_op, crack_op, curvature_matrices
+from rotor_model.effects import BearingNonlinearity, BreathingCrack, DiskSkew, StiffnessAsymmetry
+from rotor_model.elements import R_NODE, disk_element, shaft_element
+from rotor_model.rig import rig_from_dict, rig_to_dict
+from rotor_model.sections import BeamSection
+from rotor_model.solvers.frequency import modal
+from rotor_model.solvers.stepper import Stepper
+from rotor_model.solvers.time_response import simulate
+
+W = 2 * math.pi * 992 / 60
+
+
+def with_effects(rig, **effects):
+    d = rig_to_dict(rig)
+    d["effects"] = effects
+    return rig_from_dict(d)
+
+
+def harmonic(t, y, w):
+    """Complex amplitude X of y ~ c + Re(X e^{i w t}) by least squares."""
+    X = np.column_stack([np.ones_like(t), np.cos(w * t), np.sin(w * t)])
+    c = np.linalg.lstsq(X, y, rcond=None)[0]
+    return complex(c[1], -c[2])
+
+
+def undamped(m):
+    return dataclasses.replace(m, Db=0 * m.Db, Di=0 * m.Di, Ki=0 * m.Ki)
+
+
+def test_every_effect_loads_from_the_rig_file(rig):
+    """Selectable in the rig file: each type parses, joins the parameter vocabulary and round-trips."""
+    r = with_effects(rig,
+                     am={"type": "added_mass", "station": "D1", "mass": 0.1},
+                     bf={"type": "base_flexibility", "bearing": "bearing2", "mass": 2.0, "kxx": 1e5, "kzz": 1e5},
+                     bow={"type": "shaft_bow", "amplitude": 1e-4},
+                     sk={"type": "disk_skew", "disk": "disk2", "angle": 0.01},
+                     asy={"type": "stiffness_asymmetry", "ratio": 0.02},
+                     cr={"type": "breathing_crack", "element": 10, "depth": 0.2},
+                     nl={"type": "bearing_nonlinearity", "bearing": "bearing2", "k3": 1e9},
+                     mis={"type": "misalignment", "station": "B1", "force": 2.0})
+    assert {e.type for e in r.effects} == {"added_mass", "base_flexibility", "shaft_bow", "disk_skew",
+                                          "stiffness_asymmetry", "breathing_crack", "bearing_nonlinearity",
+                                          "misalignment"}
+    assert "cr.depth" in r.parameter_names() and r.with_params({"cr.depth": 0.1}).get("cr.depth") == 0.1
+    assert rig_from_dict(rig_to_dict(r)).effects == r.effects
+    m = build_model(r)
+    assert m.n_dof == 4 * 34 + 2 and len(m.extra["effects"]) == 6
+    st = Stepper(m, W, reduction=1000.0)
+    st.initialize(0.0, np.zeros(18))
+    for k in range(1, 51):
+        st.step(np.zeros(18))
+    assert np.all(np.isfinite(st.state.x))
+
+
+def test_added_mass_rayleigh_quotient(rig, model):
+    """Rayleigh (first-order perturbation): an added mass dm at a node lowers omega^2 of an undamped mode by
+    omega^2 dm |phi_n|^2 / (phi^T M phi); for dm = 1 g (1e-3 of the disk) the exact shift matches within 1 %."""
+    dm = 1e-3
+    base = undamped(model)
+    w2, V = sla.eigh(base.Ks + base.Kb, base.M)
+    m2 = undamped(build_model(with_effects(rig, am={"type": "added_mass", "station": "D2", "mass": dm})))
+    w2b = sla.eigh(m2.Ks + m2.Kb, m2.M, eigvals_only=True)
+    i = base.station_dof("D2", "x"), base.station_dof("D2", "z")
+    for k in range(6):
+        phi = V[:, k]
+        pred = -w2[k] * dm * (phi[i[0]] ** 2 + phi[i[1]] ** 2) / (phi @ base.M @ phi)
+        if abs(pred) > 1e-6 * w2[k]:
+            assert (w2b[k] - w2[k]) == pytest.approx(pred, rel=0.01)
+
+
+def test_base_flexibility_static_series_springs(rig):
+    """A flexible housing (k_s to the base) under a bearing (k) acts statically as springs in series,
+    k k_s / (k + k_s): a unit load at D1 (gravity off) deflects the shaft identically (round-off, 1e-10) in the
+    model with the support DOFs and in one whose bearing stiffness is the series value."""
+    ks = 3e4
+    r1 = with_effects(rig, bf={"type": "base_flexibility", "bearing": "bearing2", "mass": 1.5, "kxx": ks,
+                               "kzz": ks})
+    k_x, k_z = rig.get("bearing2.kxx"), rig.get("bearing2.kzz")
+    r2 = rig.with_params({"bearing2.kxx": k_x * ks / (k_x + ks), "bearing2.kzz": k_z * ks / (k_z + ks)})
+    m1, m2 = build_model(r1), build_model(r2)
+    for d in ("x", "z"):
+        f1 = np.zeros(m1.n_dof); f1[m1.station_dof("D1", d)] = 1.0
+        f2 = np.zeros(m2.n_dof); f2[m2.station_dof("D1", d)] = 1.0
+        q1 = np.linalg.solve(m1.K0(0.0), f1)[:m1.n_shaft_dof]
+        q2 = np.linalg.solve(m2.K0(0.0), f2)
+        np.testing.assert_allclose(q1, q2, rtol=1e-10, atol=1e-10 * np.max(np.abs(q2)))
+    # and it adds a support mode: one more undamped frequency below 1 kHz
+    n1 = np.sum(sla.eigh(m1.Ks + m1.Kb, m1.M, eigvals_only=True) < (2 * np.pi * 1000) ** 2)
+    n2 = np.sum(sla.eigh(m2.Ks + m2.Kb, m2.M, eigvals_only=True) < (2 * np.pi * 1000) ** 2)
+    assert n1 == n2 + 2
+
+
+def test_base_flexibility_follows_a_moving_base(rig):
+    """Onboard consistency of the support DOFs: with every stiffness scaled by lambda the relative deflection
+    (shaft and housing) vanishes as 1/lambda under base translation and rotation (ratio 10 within 2 %)."""
+    r = with_effects(rig, bf={"type": "base_flexibility", "bearing": "bearing2", "mass": 1.5, "kxx": 3e4,
+                              "kzz": 3e4})
+    m = build_model(dataclasses.replace(r, gravity_enabled=False))
+    m = dataclasses.replace(m, unbalances=())
+    w = 2 * math.pi * 3
+
+    def base(t):
+        u = np.zeros(18)
+        for i, a in ((0, 0.01), (6, 0.02), (9, 0.05), (15, 0.04)):
+            u[i:i + 3] = a * np.sin(w * t), a * w * np.cos(w * t), -a * w * w * np.sin(w * t)
+        return u
+    peaks = []
+    for lam in (1e3, 1e4):
+        ms = dataclasses.replace(m, Ks=lam * m.Ks, Kb=lam * m.Kb, Di=lam * m.Di, Ki=lam * m.Ki)
+        out = simulate(ms, W, 0.4, base=base, keep_states=True)
+        peaks.append(np.max(np.abs(out.states)))
+    assert peaks[0] / peaks[1] == pytest.approx(10.0, rel=0.02)
+
+
+def test_shaft_bow_slow_roll_runout(rig, model):
+    """Slow roll (Omega = 1e-3 rad/s, gravity and unbalance off): the bowed shaft sits in its quasi-static
+    equilibrium (K_s + K_b) q = K_s q_b, so the probes see the runout; time response after 30 s vs that static
+    solve at the same rotor angle: 1e-2 (bearing dashpots lag by ~Omega d / k ~ 1e-3)."""
+    r = with_effects(dataclasses.replace(rig, gravity_enabled=False),
+                     bow={"type": "shaft_bow", "amplitude": 2e-4, "phase_deg": 30.0})
+    m = dataclasses.replace(build_model(r), unbalances=())
+    sp = 1e-3
+    out = simulate(m, sp, 30.0, keep_states=True, output_every=30000)
+    op = m.extra["effects"][0]
+    qs = np.linalg.solve(m.Ks + m.Kb + sp * m.Ki, m.Ks @ op.bow(30.0, sp))
+    for s in ("D1", "D2"):
+        for d in ("x", "z"):
+            i = m.station_dof(s, d)
+            assert out.states[-1, i] == pytest.approx(qs[i], abs=1e-2 * np.max(np.abs(qs[[0, 1]])) + 1e-2 * abs(qs[i]))
+    assert np.max(np.abs(qs)) > 1e-5
+
+
+def test_disk_skew_closed_form():
+    """Skewed rigid disk on tilt springs (one-node model, fixed base): forward tilt response of amplitude
+    A = (I_d - I_p) tau Omega^2 / (k_r - (I_d - I_p) Omega^2 + i Omega c_r) (moment unbalance, forward circular
+    whirl of the tilt; e.g. Genta, Dynamics of Rotating Systems, 2005). Steady 1X amplitude of theta and psi from the time response vs A: 2e-3 (FOH at
+    0.2 ms)."""
+    m_, Id, Ip, kr = 1.0, 0.012, 0.02, 200.0
+    d = disk_element(m_, Id, Ip)
+    z = np.zeros((4, 4))
+    model = Model(y=np.array([0.3]), y_origin=0.0, M=d.M, G=d.G, Ks=z, Kb=np.diag([1e4, 1e4, kr, kr]),
+                  Db=np.diag([2.0, 2.0, 0.5, 0.5]), Di=z, Ki=z, R=R_NODE, split=d.split, unbalances=(),
+                  bearings=(), stations={"N1": 1}, sensors=(("u", 0), ("w", 1), ("theta", 2), ("psi", 3)),
+                  g=9.81, gravity_enabled=False)
+    tau, sp = 0.01, 50.0
+    model.extra["effects"] = (DiskSkewOp(model, DiskSkew("sk", "disk1", tau, 0.0), 1, Id, Ip),)
+    out = simulate(model, sp, 6.0, dt=2e-4)
+    sel = out.time > 4.0
+    A = (Id - Ip) * tau * sp ** 2 / (kr - (Id - Ip) * sp ** 2 + 1j * sp * 0.5)
+    th = harmonic(out.time[sel], out.channels["theta"][sel], sp)
+    ps = harmonic(out.time[sel], out.channels["psi"][sel], sp)
+    assert abs(th) == pytest.approx(abs(A), rel=2e-3) and abs(ps) == pytest.approx(abs(A), rel=2e-3)
+    assert ps == pytest.approx(1j * th, abs=2e-3 * abs(A))     # psi = -A sin: forward (spin sense) whirl of the tilt
+
+
+def pinned_beam(n_el=20, EI=310.0, L=0.9):
+    sec = BeamSection(EI=EI, GS_shear=np.inf, rhoS=0.2, rhoI=0.0)
+    m = assemble(np.linspace(0, L, n_el + 1), sec)
+    keep = [i for i in range(m.n_dof) if i not in (m.dof(1, "u"), m.dof(1, "w"), m.dof(n_el + 1, "u"),
+                                                    m.dof(n_el + 1, "w"))]
+    return m, sec, keep
+
+
+def test_curvature_matrices_reproduce_bending_stiffness():
+    """Identity: with Phi = 0 (Euler-Bernoulli) EI (B_tt + B_pp) is the element stiffness K; with shear it is the
+    bending part, and K - EI (B_tt + B_pp) (the shear part) is positive semi-definite."""
+    L, EI = 0.0275, 309.67
+    Btt, Bpp, _ = curvature_matrices(L, 0.0)
+    K = shaft_element(BeamSection(EI=EI, GS_shear=np.inf, rhoS=1.0, rhoI=0.0), L).K
+    np.testing.assert_allclose(EI * (Btt + Bpp), K, rtol=1e-9, atol=1e-9 * np.max(np.abs(K)))
+    sec = BeamSection(EI=EI, GS_shear=6.59e5, rhoS=1.0, rhoI=0.0)
+    Btt, Bpp, _ = curvature_matrices(L, sec.shear_parameter(L))
+    shear = shaft_element(sec, L).K - EI * (Btt + Bpp)
+    assert np.min(np.linalg.eigvalsh(0.5 * (shear + shear.T))) > -1e-9 * np.max(np.abs(shear))
+
+
+def test_stiffness_asymmetry_frozen_principal_axes():
+    """At the instant phi = 0 the stiffer principal axis is vertical: pinned-pinned EB beam frequencies become
+    sqrt(1 + eps) (w-plane) and sqrt(1 - eps) (u-plane) times the symmetric ones - exact for Euler-Bernoulli."""
+    m, sec, keep = pinned_beam()
+    eps = 0.1
+    op = asymmetry_op(m, sec, StiffnessAsymmetry("a", eps, 0.0))
+    K = m.Ks + op.delta_K(0.0, 0.0)
+    f0 = np.sqrt(sla.eigh(m.Ks[np.ix_(keep, keep)], m.M[np.ix_(keep, keep)], eigvals_only=True)[:4:2])
+    f = np.sqrt(sla.eigh(K[np.ix_(keep, keep)], m.M[np.ix_(keep, keep)], eigvals_only=True)[:4])
+    np.testing.assert_allclose(f[[0, 2]], f0 * math.sqrt(1 - eps), rtol=1e-9)
+    np.testing.assert_allclose(f[[1, 3]], f0 * math.sqrt(1 + eps), rtol=1e-9)
+
+
+def _first_order_harmonics(m, op, speed, orders):
+    """First-order perturbation: X_n = H(n Omega) F_n, F_n the n-th harmonic of -Delta K(t) q_static."""
+    qs = np.linalg.solve(m.K0(speed), m.gravity_force())
+    N = 64
+    ts = np.arange(N) / N * 2 * np.pi / speed
+    F = np.array([-op.delta_K(t, speed) @ qs for t in ts])
+    out = {}
+    for n in orders:
+        Fn = 2.0 / N * np.sum(F * np.exp(-1j * n * speed * ts)[:, None], axis=0)
+        w = n * speed
+        out[n] = np.linalg.solve(m.K0(speed) - w * w * m.M + 1j * w * m.C0(speed), Fn)
+    return out
+
+
+@pytest.mark.parametrize("kind", ["asymmetry", "crack"])
+def test_parametric_stiffness_harmonics_match_first_order_theory(rig, kind):
+    """Time-varying stiffness under gravity (unbalance off): the steady 2X (and, for the breathing crack, 1X and
+    3X) content of the time response equals the first-order harmonic perturbation X_n = H(n Omega) F_n within
+    5 % (second-order terms scale with eps = 0.02 / kappa = 0.1 times the resonance amplification)."""
+    if kind == "asymmetry":
+        r = with_effects(rig, e={"type": "stiffness_asymmetry", "ratio": 0.02, "phase_deg": 20.0})
+        orders = (2,)
+    else:
+        r = with_effects(rig, e={"type": "breathing_crack", "element": 12, "depth": 0.1, "phase_deg": 40.0})
+        orders = (1, 2, 3)
+    m = dataclasses.replace(build_model(r), unbalances=())
+    sp = 60.0
+    out = simulate(m, sp, 14.0, dt=2.5e-4, reduction=1000.0, output_every=4)
+    sel = out.time > 10.0
+    pred = _first_order_harmonics(m, m.extra["effects"][0], sp, orders)
+    for n in orders:
+        for name, i in m.sensors:
+            x = harmonic(out.time[sel], out.channels[name][sel], n * sp)
+            if abs(pred[n][i]) > 1e-9:
+                assert x == pytest.approx(pred[n][i], abs=0.05 * abs(pred[n][i])), (n, name)
+
+
+def test_crack_fully_open_reduces_the_element_stiffness():
+    """Identity: a crack at the bottom of a sagging shaft (phi = 180 deg) is fully open and removes kappa EI of the
+    element's w-plane bending stiffness exactly: Delta K = -kappa EI B_tt on that element."""
+    m, sec, _ = pinned_beam()
+    op = crack_op(m, sec, BreathingCrack("c", 5, 0.3, 180.0), +1.0)
+    L = m.y[1] - m.y[0]
+    Btt, _, _ = curvature_matrices(L, 0.0)
+    ref = np.zeros((m.n_dof, m.n_dof))
+    idx = np.arange(16, 24)
+    ref[np.ix_(idx, idx)] = -0.3 * sec.EI * Btt
+    np.testing.assert_allclose(op.delta_K(0.0, 1.0), ref, atol=1e-9 * np.max(np.abs(ref)))
+    assert np.max(np.abs(op.delta_K(math.pi, 1.0))) < 1e-9 * np.max(np.abs(ref))   # half a turn later: closed
+
+
+def test_cubic_bearing_circular_orbit_is_exact():
+    """An isotropic radial cubic spring admits exact circular orbits: m w^2 A = k A + k3 A^3. A point mass on a
+    linear + cubic spring started on the circle of radius A with that speed stays on it (radius within 1e-4)
+    and completes its turns at that w (phase within 2e-3 rad per turn at 0.1 ms steps)."""
+    from rotor_model.effect_ops import CubicBearingOp
+    mass, k, k3, A = 1.0, 1e4, 2e9, 2e-3
+    d = disk_element(mass, 1e-3, 0.0)
+    z = np.zeros((4, 4))
+    model = Model(y=np.array([0.0]), y_origin=0.0, M=d.M, G=d.G, Ks=z, Kb=np.diag([k, k, 1.0, 1.0]), Db=z, Di=z,
+                  Ki=z, R=R_NODE, split=d.split, unbalances=(), bearings=(), stations={"N1": 1},
+                  sensors=(("u", 0), ("w", 1)), g=9.81, gravity_enabled=False)
+    model.extra["effects"] = (CubicBearingOp(model, BearingNonlinearity("nl", "b", k3), 1),)
+    w = math.sqrt((k + k3 * A * A) / mass)
+    x0 = [0.0, A, 0, 0, A * w, 0.0, 0, 0]        # u = A sin wt, w = A cos wt
+    turns = 5
+    T = 2 * math.pi / w * turns
+    dt = T / round(T / 1e-4)
+    out = simulate(model, 0.0, dt * round(T / dt), dt=dt, x0=x0, unbalance=False)
+    rad = np.hypot(out.channels["u"], out.channels["w"])
+    assert np.max(np.abs(rad - A)) < 1e-4 * A
+    ang = math.atan2(out.channels["u"][-1], out.channels["w"][-1])
+    assert abs(ang) < 2e-3 * turns
+    assert k3 * A * A / k > 0.5   # strongly nonlinear: the linear frequency would be off by > 20 %
+
+
+def test_cubic_bearing_static_equilibrium(rig):
+    """With gravity the equilibrium solves K q + k3 |q_b|^2 q_b = W at the bearing (fixed point in the stepper):
+    residual < 1e-9 of the load, and the sag at B2 is smaller than the linear one (hardening)."""
+    r = with_effects(rig, nl={"type": "bearing_nonlinearity", "bearing": "bearing2", "k3": 5e9})
+    m = build_model(r)
+    st = Stepper(m, W)
+    q = st.equilibrium(0.0, np.zeros(18))[:m.n_dof]
+    ib = m.station_dof("B2", "z"), m.station_dof("B2", "x")
+    F = m.gravity_force()
+    res = m.K0(W) @ q - F
+    res[ib[0]] += 5e9 * (q[ib[0]] ** 2 + q[ib[1]] ** 2) * q[ib[0]]
+    res[ib[1]] += 5e9 * (q[ib[0]] ** 2 + q[ib[1]] ** 2) * q[ib[1]]
+    assert np.max(np.abs(res)) < 1e-9 * np.max(np.abs(F))
+    lin = np.linalg.solve(m.K0(W), F)
+    assert abs(q[ib[0]]) < abs(lin[ib[0]])
+
+
+def test_misalignment_2x_response(rig, model):
+    """A 2X load fixed in the base frame: the steady 2X content of the time response equals the frequency-domain
+    solution [K0 - (2 Omega)^2 M + 2 i Omega C0]^-1 F at every sensor, 5e-3 (FOH at 0.25 ms on a 33 Hz load)."""
+    r = with_effects(rig, mis={"type": "misalignment", "station": "B1", "force": 3.0, "angle_deg": 30.0,
+                               "phase_deg": 10.0})
+    m = dataclasses.replace(build_model(r), unbalances=())
+    out = simulate(m, W, 8.0, dt=2.5e-4, reduction=1000.0, output_every=4)
+    sel = out.time > 6.0
+    F = np.zeros(m.n_dof, complex)
+    F[m.station_dof("B1", "x")] = 3.0 * math.sin(math.radians(30)) * np.exp(1j * math.radians(10))
+    F[m.station_dof("B1", "z")] = 3.0 * math.cos(math.radians(30)) * np.exp(1j * math.radians(10))
+    w = 2 * W
+    X = np.linalg.solve(m.K0(W) - w * w * m.M + 1j * w * m.C0(W), F)
+    for name, i in m.sensors:
+        assert harmonic(out.time[sel], out.channels[name][sel], w) == pytest.approx(X[i], abs=5e-3 * abs(X[i]))
