@@ -208,9 +208,8 @@ class CosimRotor:
         a = np.asarray(u, dtype=float).reshape(-1)
         if a.size != 18:
             raise CosimError(f"inputs: expected 18 values ({', '.join(INPUT_NAMES)}), got {a.size}")
-        bad = np.nonzero(~np.isfinite(a))[0]
-        if bad.size:
-            i = int(bad[0])
+        if not np.isfinite(a).all():
+            i = int(np.nonzero(~np.isfinite(a))[0][0])
             raise CosimError(f"input {INPUT_NAMES[i]}: expected a finite value, got {float(a[i])!r}")
         return a
 
@@ -248,36 +247,52 @@ class CosimRotor:
         return []
 
     def _setup_outputs(self, rig):
+        """Stack every linear output into Oz z + Ozd z' (one product each per call)."""
         st, m = self.stepper, self.model
-        rows = [i for _, i in m.sensors]
-        self._C = st.output_matrix(rows)
-        self._brg = []
-        for b in m.bearings:
-            iu, iw = m.dof(b.node, "u"), m.dof(b.node, "w")
-            self._brg.append((st.output_matrix([iu, iw]), b.K, b.D))
-        self._disks = []
-        for d in rig.disks:
-            iu, iw, it, ip = (m.dof(d.node, k) for k in ("u", "w", "theta", "psi"))
-            self._disks.append((st.output_matrix([iu, iw]), st.output_matrix([it, ip]),
-                                rig.node_positions[d.node - 1] - rig.base_origin_y))
+        rows_z, rows_zd = [], []
+        r = st.r
+        zero = np.zeros((1, r))
+        for _, i in m.sensors:                                    # probe displacements
+            rows_z.append(st.output_matrix([i])); rows_zd.append(zero)
+        for b in m.bearings:                                      # force on the base
+            if b.support is None:
+                Cb = st.output_matrix([m.dof(b.node, "u"), m.dof(b.node, "w")])
+                Kf, Df = b.K @ Cb, b.D @ Cb
+            else:                                                 # through the flexible housing
+                Ca = st.output_matrix(list(b.support))
+                Kf, Df = b.Ks @ Ca, b.Ds @ Ca
+            rows_z.append(Kf); rows_zd.append(Df)
+        self._n_lin = sum(a.shape[0] for a in rows_z)
+        self._disk_rows = []
+        for d in rig.disks:                                       # disk centre relative displacement (u, w)
+            k = sum(a.shape[0] for a in rows_z)
+            rows_z.append(st.output_matrix([m.dof(d.node, "u"), m.dof(d.node, "w")])); rows_zd.append(np.zeros((2, r)))
+            self._disk_rows.append((k, rig.node_positions[d.node - 1] - rig.base_origin_y))
+        self._Oz, self._Ozd = np.vstack(rows_z), np.vstack(rows_zd)
         self._lim_disp = rig.shaft.outer_diameter
-        self._tilt_rows = st.output_matrix([i for n in range(1, m.n_nodes + 1) for i in (m.dof(n, "theta"),
-                                                                                        m.dof(n, "psi"))])
-        self._trans_rows = st.output_matrix([i for n in range(1, m.n_nodes + 1) for i in (m.dof(n, "u"),
-                                                                                         m.dof(n, "w"))])
+        n = m.n_nodes
+        self._valid_rows = st.output_matrix([m.dof(k, d) for d in ("u", "w", "theta", "psi") for k in range(1, n + 1)])
+        self._n_trans = 2 * n
+        self._hold_cache = {}
 
     @property
     def time(self) -> float:
         return self._t
 
     def _hold(self, u, tau, jerk):
-        """Inputs at tau after the communication point (Taylor hold; module docstring)."""
-        v = u.copy()
-        p, d, a = u[0::3], u[1::3], u[2::3]
-        v[0::3] = p + tau * d + tau * tau / 2 * a + tau ** 3 / 6 * jerk
-        v[1::3] = d + tau * a + tau * tau / 2 * jerk
-        v[2::3] = a + tau * jerk
-        return v
+        """Inputs at tau after the communication point (Taylor hold; module docstring): H(tau) @ [u, jerk]."""
+        H = self._hold_cache.get(tau)
+        if H is None:
+            H = np.zeros((18, 24))
+            for a in range(6):
+                p, d, acc = 3 * a, 3 * a + 1, 3 * a + 2
+                H[p, p], H[p, d], H[p, acc], H[p, 18 + a] = 1.0, tau, tau * tau / 2, tau ** 3 / 6
+                H[d, d], H[d, acc], H[d, 18 + a] = 1.0, tau, tau * tau / 2
+                H[acc, acc], H[acc, 18 + a] = 1.0, tau
+            if len(self._hold_cache) > 64:
+                self._hold_cache.clear()
+            self._hold_cache[tau] = H
+        return H @ np.concatenate([u, jerk])
 
     def do_step(self, t: float, h: float, inputs) -> list:
         """Advance from t to t + h [s] with the inputs received at t; returns validity warnings."""
@@ -292,7 +307,7 @@ class CosimRotor:
         st = self.stepper
         s = st.state
         # re-evaluate the right-hand side at t with the inputs actually received (unless the hold predicted them)
-        if not np.array_equal(u, s.u):
+        if not (u == s.u).all():
             s.g = st.rhs(t, u, s.x)
             s.u = u
         prev = self._prev
@@ -307,9 +322,10 @@ class CosimRotor:
         hs = h / n
         # restart the stepper's counter at the master's time (no drift against the master)
         s.t0, s.k = float(t), 0
+        static = jerk is None and not u[1::3].any() and not u[2::3].any()
+        zj = np.zeros(6) if jerk is None else jerk
         for j in range(1, n + 1):
-            st.step(u if (jerk is None and not u[1::3].any() and not u[2::3].any()) else
-                    self._hold(u, j * hs, 0.0 if jerk is None else jerk), hs)
+            st.step(u if static else self._hold(u, j * hs, zj), hs)
         self._prev = (float(t), u[2::3].copy())
         self._t = float(t) + float(h)
         warnings, self._pending = self._pending, []
@@ -322,15 +338,15 @@ class CosimRotor:
         return warnings
 
     def _validity(self, z):
-        """Linear-range checks (each reported once per run)."""
+        """Linear-range checks on every node (each reported once per run)."""
         out = []
-        dmax = float(np.max(np.abs(self._trans_rows @ z)))
+        v = np.abs(self._valid_rows @ z)
+        dmax, tmax = float(v[:self._n_trans].max()), float(v[self._n_trans:].max())
         if dmax > self._lim_disp and "disp" not in self._flags:
             self._flags.add("disp")
             out.append(f"t = {self._t:g} s: relative displacement {dmax:.4g} m exceeds the linear-range limit "
                        f"{self._lim_disp:g} m (shaft outer diameter); results are outside the linear model's "
                        f"validity (reported once per run)")
-        tmax = float(np.max(np.abs(self._tilt_rows @ z)))
         if tmax > TILT_LIMIT and "tilt" not in self._flags:
             self._flags.add("tilt")
             out.append(f"t = {self._t:g} s: section tilt {tmax:.4g} rad exceeds the linear-range limit "
@@ -338,21 +354,21 @@ class CosimRotor:
         return out
 
     def outputs(self) -> np.ndarray:
+        """Output vector in the order of the interface table's outputs."""
         st = self.stepper
         if st is None:
             return np.array([v.start for v in self.table if v.causality == "output"], dtype=float)
         x = st.state.x
-        z, zd = x[:st.r], x[st.r:]
-        out = [self._C @ z]
-        for Cb, K, D in self._brg:
-            out.append(K @ (Cb @ z) + D @ (Cb @ zd))
+        r = st.r
+        lin = self._Oz @ x[:r] + self._Ozd @ x[r:]
         u = st.state.u
-        Lam = attitude_matrix(u[9], u[12], u[15])
-        rO = u[[0, 3, 6]]
-        for Cd, _, yd in self._disks:
-            du, dw = Cd @ z
-            out.append(rO + Lam @ np.array([du, yd, dw]))
-        return np.concatenate(out)
+        absolute = []
+        rotating = u[9] != 0.0 or u[12] != 0.0 or u[15] != 0.0
+        Lam = attitude_matrix(u[9], u[12], u[15]) if rotating else None
+        for k, yd in self._disk_rows:
+            p = np.array([lin[k], yd, lin[k + 1]])
+            absolute.append(u[[0, 3, 6]] + (Lam @ p if rotating else p))
+        return np.concatenate([lin[:self._n_lin]] + absolute)
 
     # ---- state -----------------------------------------------------------------------------------------
     def get_state(self) -> dict:
