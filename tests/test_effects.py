@@ -26,11 +26,19 @@ def with_effects(rig, **effects):
     return rig_from_dict(d)
 
 
-def harmonic(t, y, w):
-    """Complex amplitude X of y ~ c + Re(X e^{i w t}) by least squares."""
-    X = np.column_stack([np.ones_like(t), np.cos(w * t), np.sin(w * t)])
-    c = np.linalg.lstsq(X, y, rcond=None)[0]
-    return complex(c[1], -c[2])
+def harmonics(t, y, w, orders=(1, 2, 3)):
+    """Complex amplitudes X_n of y ~ c + sum_n Re(X_n e^{i n w t}), all orders fitted jointly by least squares
+    (a one-frequency fit over a non-integer number of revolutions would leak the others into it)."""
+    cols = [np.ones_like(t)]
+    for n in orders:
+        cols += [np.cos(n * w * t), np.sin(n * w * t)]
+    c = np.linalg.lstsq(np.column_stack(cols), y, rcond=None)[0]
+    return {n: complex(c[1 + 2 * k], -c[2 + 2 * k]) for k, n in enumerate(orders)}
+
+
+def harmonic(t, y, w, n=1, orders=(1, 2, 3)):
+    """X_n with base frequency w (joint fit of ``orders``)."""
+    return harmonics(t, y, w, orders)[n]
 
 
 def undamped(m):
@@ -229,7 +237,7 @@ def test_parametric_stiffness_harmonics_match_first_order_theory(rig, kind):
     pred = _first_order_harmonics(m, m.extra["effects"][0], sp, orders)
     for n in orders:
         for name, i in m.sensors:
-            x = harmonic(out.time[sel], out.channels[name][sel], n * sp)
+            x = harmonic(out.time[sel], out.channels[name][sel], sp, n)
             if abs(pred[n][i]) > 1e-9:
                 assert x == pytest.approx(pred[n][i], abs=0.05 * abs(pred[n][i])), (n, name)
 
@@ -304,4 +312,26 @@ def test_misalignment_2x_response(rig, model):
     w = 2 * W
     X = np.linalg.solve(m.K0(W) - w * w * m.M + 1j * w * m.C0(W), F)
     for name, i in m.sensors:
-        assert harmonic(out.time[sel], out.channels[name][sel], w) == pytest.approx(X[i], abs=5e-3 * abs(X[i]))
+        assert harmonic(out.time[sel], out.channels[name][sel], W, 2) == pytest.approx(X[i], abs=5e-3 * abs(X[i]))
+
+
+@pytest.mark.parametrize("effect", [
+    {"type": "breathing_crack", "element": 12, "depth": 0.3, "phase_deg": 40.0},
+    {"type": "bearing_nonlinearity", "bearing": "bearing2", "k3": 3e9},
+    {"type": "shaft_bow", "amplitude": 2e-4, "phase_deg": 60.0},
+])
+def test_harmonic_balance_equals_time_stepper_steady_state(rig, effect):
+    """Two paths to the periodic steady state: harmonic balance (3 harmonics, AFT with the stepper's own
+    right-hand side) vs a 14 s time integration at 0.25 ms, harmonics fitted over the last 3 s: 1X-3X agree to
+    1 % of the 1X amplitude (FOH error ~1e-3 plus harmonics above 3X that the balance truncates)."""
+    from rotor_model.solvers.harmonic import periodic_response
+    m = build_model(with_effects(rig, e=effect))
+    sp = 70.0
+    hb = periodic_response(m, sp, harmonics=3)
+    out = simulate(m, sp, 14.0, dt=2.5e-4, reduction=1000.0, output_every=4)
+    sel = out.time > 11.0
+    for name, _ in m.sensors:
+        a1 = abs(hb.at_sensors[name][1])
+        for n in (1, 2, 3):
+            x = harmonic(out.time[sel], out.channels[name][sel], sp, n)
+            assert x == pytest.approx(hb.at_sensors[name][n], abs=0.01 * a1), (name, n)
