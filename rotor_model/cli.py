@@ -1,13 +1,14 @@
 """Command-line tool ``onboard-rotor`` (pipeline: solvers -> results -> report -> **cli**).
 
 Subcommands: ``modal``, ``campbell``, ``frf``, ``unbalance``, ``static``, ``simulate``, ``stability``,
-``ply-table`` and ``main`` (the README's main job). Each takes ``--rig FILE`` (default: the packaged default rig),
+``ply-table`` and ``main`` (the README's main job); ``synth`` (a measurement set with a known truth) and
+``update`` (model updating from a measurement set, :mod:`rotor_model.updating.jobs`). Each takes ``--rig FILE`` (default: the packaged default rig),
 ``--out DIR`` (default ``results/<subcommand>``; ``results`` for ``main``), ``--speed RPM`` where a speed applies
 (default: the rig's ``operation.speed_rpm``), writes CSV tables and a PNG figure, and prints where it wrote
 them. With ``--json`` the main results are printed as one JSON document on stdout (frequencies in Hz, damping
 ratios, whirl directions, amplitudes in m, speeds in rpm, station names as in the rig file) and the "wrote ..."
-lines go to stderr. Bad input (:class:`~rotor_model.errors.RigError`, :class:`~rotor_model.errors.AnalysisError`)
-ends with a one-line message on stderr and exit code 2.
+lines go to stderr. Bad input (:class:`~rotor_model.errors.RigError`, :class:`~rotor_model.errors.AnalysisError`,
+:class:`~rotor_model.measurements.MeasurementError`) ends with a one-line message on stderr and exit code 2.
 """
 from __future__ import annotations
 
@@ -93,7 +94,81 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Campbell top speed [rpm] (default 3000)")
     p.add_argument("--n-speeds", type=int, default=31, help="Campbell speeds (default 31)")
     p.add_argument("--n", type=int, default=1000, help="FRF frequencies (default 1000)")
+    p.add_argument("--no-scenarios", action="store_true",
+                   help="skip the scenario step (build the FMU, run the study's Figs. 7-12 into <out>/scenarios)")
+    p.add_argument("--scenario-stop-time", metavar="S", type=float, default=None,
+                   help="end time of the scenario runs [s] (default 10, as the study)")
+
+    p = sub.add_parser("synth", help="write a synthetic measurement set with a known truth")
+    p.add_argument("out_dir", metavar="OUT_DIR", help="folder of the measurement set (created)")
+    p.add_argument("--rig", metavar="FILE", default=None, help="baseline rig TOML file (default: the packaged rig)")
+    p.add_argument("--set", metavar="NAME=VALUE", action="append", default=[], dest="assign",
+                   help="truth value of a rig parameter, e.g. bearing1.kzz=2.4e5 (repeatable; SI or the unit the "
+                        "name says)")
+    p.add_argument("--records", default="frf_d2x,frf_d2z,run_992",
+                   help="comma list of record ids: frf_<station><x|z> (impact FRF at rest), run_<rpm> (unbalance "
+                        "run) (default frf_d2x,frf_d2z,run_992)")
+    p.add_argument("--noise", type=float, default=0.01,
+                   help="noise std as a fraction of each record's RMS (default 0.01)")
+    p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    p.add_argument("--fmax", metavar="HZ", type=float, default=250.0, help="FRF top frequency [Hz] (default 250)")
+    p.add_argument("--n-freq", type=int, default=500, help="FRF frequency lines (default 500)")
+    p.add_argument("--json", action="store_true", help="print the set's summary as JSON on stdout")
+
+    p = sub.add_parser("update", help="model updating: identify rig parameters from a measurement set")
+    p.add_argument("set_dir", metavar="SET_DIR", help="measurement set folder (rotor-measurements/1)")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.add_argument("--params", default=None,
+                   help="comma list of parameter names, or 'table3' (default: the 22 Table 3 parameters)")
+    p.add_argument("--bounds", metavar="NAME=LO:HI", action="append", default=[],
+                   help="search bounds of a parameter (repeatable; default: Table 3's limits)")
+    p.add_argument("--seed", type=int, default=0, help="differential-evolution seed (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes for the population (default 1)")
+    p.add_argument("--dask", metavar="ADDRESS", default=None,
+                   help="evaluate the population on an existing Dask cluster (needs 'distributed')")
+    p.add_argument("--maxiter", type=int, default=None, help="DE generations (default: the driver's, 60)")
+    p.add_argument("--popsize", type=int, default=None,
+                   help="DE population per parameter (default: the driver's, 10)")
+    p.add_argument("--no-polish", action="store_true", help="skip the final least-squares polish")
+    p.add_argument("--moving-base", action="store_true",
+                   help="also use records with base motion (time integration; slow)")
+    p.add_argument("--no-figures", action="store_true", help="write the rig and the reports only")
+    p.add_argument("--json", action="store_true", help="print the update report as JSON on stdout")
     return ap
+
+
+def _run_updating(args, progress, argv):
+    from .updating import jobs
+    if args.command == "synth":
+        from .rig import load_rig
+        rig = load_rig(args.rig)
+        values = jobs.parse_assignments(args.assign, rig)
+        records = [r.strip() for r in args.records.split(",") if r.strip()]
+        if not records:
+            raise AnalysisError(f"--records: expected a comma list of record ids, got {args.records!r}")
+        return jobs.run_synth(rig, args.out_dir, values=values, records=records, noise=args.noise, seed=args.seed,
+                              fmax_hz=args.fmax, n_freq=args.n_freq, rig_path=args.rig, progress=progress)
+    cmd = "onboard-rotor " + " ".join(argv if argv is not None else sys.argv[1:])
+    return jobs.run_update(args.set_dir, args.out, params=args.params, bounds=args.bounds, seed=args.seed,
+                           workers=args.workers, dask=args.dask, maxiter=args.maxiter, popsize=args.popsize,
+                           polish=not args.no_polish, moving_base=args.moving_base, figures=not args.no_figures,
+                           command=cmd, progress=progress)
+
+
+def _summary_lines(cmd, doc):
+    """What synth/update print after the 'wrote' lines."""
+    if cmd == "synth":
+        yield f"measurement set written to {doc['set']} (records {', '.join(doc['records'])})"
+        for k, v in doc["truth"].items():
+            yield f"truth {k} = {v:.6g} (baseline {doc['baseline'][k]:.6g})"
+        if not doc["truth"]:
+            yield "truth = the baseline rig (no --set given)"
+    elif cmd == "update":
+        ob = doc["objective"]
+        yield f"J = {ob['initial']:.6g} -> {ob['final']:.6g} (1 = noise level)"
+        for n, p in doc["parameters"].items():
+            flag = "" if p["identifiable"] else "  (poorly identifiable)"
+            yield f"{n} = {p['updated']:.6g} (initial {p['initial']:.6g}, rel. std {p['relative_std']:.3g}){flag}"
 
 
 def _run(args, progress):
@@ -111,8 +186,12 @@ def _run(args, progress):
     if cmd == "ply-table":
         return report.run_ply_table(rig, out, figures=figs)
     if cmd == "main":
-        return report.run_main(rig, out, progress=progress, campbell_max_rpm=args.max_speed,
-                               campbell_n=args.n_speeds, frf_n=args.n, figures=figs)
+        res = report.run_main(rig, out, progress=progress, campbell_max_rpm=args.max_speed,
+                              campbell_n=args.n_speeds, frf_n=args.n, figures=figs)
+        if not args.no_scenarios:  # scenario step: build the FMU, run every study case (scenarios/run_all.py)
+            res = report.run_scenarios(res, out, progress=progress, stop_time=args.scenario_stop_time,
+                                       figures=figs)
+        return res
     model = build_model(rig)
     if cmd == "modal":
         return report.run_modal(rig, model, out, speed_rpm=speed, n_modes=args.n_modes, undamped=args.undamped,
@@ -147,15 +226,21 @@ def main(argv=None) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     t0 = time.perf_counter()
+    from .measurements import MeasurementError
     try:
-        res = _run(args, progress)
-    except (RigError, AnalysisError) as exc:
+        if args.command in ("synth", "update"):
+            res = _run_updating(args, progress, argv)
+        else:
+            res = _run(args, progress)
+    except (RigError, AnalysisError, MeasurementError) as exc:
         print(f"onboard-rotor {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     for f in res.files:
         print(f"wrote {f}", file=msg_stream)
     if args.command == "main":
         print(f"main job done in {time.perf_counter() - t0:.1f} s", file=msg_stream)
+    for line in _summary_lines(args.command, res.doc):
+        print(line, file=msg_stream)
     if args.json:
         from .io_results import dumps
         sys.stdout.write(dumps(res.doc) + "\n")

@@ -19,7 +19,7 @@ from .units import RPM
 
 __all__ = ["jsonable", "dumps", "write_json", "write_table", "write_modal", "write_campbell", "write_frf",
            "write_unbalance", "write_static", "write_time_response", "write_stability", "write_ply_table",
-           "orbit_ellipse"]
+           "orbit_ellipse", "write_update_report_md"]
 
 
 # ----- JSON -------------------------------------------------------------------------------------------------------
@@ -190,3 +190,54 @@ def write_ply_table(section, path) -> Path:
             for r in section.rows]
     return write_table(path, ["ply", "angle_deg", "material", "r_in_m", "r_out_m", "E_y_pa", "G_xtheta_pa",
                               "eta_y_s", "I_m4", "S_m2"], rows)
+
+
+# ----- model updating ---------------------------------------------------------------------------------------------
+def _g(v, fmt="{:.6g}"):
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "**no**"
+    f = float(v)
+    return fmt.format(f) if math.isfinite(f) else ("inf" if f > 0 else "nan")
+
+
+def write_update_report_md(doc: dict, path) -> Path:
+    """Markdown report of a model update (``onboard-rotor update``): the parameter table (initial, updated,
+    relative std, identifiable) and the residual per record before and after, from the JSON report ``doc``."""
+    st = doc.get("stats", {})
+    ob = doc["objective"]
+    lines = ["# Model update report", "",
+             f"- measurement set: `{doc.get('set', '-')}`",
+             f"- baseline rig: `{doc.get('baseline_rig', '-')}`",
+             f"- command: `{doc.get('command', '-')}`",
+             f"- objective: {ob['definition']}",
+             f"- J: {_g(ob['initial'])} (initial) -> {_g(ob['final'])} (updated)",
+             f"- differential evolution: {st.get('generations', '-')} generations, popsize {st.get('popsize', '-')}, "
+             f"seed {st.get('seed', '-')}, {st.get('nfev', '-')} evaluations, {_g(st.get('wall_s'), '{:.1f}')} s "
+             f"({st.get('de_message', '')})", ""]
+    for n in st.get("notes", []) or []:
+        lines.append(f"- note: {n}")
+    lim = st.get("rel_std_limit", 0.25)
+    lines += ["## Parameters", "",
+              f"Relative std from the sensitivities at the optimum (1 sigma); identifiable = relative std <= {lim:g}.",
+              "", "| parameter | initial | updated | change | relative std | identifiable | max. correlation |",
+              "|---|---:|---:|---:|---:|:---:|---:|"]
+    for name, p in doc["parameters"].items():
+        ch = (p["updated"] - p["initial"]) / p["initial"] if p["initial"] else float("nan")
+        lines.append(f"| `{name}` | {_g(p['initial'])} | {_g(p['updated'])} | {_g(100 * ch, '{:+.1f}')} % | "
+                     f"{_g(p['relative_std'], '{:.3g}')} | {_g(p['identifiable'])} | "
+                     f"{_g(p['max_correlation'], '{:.2f}')} |")
+    rp = doc["residuals_per_record"]
+    lines += ["", "## Residual per record", "", "Mean-square residual in noise units (1 = at the noise level).", "",
+              "| record | before | after |", "|---|---:|---:|"]
+    for rid in rp["initial"]:
+        lines.append(f"| `{rid}` | {_g(rp['initial'][rid])} | {_g(rp['final'].get(rid))} |")
+    figs = doc.get("figures", [])
+    if figs:
+        lines += ["", "## Figures", ""]
+        lines += [f"![{Path(f).stem}]({Path(f).name})" for f in figs]
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return p

@@ -15,7 +15,12 @@ import numpy as np
 from .units import RPM
 
 __all__ = ["campbell_figure", "modal_figure", "frf_figure", "orbit_figure", "time_figure", "static_figure",
-           "ply_table_figure", "stability_figure", "save"]
+           "ply_table_figure", "stability_figure", "scenario_figure", "unbalance_time_figure",
+           "update_frf_figure", "update_orbit_figure", "update_time_figure", "save"]
+
+#: line styles of the model-updating overlays: measured, initial model, updated model
+_UPDATE_STYLES = (("measured", dict(color="0.55", lw=1.6)), ("initial model", dict(color="tab:blue", lw=0.9, ls="--")),
+                  ("updated model", dict(color="tab:red", lw=0.9)))
 
 _WHIRL_COLOURS = {"forward": "tab:red", "backward": "tab:blue", "planar": "tab:gray"}
 
@@ -243,4 +248,168 @@ def stability_figure(result, speeds, least_damping, *, title: str = "Internal-da
     ax.set_ylabel("least damping ratio [%]")
     ax.set_title(title)
     ax.grid(alpha=0.3)
+    return fig
+
+
+_BASE_LABELS = {"x": "x0 [m]", "y": "y0 [m]", "z": "z0 [m]", "rx": "about x_s [rad]", "ry": "about y_s [rad]",
+                "rz": "about z_s [rad]"}
+
+
+def scenario_figure(time, disks: dict, base_time, base: dict, *, induced: dict | None = None,
+                    title: str | None = None):
+    """A base-excitation case laid out as the study's Figs. 9-12: one panel per disk with the x_s and z_s traces
+    [mm], then the base motion (translations [m] on the left axis, rotations [rad] on a right axis).
+
+    ``disks``: station -> (x trace, z trace) [m] sampled at ``time`` [s]; ``base``: axis name (``x``, ``z``, ``rx``,
+    ``rz`` ...) -> base displacement or angle sampled at ``base_time``; ``induced`` (optional, like ``disks``): the
+    base-induced part of the response, drawn darker on top.
+    """
+    n = len(disks) + 1
+    fig = _figure((8.0, 2.2 * n + 0.6), left=0.11, right=0.88, top=0.93, bottom=0.08, hspace=0.3)
+    letters = "abcdefgh"
+    ax0 = None
+    for i, (st, (x, z)) in enumerate(disks.items()):
+        ax = fig.add_subplot(n, 1, i + 1, sharex=ax0)
+        ax0 = ax0 or ax
+        ax.plot(time, 1e3 * np.asarray(x), lw=0.6, color="tab:blue", label="x_s")
+        ax.plot(time, 1e3 * np.asarray(z), lw=0.6, color="tab:red", label="z_s", alpha=0.8)
+        if induced is not None and st in induced:
+            xi, zi = induced[st]
+            ax.plot(time, 1e3 * np.asarray(xi), lw=0.8, color="navy", label="x_s base-induced")
+            ax.plot(time, 1e3 * np.asarray(zi), lw=0.8, color="darkred", label="z_s base-induced")
+        ax.set_ylabel(f"{st} [mm]")
+        ax.set_title(f"({letters[i]}) disk {st}: displacement relative to the base, minus the equilibrium at t = 0",
+                     fontsize=8)
+        ax.tick_params(labelbottom=False)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    ax = fig.add_subplot(n, 1, n, sharex=ax0)
+    trans = {k: v for k, v in base.items() if len(k) == 1}
+    rots = {k: v for k, v in base.items() if len(k) == 2}
+    colours = {"x": "tab:blue", "y": "tab:green", "z": "tab:red", "rx": "tab:cyan", "ry": "tab:olive",
+               "rz": "tab:purple"}
+    lines = []
+    for k, v in trans.items():
+        lines += ax.plot(base_time, v, lw=0.8, color=colours[k], label=_BASE_LABELS[k])
+    ax.set_ylabel("translation [m]" if trans else "")
+    if rots:
+        axr = ax.twinx() if trans else ax
+        for k, v in rots.items():
+            lines += axr.plot(base_time, v, lw=0.8, color=colours[k], label=_BASE_LABELS[k],
+                              ls="--" if trans else "-")
+        axr.set_ylabel("rotation [rad]")
+        if axr is not ax:  # translations (short impacts) drawn on top of the dense rotation trace
+            ax.set_zorder(axr.get_zorder() + 1)
+            ax.patch.set_visible(False)
+    ax.legend(lines, [ln.get_label() for ln in lines], fontsize=7, loc="upper right")
+    ax.set_title(f"({letters[n - 1]}) base motion", fontsize=8)
+    ax.set_xlabel("time [s]")
+    ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+# ----- model updating ---------------------------------------------------------------------------------------------
+def update_frf_figure(frequency_hz, measured: dict, initial: dict, updated: dict, *, title: str = "FRF"):
+    """Measured, initial-model and updated-model receptances: magnitude (log, m/N) and phase [deg] vs frequency
+    [Hz], one column per channel. Each argument maps channel name -> complex array on ``frequency_hz``."""
+    names = list(measured)
+    n = max(len(names), 1)
+    fig = _figure((3.2 * n + 0.8, 5.6), left=0.07, right=0.98, top=0.88, bottom=0.1, hspace=0.12, wspace=0.3)
+    f = np.asarray(frequency_hz)
+    for j, ch in enumerate(names):
+        a1 = fig.add_subplot(2, n, j + 1)
+        a2 = fig.add_subplot(2, n, n + j + 1, sharex=a1)
+        for (label, style), src in zip(_UPDATE_STYLES, (measured, initial, updated)):
+            h = np.asarray(src[ch])
+            mag = np.abs(h)
+            a1.semilogy(f, np.where(mag > 0, mag, np.nan), label=label, **style)
+            a2.plot(f, np.degrees(np.angle(h)), **style)
+        a1.set_title(ch, fontsize=9)
+        a1.tick_params(labelbottom=False, labelsize=7)
+        a2.tick_params(labelsize=7)
+        a1.grid(alpha=0.3, which="both")
+        a2.grid(alpha=0.3)
+        a2.set_yticks([-180, -90, 0, 90, 180])
+        a2.set_xlabel("frequency [Hz]", fontsize=8)
+        if j == 0:
+            a1.set_ylabel("|H| [m/N]", fontsize=8)
+            a2.set_ylabel("phase [deg]", fontsize=8)
+            a1.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def update_orbit_figure(measured: dict, initial: dict, updated: dict, pairs: dict, *, title: str = "Orbits"):
+    """Measured vs initial vs updated orbits (x vs z, mm, means removed) per station.
+
+    ``pairs``: station -> (x channel, z channel); the dicts map channel name -> displacement array [m].
+    """
+    n = max(len(pairs), 1)
+    fig = _figure((3.8 * n, 4.2), left=0.1, right=0.97, top=0.84, wspace=0.35)
+    for i, (station, (cx, cz)) in enumerate(pairs.items()):
+        ax = fig.add_subplot(1, n, i + 1)
+        for (label, style), src in zip(_UPDATE_STYLES, (measured, initial, updated)):
+            x = np.asarray(src[cx], dtype=float)
+            z = np.asarray(src[cz], dtype=float)
+            ax.plot(1e3 * (x - x.mean()), 1e3 * (z - z.mean()), label=label, **style)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel(f"{cx} [mm]")
+        ax.set_ylabel(f"{cz} [mm]")
+        ax.set_title(station, fontsize=9)
+        ax.grid(alpha=0.3)
+        if i == 0:
+            ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def update_time_figure(time_s, measured: dict, initial: dict, updated: dict, *, title: str = "Time traces"):
+    """Measured vs initial vs updated time traces (mm, means removed) per channel over ``time_s`` [s]."""
+    names = list(measured)
+    fig = _figure((8.0, 1.7 * max(len(names), 1) + 0.7), left=0.12, top=0.92, hspace=0.25)
+    t = np.asarray(time_s)
+    ax0 = None
+    for i, k in enumerate(names):
+        ax = fig.add_subplot(len(names), 1, i + 1, sharex=ax0)
+        ax0 = ax0 or ax
+        for (label, style), src in zip(_UPDATE_STYLES, (measured, initial, updated)):
+            y = np.asarray(src[k], dtype=float)
+            ax.plot(t, 1e3 * (y - y.mean()), label=label, **style)
+        ax.set_ylabel(f"{k} [mm]", fontsize=8)
+        ax.tick_params(labelbottom=(i == len(names) - 1))
+        ax.grid(alpha=0.3)
+        if i == 0:
+            ax.legend(fontsize=7, ncol=3, loc="upper right")
+    if ax0 is not None:
+        fig.axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def unbalance_time_figure(time, traces: dict, steady_time, steady: dict, *, title: str | None = None):
+    """Unbalance response as the study's Fig. 8: per probe, the time trace [mm] (left) and its last 0.25 s with
+    the steady 1X solution (+ static sag) overlaid (right). ``traces``/``steady``: channel -> values [m]."""
+    names = list(traces)
+    fig = _figure((9.0, 1.7 * max(len(names), 1) + 0.7), left=0.09, right=0.97, top=0.92, hspace=0.35,
+                  wspace=0.25)
+    t = np.asarray(time)
+    tail = t >= (t[-1] - 0.25)
+    for i, k in enumerate(names):
+        a = fig.add_subplot(len(names), 2, 2 * i + 1)
+        a.plot(t, 1e3 * np.asarray(traces[k]), lw=0.5)
+        a.set_ylabel(f"{k} [mm]", fontsize=8)
+        a.grid(alpha=0.3)
+        b = fig.add_subplot(len(names), 2, 2 * i + 2)
+        b.plot(t[tail], 1e3 * np.asarray(traces[k])[tail], lw=1.5, label="FMU (time)")
+        b.plot(steady_time, 1e3 * np.asarray(steady[k]), "k--", lw=0.8, label="steady 1X (frequency domain)")
+        b.grid(alpha=0.3)
+        if i == 0:
+            b.legend(fontsize=7, loc="upper right")
+        if i == len(names) - 1:
+            a.set_xlabel("time [s]")
+            b.set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title, fontsize=10)
     return fig

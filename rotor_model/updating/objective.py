@@ -26,6 +26,15 @@ from .fast import FastFixedBase
 from .parameters import ParameterSet
 
 
+#: the objective in one sentence (written into update reports)
+OBJECTIVE_DEFINITION = (
+    "J = (1/n_records) sum_records mean_i r_i^2 with r_i = (model_i - measured_i)/sigma_record: FRF records use the "
+    "real and imaginary parts of the receptance per frequency line and channel; time records at constant speed "
+    "use the steady 1X unbalance response with a free constant per channel (means removed: probe offsets carry "
+    "no information unless dc_valid), the second half only unless steady; sigma = the record's noise_std, else "
+    "estimated from the data. J = 1 when the model explains the data down to the noise.")
+
+
 def _sigma_frf(H: np.ndarray) -> float:
     d2 = H[2:] - 2 * H[1:-1] + H[:-2]
     mad = np.median(np.abs(np.concatenate([d2.real, d2.imag])))
@@ -95,28 +104,47 @@ class UpdateObjective:
     def rig_for(self, z):
         return self.rig0.with_params(self.params.values(z))
 
-    def record_residuals(self, rig) -> dict:
-        """Normalised residual vectors per record id (real arrays)."""
-        fb = FastFixedBase(rig, self.dofs, self.f_max)
+    def model_responses(self, rig) -> dict:
+        """Model counterpart of every record, on the record's own grid (per record id).
+
+        FRF records: complex receptances (n_channels, n_freq) [m/N]. Time records: displacements
+        (n_channels, n_kept_samples) [m] on the samples the objective uses, with the probe-offset rule applied
+        (unless ``dc_valid``, each channel is shifted by the mean of measured - model, so that measured - model
+        has zero mean: the offset is a free constant per channel).
+        """
+        fb = None
         out = {}
         for it in self.items:
-            if it["kind"] == "frf":
-                H = fb.frf(it["speed"], it["f"], it["in_dof"], it["out"])
-                r = (H - it["data"]) / it["sigma"]
-                out[it["id"]] = np.concatenate([r.real.ravel(), r.imag.ravel()])
-            elif it["kind"] == "time":
+            if it["kind"] == "time_moving":
+                model = self._moving_response(rig, it)
+            else:
+                if fb is None:
+                    fb = FastFixedBase(rig, self.dofs, self.f_max)
+                if it["kind"] == "frf":
+                    out[it["id"]] = fb.frf(it["speed"], it["f"], it["in_dof"], it["out"])
+                    continue
                 X = fb.unbalance(it["speed"], it["out"])
                 ph = it["speed"] * it["t"]
                 model = X.real[:, None] * np.cos(ph)[None, :] - X.imag[:, None] * np.sin(ph)[None, :]
-                d = it["data"] - model
-                if not it["dc_valid"]:
-                    d = d - d.mean(axis=1, keepdims=True)
-                out[it["id"]] = (d / it["sigma"]).ravel()
-            else:
-                out[it["id"]] = self._moving(rig, it)
+            if not it["dc_valid"]:
+                model = model + (it["data"] - model).mean(axis=1, keepdims=True)
+            out[it["id"]] = model
         return out
 
-    def _moving(self, rig, it):
+    def record_residuals(self, rig) -> dict:
+        """Normalised residual vectors per record id (real arrays): (model - measured) / sigma for FRFs (real
+        and imaginary parts), (measured - model) / sigma for time records after the offset rule."""
+        out = {}
+        for it, (rid, model) in zip(self.items, self.model_responses(rig).items()):
+            if it["kind"] == "frf":
+                r = (model - it["data"]) / it["sigma"]
+                out[rid] = np.concatenate([r.real.ravel(), r.imag.ravel()])
+            else:
+                out[rid] = ((it["data"] - model) / it["sigma"]).ravel()
+        return out
+
+    def _moving_response(self, rig, it):
+        """Onboard-model response on the kept samples of a moving-base record (time integration) [m]."""
         from ..assembly import build_model
         from ..solvers.stepper import Stepper
         m = build_model(rig)
@@ -130,16 +158,18 @@ class UpdateObjective:
         for k in range(1, t.size):
             st.step(it["U"][k], float(t[k] - t[k - 1]))
             Y[:, k] = C @ st.state.x[:st.r]
-        d = it["data"] - Y[:, it["keep"]]
-        if not it["dc_valid"]:
-            d = d - d.mean(axis=1, keepdims=True)
-        return (d / it["sigma"]).ravel()
+        return Y[:, it["keep"]]
 
     def residual_vector(self, z) -> np.ndarray:
         """Concatenated residuals, each record scaled by 1/sqrt(size * n_records), so that r @ r = J."""
         res = self.record_residuals(self.rig_for(z))
         n = len(res)
         return np.concatenate([v / np.sqrt(v.size * n) for v in res.values()])
+
+    def value_of(self, rig) -> float:
+        """J for a rig (not necessarily inside the bounds): the mean over records of :meth:`scores`."""
+        sc = self.scores(rig)
+        return float(np.mean(list(sc.values())))
 
     def scores(self, rig) -> dict:
         """Mean-square normalised residual per record (1 = at the noise level)."""
