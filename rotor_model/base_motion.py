@@ -48,10 +48,10 @@ def attitude_matrix(rx: float, ry: float, rz: float) -> np.ndarray:
     cp, sp = math.cos(rz), math.sin(rz)
     ct, st = math.cos(rx), math.sin(rx)
     cf, sf = math.cos(ry), math.sin(ry)
-    Rz = np.array([[cp, -sp, 0.0], [sp, cp, 0.0], [0.0, 0.0, 1.0]])
-    Rx = np.array([[1.0, 0.0, 0.0], [0.0, ct, -st], [0.0, st, ct]])
-    Ry = np.array([[cf, 0.0, sf], [0.0, 1.0, 0.0], [-sf, 0.0, cf]])
-    return Rz @ Rx @ Ry
+    # Rz(psi) Rx(theta) Ry(phi) multiplied out
+    return np.array([[cp * cf - sp * st * sf, -sp * ct, cp * sf + sp * st * cf],
+                     [sp * cf + cp * st * sf, cp * ct, sp * sf - cp * st * cf],
+                     [-ct * sf, st, ct * cf]])
 
 
 def kinematics(u, g: float = 9.81, gravity: bool = True) -> BaseKinematics:

@@ -16,6 +16,7 @@ Semantics (documented in docs/fmu.md and the FMU's documentation/index.html):
 """
 from __future__ import annotations
 
+import copy
 import math
 import pickle
 from dataclasses import dataclass
@@ -138,11 +139,25 @@ def interface_table(rig: Rig | None = None) -> tuple:
     return tuple(out)
 
 
+_DEFAULT = {}
+_STEPPERS = {}      # (rig identity, parameters) -> (model, Stepper template): instantiate/reset reuse the build
+
+
+def _load(rig):
+    if rig is None:
+        if "rig" not in _DEFAULT:
+            _DEFAULT["rig"] = load_rig(None)
+        return _DEFAULT["rig"]
+    return rig if isinstance(rig, Rig) else load_rig(rig)
+
+
 class CosimRotor:
     """The rotor as a co-simulation slave (library side). See the module docstring for the semantics."""
 
     def __init__(self, rig: Rig | str | None = None):
-        self.rig0 = rig if isinstance(rig, Rig) else load_rig(rig)
+        self.rig0 = _load(rig)
+        from .rig import rig_to_dict
+        self._rig_key = repr(rig_to_dict(self.rig0))     # content, not identity, keys the model cache
         self.table = interface_table(self.rig0)
         self.vars = {v.name: v for v in self.table}
         self.output_names = tuple(v.name for v in self.table if v.causality == "output")
@@ -201,6 +216,8 @@ class CosimRotor:
         from .base_motion import FastOnboard, OnboardOperator
         op = OnboardOperator(model, st.T)
         st.op, st.fast = op, FastOnboard(op, unbalance=st.unbalance)
+        st._KAflat = st.fast.KA.reshape(10, st.r * 2 * st.r)
+        st._stacked = {}      # its own cache: the shared one holds the old load basis
 
     # ---- run ---------------------------------------------------------------------------------------------
     @staticmethod
@@ -219,20 +236,29 @@ class CosimRotor:
             raise CosimError(f"start time: expected a finite value [s], got {t0!r}")
         u = self._inputs(inputs)
         rig = self._rig()
-        self.model = build_model(rig)
-        red = self.params["reduction_f_max"]
-        self.stepper = Stepper(self.model, self.params["rotor_speed"], dt=self.params["dt_internal"],
+        key = (self._rig_key, tuple(sorted(self.params.items())))
+        if key not in _STEPPERS:
+            model = build_model(rig)
+            red = self.params["reduction_f_max"]
+            template = Stepper(model, self.params["rotor_speed"], dt=self.params["dt_internal"],
                                reduction=red if red > 0 else None)
+            template.discretization(self.params["dt_internal"])
+            if len(_STEPPERS) >= 8:
+                _STEPPERS.pop(next(iter(_STEPPERS)))
+            _STEPPERS[key] = (model, template, self._stability_of(template))
+        self.model, template, stab = _STEPPERS[key]
+        self.stepper = copy.copy(template)     # shares the (read-only) matrices and caches, owns its state
+        self.stepper.state = None
         self.stepper.initialize(t0, u)
         self._t = float(t0)
         self._prev = None
         self._flags = set()
         self._setup_outputs(rig)
-        self._pending = self._stability_warnings()
+        self._pending = list(stab)
         return list(self._pending)
 
-    def _stability_warnings(self):
-        st = self.stepper
+    @staticmethod
+    def _stability_of(st):
         r = st.r
         A = np.zeros((2 * r, 2 * r))
         A[:r, r:] = np.eye(r)
@@ -268,11 +294,17 @@ class CosimRotor:
             k = sum(a.shape[0] for a in rows_z)
             rows_z.append(st.output_matrix([m.dof(d.node, "u"), m.dof(d.node, "w")])); rows_zd.append(np.zeros((2, r)))
             self._disk_rows.append((k, rig.node_positions[d.node - 1] - rig.base_origin_y))
-        self._Oz, self._Ozd = np.vstack(rows_z), np.vstack(rows_zd)
+        self._O = np.hstack([np.vstack(rows_z), np.vstack(rows_zd)])      # acts on the state x = [z; z']
+        self._disk_idx = np.array([[k, k + 1] for k, _ in self._disk_rows], dtype=int).reshape(-1, 2)
+        self._disk_y = np.array([yd for _, yd in self._disk_rows])
         self._lim_disp = rig.shaft.outer_diameter
         n = m.n_nodes
         self._valid_rows = st.output_matrix([m.dof(k, d) for d in ("u", "w", "theta", "psi") for k in range(1, n + 1)])
         self._n_trans = 2 * n
+        # rows scaled by their limits: one product and one max per step decide whether to look closer
+        scale = np.concatenate([np.full(2 * n, 1.0 / self._lim_disp), np.full(2 * n, 1.0 / TILT_LIMIT)])
+        self._valid_scaled = self._valid_scaled_all = scale[:, None] * self._valid_rows
+        self._valid_rows_all = self._valid_rows
         self._hold_cache = {}
 
     @property
@@ -307,11 +339,12 @@ class CosimRotor:
         st = self.stepper
         s = st.state
         # re-evaluate the right-hand side at t with the inputs actually received (unless the hold predicted them)
-        if not (u == s.u).all():
+        moving = u.any()
+        if moving or s.u.any():
             s.g = st.rhs(t, u, s.x)
             s.u = u
         prev = self._prev
-        if prev is not None and t - prev[0] > 0:
+        if moving and prev is not None and t - prev[0] > 0:
             jerk = (u[2::3] - prev[1]) / (t - prev[0])
             if not jerk.any():
                 jerk = None
@@ -322,7 +355,7 @@ class CosimRotor:
         hs = h / n
         # restart the stepper's counter at the master's time (no drift against the master)
         s.t0, s.k = float(t), 0
-        static = jerk is None and not u[1::3].any() and not u[2::3].any()
+        static = not moving or (jerk is None and not u[1::3].any() and not u[2::3].any())
         zj = np.zeros(6) if jerk is None else jerk
         for j in range(1, n + 1):
             st.step(u if static else self._hold(u, j * hs, zj), hs)
@@ -330,10 +363,10 @@ class CosimRotor:
         self._t = float(t) + float(h)
         warnings, self._pending = self._pending, []
         x = s.x
-        if not np.isfinite(x).all():
+        if not math.isfinite(x @ x):        # NaN/inf anywhere propagates into the dot product
             raise CosimError(f"state became non-finite at t = {self._t:g} s: the model left its validity "
                              f"(unstable or diverging); outputs are not usable")
-        if len(self._flags) < 2:
+        if self._valid_scaled is not None and np.abs(self._valid_scaled @ x[:st.r]).max() > 1.0:
             warnings += self._validity(x[:st.r])
         return warnings
 
@@ -341,7 +374,8 @@ class CosimRotor:
         """Linear-range checks on every node (each reported once per run)."""
         out = []
         v = np.abs(self._valid_rows @ z)
-        dmax, tmax = float(v[:self._n_trans].max()), float(v[self._n_trans:].max())
+        dmax = float(v[:self._n_trans].max()) if self._n_trans else 0.0
+        tmax = float(v[self._n_trans:].max()) if v.size > self._n_trans else 0.0
         if dmax > self._lim_disp and "disp" not in self._flags:
             self._flags.add("disp")
             out.append(f"t = {self._t:g} s: relative displacement {dmax:.4g} m exceeds the linear-range limit "
@@ -351,6 +385,16 @@ class CosimRotor:
             self._flags.add("tilt")
             out.append(f"t = {self._t:g} s: section tilt {tmax:.4g} rad exceeds the linear-range limit "
                        f"{TILT_LIMIT:g} rad (reported once per run)")
+        # keep checking only what has not been reported yet
+        n = self._n_trans
+        if self._flags >= {"disp", "tilt"}:
+            self._valid_scaled = None
+        elif "disp" in self._flags:
+            self._valid_scaled = self._valid_scaled_all[n:]
+            self._valid_rows, self._n_trans = self._valid_rows_all[n:], 0
+        elif "tilt" in self._flags:
+            self._valid_scaled = self._valid_scaled_all[:n]
+            self._valid_rows = self._valid_rows_all[:n]
         return out
 
     def outputs(self) -> np.ndarray:
@@ -358,17 +402,16 @@ class CosimRotor:
         st = self.stepper
         if st is None:
             return np.array([v.start for v in self.table if v.causality == "output"], dtype=float)
-        x = st.state.x
-        r = st.r
-        lin = self._Oz @ x[:r] + self._Ozd @ x[r:]
+        lin = self._O @ st.state.x
         u = st.state.u
-        absolute = []
-        rotating = u[9] != 0.0 or u[12] != 0.0 or u[15] != 0.0
-        Lam = attitude_matrix(u[9], u[12], u[15]) if rotating else None
-        for k, yd in self._disk_rows:
-            p = np.array([lin[k], yd, lin[k + 1]])
-            absolute.append(u[[0, 3, 6]] + (Lam @ p if rotating else p))
-        return np.concatenate([lin[:self._n_lin]] + absolute)
+        P = np.empty((self._disk_y.size, 3))
+        P[:, 0] = lin[self._disk_idx[:, 0]]
+        P[:, 1] = self._disk_y
+        P[:, 2] = lin[self._disk_idx[:, 1]]
+        if u[9] != 0.0 or u[12] != 0.0 or u[15] != 0.0:
+            P = P @ attitude_matrix(u[9], u[12], u[15]).T
+        P += u[[0, 3, 6]]
+        return np.concatenate([lin[:self._n_lin], P.ravel()])
 
     # ---- state -----------------------------------------------------------------------------------------
     def get_state(self) -> dict:

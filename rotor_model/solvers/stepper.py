@@ -109,6 +109,7 @@ class Stepper:
         self.r = self.Mr.shape[0]
         self.op = OnboardOperator(model, T)
         self.fast = FastOnboard(self.op, unbalance=self.unbalance)
+        self._KAflat = self.fast.KA.reshape(10, self.r * 2 * self.r)   # B(t) = (ck @ KAflat).reshape(r, 2r)
         self._g, self._grav = model.g, model.gravity_enabled
         # effects (rotor_model.effects): forcing terms join the load, state terms the corrector loop
         self._eff_force, self._eff_state = [], []
@@ -119,6 +120,7 @@ class Stepper:
             self.corrections = max(self.corrections, 2)
         self._Minv = np.linalg.inv(self.Mr)
         self._disc = {}
+        self._stacked = {}     # step -> [Phi, G1 - G2, G2 F^T] (depends on the load basis F: reset when F changes)
         self._out_rows = None
         self.state = None
         self.h = float(dt)
@@ -165,7 +167,7 @@ class Stepper:
         for fn in self._eff_force:
             g = g + fn(t)
         if ck is not None:
-            g = g - np.asarray(ck) @ (self.fast.KA @ x).reshape(10, self.r)
+            g = g - (np.asarray(ck) @ self._KAflat).reshape(self.r, 2 * self.r) @ x
         for fn in self._eff_state:
             g = g + fn(t, x[:self.r], x[self.r:])
         return g
@@ -223,6 +225,15 @@ class Stepper:
         t1 = s.t0 + (s.k + 1) * s.h
         u1 = np.array(u_next, dtype=float)
         cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
+        if ck is None and not self._eff_state and not self._eff_force:
+            # linear, time-invariant step: x1 = Phi x + (G1 - G2) g + G2 F^T cf1 in one product
+            cfv = np.asarray(cf)
+            S = self._stacked.get(d.h)
+            if S is None:
+                S = self._stacked[d.h] = np.hstack([d.Phi, d.G1mG2, d.G2 @ self.fast.F.T])
+            s.x = S @ np.concatenate([s.x, s.g, cfv])
+            s.g, s.u, s.k = cfv @ self.fast.F, u1, s.k + 1
+            return
         f1 = np.asarray(cf) @ self.fast.F
         for fn in self._eff_force:
             f1 = f1 + fn(t1)
@@ -231,11 +242,13 @@ class Stepper:
             g1 = f1
             x = base + d.G2 @ g1
         else:
-            KA, r = self.fast.KA, self.r
+            r = self.r
             eff = self._eff_state
+            # onboard operator of this instant, formed once: K* q + D* q' = B x
+            B = None if ck is None else (np.asarray(ck) @ self._KAflat).reshape(r, 2 * r)
 
             def g_of(x):
-                g = f1 if ck is None else f1 - np.asarray(ck) @ (KA @ x).reshape(10, r)
+                g = f1 if B is None else f1 - B @ x
                 for fn in eff:
                     g = g + fn(t1, x[:r], x[r:])
                 return g

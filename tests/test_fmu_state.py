@@ -1,0 +1,190 @@
+"""FMU state get/set/serialize, fmi2Reset, several instances, and a lifecycle soak."""
+from __future__ import annotations
+
+import gc
+
+import numpy as np
+import pytest
+
+from test_fmu_common import Slave, cosim, input_history, rss_bytes, run_in_process, scale_of, vr
+
+pytestmark = pytest.mark.slow
+
+H = 1e-3
+
+
+def _tunable():
+    """A tunable Real parameter from the interface table and a second valid value for it."""
+    for v in cosim.interface_table():
+        if v.causality == "parameter" and v.variability == "tunable" and v.type == "Real":
+            lo = v.min if v.min is not None else -abs(v.start) - 1.0
+            hi = v.max if v.max is not None else abs(v.start) + 1.0
+            new = v.start * 0.5 if v.start != 0 and lo <= v.start * 0.5 <= hi else (lo + hi) / 2
+            return v.name, new
+    pytest.skip("the interface table has no tunable Real parameter")
+
+
+def test_state_save_restore_is_bit_identical():
+    """Reference: the first pass of the same instance from t1 to t2. Restoring the state saved at t1
+    and redoing the same steps must reproduce it bit for bit (exact equality): the state holds the
+    whole solver state, and the stepper is deterministic."""
+    u = input_history(400, H)
+    s = Slave().start(0.0, u[0])
+    try:
+        s.run(u[:150], H)
+        state = s.fmu.getFMUstate()
+        first = s.run(u[150:], H, k0=150)
+        s.fmu.setFMUstate(state)
+        second = s.run(u[150:], H, k0=150)
+        s.fmu.setFMUstate(state)  # a state can be restored more than once
+        third = s.run(u[150:], H, k0=150)
+        s.fmu.freeFMUstate(state)
+    finally:
+        s.close()
+    np.testing.assert_array_equal(second, first)
+    np.testing.assert_array_equal(third, first)
+
+
+def test_tunable_parameter_is_part_of_the_state():
+    """Reference: a run where a tunable parameter is changed after t1. Restoring the state saved at
+    t1, before the change, must give back the t1 value: exact equality of the getter and of the
+    continuation with the first run at the original value."""
+    name, new = _tunable()
+    u = input_history(200, H)
+    s = Slave().start(0.0, u[0])
+    try:
+        s.run(u[:100], H)
+        state = s.fmu.getFMUstate()
+        value = s.fmu.getReal([vr(name)])[0]
+        first = s.run(u[100:], H, k0=100)
+        s.fmu.setFMUstate(state)
+        s.set(name, new)
+        changed = s.run(u[100:150], H, k0=100)
+        s.fmu.setFMUstate(state)
+        assert s.fmu.getReal([vr(name)])[0] == value
+        assert not np.array_equal(changed, first[:50])  # the change mattered
+        again = s.run(u[100:], H, k0=100)
+    finally:
+        s.close()
+    np.testing.assert_array_equal(again, first)
+
+
+def test_serialized_state_continues_identically_in_a_fresh_instance():
+    """Reference: the continuation of the instance that saved the state. The serialized bytes restored
+    into a fresh instance (only instantiated, setup and initialized, with different start inputs) must
+    continue bit for bit (exact equality: pickle round-trips floats and arrays exactly)."""
+    u = input_history(300, H)
+    a = Slave(name="a").start(0.0, u[0])
+    try:
+        a.run(u[:120], H)
+        blob = a.fmu.serializeFMUstate(a.fmu.getFMUstate())
+        first = a.run(u[120:], H, k0=120)
+    finally:
+        a.close()
+    b = Slave(name="b").start(0.0, np.zeros(len(cosim.INPUT_NAMES)))
+    try:
+        b.fmu.setFMUstate(b.fmu.deSerializeFMUstate(blob))
+        second = b.run(u[120:], H, k0=120)
+    finally:
+        b.close()
+    assert isinstance(blob, (bytes, bytearray)) and len(blob) > 0
+    np.testing.assert_array_equal(second, first)
+    assert not b.errors(), b.errors()
+
+
+def test_reset_gives_a_fresh_run():
+    """Reference: the first run of the instance. After fmi2Reset (pythonfmu re-creates the slave) and
+    the same setup, a rerun must be bit-identical (exact), even though the first run changed a tunable
+    parameter part way."""
+    u = input_history(200, H)
+    s = Slave().start(0.0, u[0])
+    try:
+        first = s.run(u, H)
+        s.set(*_tunable())
+        s.run(u[:10], H, k0=200)
+        s.fmu.terminate()
+        s.fmu.reset()
+        s.start(0.0, u[0])
+        second = s.run(u, H)
+    finally:
+        s.close()
+    np.testing.assert_array_equal(second, first)
+
+
+def test_two_instances_with_different_parameters_are_independent():
+    """Reference: each parameter set run alone in process by the stepper (to round-off, 1e-12 of the
+    output range) while the two FMU instances are stepped interleaved in one process."""
+    u = input_history(300, H)
+    pa = {"rotor_speed": 80.0}   # fixed or tunable: set before initialization
+    pb = {"rotor_speed": 120.0}
+    a = Slave(name="a").start(0.0, u[0], pa)
+    b = Slave(name="b").start(0.0, u[0], pb)
+    ya, yb = [], []
+    try:
+        for k in range(len(u)):
+            ya.append(a.run(u[k:k + 1], H, k0=k)[0])
+            yb.append(b.run(u[k:k + 1], H, k0=k)[0])
+    finally:
+        a.close()
+        b.close()
+    ra, rb = run_in_process(u, H, params=pa), run_in_process(u, H, params=pb)
+    np.testing.assert_allclose(np.array(ya), ra, rtol=0, atol=1e-12 * scale_of(ra).max())
+    np.testing.assert_allclose(np.array(yb), rb, rtol=0, atol=1e-12 * scale_of(rb).max())
+    assert np.max(np.abs(ra - rb)) > 1e3 * 1e-12 * scale_of(ra).max()  # the parameter matters
+
+
+SOAK_CYCLES = 200
+SOAK_WARMUP = 20
+#: RSS growth allowed over SOAK_CYCLES after the warm-up: 10 MB, i.e. 50 kB per cycle. A leak of the
+#: slave (its CosimRotor with its matrices: a single 272x272 float matrix is 0.6 MB) would exceed it at
+#: once. What remains is what pythonfmu 0.7.0 leaks per fmi2Instantiate after the slave's workaround (about
+#: 1 kB) and fmpy, plus allocator noise; measured with malloc_trim: 5.2 MB over 200 cycles with the
+#: rotor_model stepper of 13 Dec 2026, 0.05-0.5 MB with a trivial mock stepper.
+SOAK_RSS_BOUND = 10 * 2**20
+
+
+def test_lifecycle_soak_200_cycles_memory_bounded():
+    """Reference: the RSS after SOAK_WARMUP cycles. 200 further load/instantiate/initialize/10 steps/
+    terminate/free cycles in this process must all succeed and grow RSS by less than SOAK_RSS_BOUND."""
+    u = input_history(10, H)
+
+    def cycle(i):
+        s = Slave(name=f"soak{i}", logging_on=False).start(0.0, u[0])
+        try:
+            s.run(u, H)
+        finally:
+            s.close()
+
+    for i in range(SOAK_WARMUP):
+        cycle(i)
+    gc.collect()
+    before = rss_bytes()
+    for i in range(SOAK_CYCLES):
+        cycle(i)
+    gc.collect()
+    growth = rss_bytes() - before
+    print(f"RSS growth over {SOAK_CYCLES} cycles: {growth / 2**20:.2f} MB")
+    assert growth < SOAK_RSS_BOUND, f"RSS grew {growth / 2**20:.1f} MB over {SOAK_CYCLES} cycles"
+
+
+def test_pythonfmu_workarounds_hold():
+    """Reference: the process state before 50 instantiate/free cycles. pythonfmu 0.7.0 inserts the
+    resources path into sys.path and drops one reference to the slave module's __dict__ at every
+    fmi2Instantiate; the slave compensates both (fmu_src/onboard_rotor_fmu.py). Exact checks: sys.path
+    does not grow, the module dict's reference count is unchanged (a net loss crashes the host after
+    ~75 instances, a net gain would be a leak), and only one OnboardRotor class exists."""
+    import sys
+
+    cycle = lambda i: Slave(name=f"w{i}", logging_on=False).fmu.freeInstance()  # noqa: E731
+    cycle(0)
+    mod = sys.modules.get("onboard_rotor_fmu")
+    assert mod is not None, "the in-process FMU did not import its slave module as onboard_rotor_fmu"
+    gc.collect()
+    n_path, n_ref = len(sys.path), sys.getrefcount(mod.__dict__)
+    for i in range(50):
+        cycle(i)
+    gc.collect()
+    n_ref_after = sys.getrefcount(mod.__dict__)  # outside the assert: pytest's rewriting holds a reference
+    assert len(sys.path) == n_path
+    assert n_ref_after == n_ref
+    assert sum(1 for o in gc.get_objects() if isinstance(o, type) and o.__name__ == "OnboardRotor") == 1
