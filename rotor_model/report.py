@@ -30,7 +30,7 @@ from .units import RPM, rpm_to_rad_s
 
 __all__ = ["JobOutput", "undamped_rig", "run_ply_table", "run_static", "run_modal", "run_campbell",
            "run_stability", "run_frf", "run_unbalance", "run_simulate", "run_main", "sinusoidal_base",
-           "orbit_pairs", "named_stations"]
+           "orbit_pairs", "named_stations", "run_scenarios"]
 
 
 @dataclass(frozen=True)
@@ -459,3 +459,58 @@ def write_report_md(summary: dict, path) -> Path:
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text("\n".join(L) + "\n", encoding="utf-8")
     return p
+
+
+# ----- the study's scenarios (scenarios/, issue 5) ---------------------------------------------------------------
+def _scenarios_dir():
+    """The checkout's ``scenarios/`` (next to ``build_fmu.py``): beside this package, else in the working
+    directory (the README runs the main job from the repository root); None if neither has it."""
+    here = Path(__file__).resolve().parents[1]
+    for root in (here, Path.cwd()):
+        if (root / "scenarios" / "run_all.py").is_file() and (root / "build_fmu.py").is_file():
+            return root / "scenarios"
+    return None
+
+
+def run_scenarios(main_output: JobOutput, out, *, progress=_nop, stop_time: float | None = None,
+                  build: bool = True, figures: bool = True) -> JobOutput:
+    """The main job's scenario step: build the FMU (``python build_fmu.py --no-write-docs``), run every study case
+    through it (``scenarios/run_all.py``) into ``<out>/scenarios`` and link that report from ``<out>/report.md``.
+
+    Returns ``main_output`` extended with the scenario files and ``doc["scenarios"]`` (the scenario summary).
+    """
+    import importlib.util
+    import sys
+
+    sdir = _scenarios_dir()
+    if sdir is None:
+        raise AnalysisError("scenarios: no scenarios/run_all.py and build_fmu.py found beside the package or in the "
+                            f"working directory {Path.cwd()}; run the main job from the repository root")
+    if str(sdir) not in sys.path:
+        sys.path.append(str(sdir))
+    spec = importlib.util.spec_from_file_location("run_all", sdir / "run_all.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    if stop_time is not None:
+        n = round(stop_time / 1e-3) if math.isfinite(stop_time) else 0
+        if not (n >= 1 and abs(n * 1e-3 - stop_time) <= 1e-9 * stop_time):
+            raise AnalysisError(f"scenario stop time: expected a positive multiple of the 1 ms step [s], got "
+                                f"{stop_time!r}")
+    out = Path(out) / "scenarios"
+    progress("scenarios: the study's Figs. 7-12 through the FMU ...")
+    try:
+        s = mod.run_all(out, mod.common.DEFAULT_FMU, stop_time, figures=figures, progress=progress, build=build)
+    except RuntimeError as exc:  # the FMU build failed: say so in one message
+        raise AnalysisError(f"scenarios: {exc}") from None
+    files = tuple(main_output.files) + tuple(sorted(p for p in out.iterdir() if p.is_file()))
+    rep = Path(out).parent / "report.md"
+    if rep.is_file():
+        held = sum(1 for f in s.get("findings", []) if f["holds"])
+        with open(rep, "a", encoding="utf-8") as f:
+            f.write(f"\n## The study's cases (Figs. 7-12)\n\nSee [scenarios/report.md](scenarios/report.md): every case "
+                    f"through the FMU ({s['runtime_s']:.1f} s); {held} of the {len(s.get('findings', []))} checks of the "
+                    "study's findings hold in this model (why the others do not is explained there).\n")
+    doc = dict(main_output.doc)
+    doc["scenarios"] = {"report": str(out / "report.md"), "runtime_s": s["runtime_s"],
+                        "findings": s.get("findings", [])}
+    return JobOutput(doc, files)
