@@ -71,7 +71,8 @@ def copy_package(src: Path, dest: Path) -> list[Path]:
         rel = f.relative_to(src)
         if not f.is_file() or "__pycache__" in rel.parts:
             continue
-        keep = f.suffix == ".py" or (f.suffix == ".toml" and rel.parts[0] == "data" and len(rel.parts) == 2)
+        keep = (f.suffix == ".py" or (f.suffix == ".toml" and rel.parts[0] == "data" and len(rel.parts) == 2)
+                or rel == Path("_kernel.c"))
         if keep:
             (dest / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(f, dest / rel)
@@ -228,6 +229,14 @@ def build(dest: Path, package_root: Path, platforms: tuple[str, ...] = ("linux64
         copied = copy_package(Path(cosim.__file__).resolve().parent, staged)
         if Path("cosim.py") not in copied:
             raise BuildError("the staged rotor_model has no cosim.py")
+        # prebuilt compiled step (rotor_model/kernel.py): the FMU host then needs no C compiler; without a
+        # compiler here the FMU still works (numpy path, or compiled on first use where a compiler exists)
+        try:
+            from rotor_model.kernel import compile_kernel
+            compile_kernel(staged / "_kernel.so", staged / "_kernel.c")
+        except Exception as exc:   # noqa: BLE001 - optional acceleration, reported and skipped
+            print(f"note: compiled step not built into the FMU ({exc}); it will use the numpy path",
+                  file=sys.stderr)
         fmu = FmuBuilder.build_FMU(SLAVE_SCRIPT, dest=dest / f"{MODEL_NAME}.fmu", project_files=[staged],
                                    documentation_folder=doc_dir, **FMU_OPTIONS)
     drop_platforms(Path(fmu), platforms)

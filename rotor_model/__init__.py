@@ -26,15 +26,30 @@ Quick start::
     res = modal(model, rpm_to_rad_s(992.0))
     print(res.damped_frequency_hz[:6])
 
-Importing the package computes nothing and does not import matplotlib.
+Importing the package computes nothing and does not import matplotlib; the re-exported names are imported on
+first use (PEP 562), so that the FMU, which needs only :mod:`rotor_model.cosim`, does not pay for scipy.optimize.
 """
-from .assembly import build_model
 from .errors import AnalysisError, RigError
-from .rig import default_rig, load_rig
-from .solvers.frequency import campbell, frf, modal, stability_threshold, static, unbalance_response
-from .solvers.time_response import simulate
 
 __version__ = "0.1.0"
+
+_LAZY = {"build_model": ".assembly", "default_rig": ".rig", "load_rig": ".rig",
+         "campbell": ".solvers.frequency", "frf": ".solvers.frequency", "modal": ".solvers.frequency",
+         "stability_threshold": ".solvers.frequency", "static": ".solvers.frequency",
+         "unbalance_response": ".solvers.frequency", "simulate": ".solvers.time_response"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'rotor_model' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_LAZY))
 
 __all__ = ["load_rig", "default_rig", "build_model", "static", "modal", "campbell", "stability_threshold", "frf",
            "unbalance_response", "simulate", "RigError", "AnalysisError", "__version__"]

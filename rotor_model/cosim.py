@@ -250,10 +250,32 @@ class CosimRotor:
         self.stepper = copy.copy(template)     # shares the (read-only) matrices and caches, owns its state
         self.stepper.state = None
         self.stepper.initialize(t0, u)
+        # compiled step (rotor_model.kernel) when nothing Python-only (effects) is in the right-hand side
+        st = self.stepper
+        self._kernel = None
+        if not st._eff_force and not st._eff_state:
+            from .kernel import advance_function
+            self._kernel = advance_function()
+            work = np.zeros(6 * st.r + 2 * st.r * st.r)   # f1, g1 (r), base, xt (2r), B (r x 2r)
+            self._kbuf = (np.empty(2 * st.r), np.empty(st.r), np.empty(18), np.empty(6), np.empty(18))
+            self._kp = tuple(b.ctypes.data for b in self._kbuf) + (work.ctypes.data,)
+            self._kwork, self._kaddr, self._kgrav = work, None, int(bool(st._grav))
+        self._ky_valid = None
         self._t = float(t0)
         self._prev = None
         self._flags = set()
         self._setup_outputs(rig)
+        if self._kernel is not None:   # output rows for the compiled step
+            self._kO = np.ascontiguousarray(self._O)
+            self._kdy = np.ascontiguousarray(self._disk_y, dtype=float)
+            self._ky = np.empty(self._n_lin + 3 * self._disk_y.size)
+            self._kO_addr, self._kdy_addr, self._ky_addr = (self._kO.ctypes.data, self._kdy.ctypes.data,
+                                                            self._ky.ctypes.data)
+            self._kprev = np.zeros(8)       # [t_prev, has_prev, accelerations at t_prev]
+            self._kcheck = np.zeros(2)      # [sum of squares of the state, max scaled linear-range measure]
+            self._kV = np.ascontiguousarray(self._valid_scaled_all)
+            self._kprev_addr, self._kcheck_addr, self._kV_addr = (self._kprev.ctypes.data, self._kcheck.ctypes.data,
+                                                                  self._kV.ctypes.data)
         self._pending = list(stab)
         return list(self._pending)
 
@@ -338,9 +360,14 @@ class CosimRotor:
         u = self._inputs(inputs)
         st = self.stepper
         s = st.state
+        if self._kernel is not None:
+            dt = self.params["dt_internal"]
+            n = 1 if h <= dt * (1 + 1e-9) else math.ceil(h / dt * (1 - 1e-9))
+            return self._advance_compiled(st, s, float(t), h / n, n, u, float(h))
         # re-evaluate the right-hand side at t with the inputs actually received (unless the hold predicted them)
         moving = u.any()
-        if moving or s.u.any():
+        reeval = moving or bool(s.u.any())
+        if reeval:
             s.g = st.rhs(t, u, s.x)
             s.u = u
         prev = self._prev
@@ -360,6 +387,48 @@ class CosimRotor:
         for j in range(1, n + 1):
             st.step(u if static else self._hold(u, j * hs, zj), hs)
         self._prev = (float(t), u[2::3].copy())
+        return self._after_step(t, h)
+
+    def _advance_compiled(self, st, s, t, hs, n, u, h):
+        """One communication step in the compiled kernel (same algorithm as the numpy path: jerk estimate, Taylor
+        hold, re-evaluation at t, substeps, outputs, validity measures).
+
+        The state lives in persistent buffers whose addresses are taken once (ctypes marshalling of array
+        objects would cost more than the step itself)."""
+        ka = self._kaddr     # (h, id(load basis), addresses): fmpy's steps jitter in the last bits -> tolerance
+        if ka is None or ka[1] != id(st.fast) or abs(ka[0] - hs) > 1e-9 * hs:
+            d = st.discretization(hs)
+            mats = tuple(np.ascontiguousarray(a, dtype=float) for a in (d.Phi, d.G1mG2, d.G2, st.fast.F, st.fast.KA))
+            self._kmats = mats
+            self._kaddr = ka = (d.h, id(st.fast), tuple(a.ctypes.data for a in mats))
+        kx, kg, ku, kj, kul = self._kbuf
+        if s.x is not kx:
+            kx[:] = s.x
+            s.x = kx
+        if s.g is not kg:
+            kg[:] = s.g
+            s.g = kg
+        reeval = 1   # re-evaluate the load at t with the inputs received (at rest it recomputes the same values)
+        ku[:] = u
+        a, p = ka[2], self._kp
+        self._kernel(st.r, n, t, hs, st.speed, st._g, self._kgrav, st.corrections, p[2], p[3], reeval,
+                     a[0], a[1], a[2], a[3], a[4], p[0], p[1], p[4], p[5], self._n_lin, self._disk_y.size,
+                     self._kO_addr, self._kdy_addr, self._ky_addr, self._kprev_addr, self._kV.shape[0],
+                     self._kV_addr, self._kcheck_addr)
+        s.u, s.t0, s.h, s.k = kul, t, hs, n
+        self._ky_valid = kx
+        self._t = t + h
+        warnings, self._pending = self._pending, []
+        if not math.isfinite(self._kcheck[0]):
+            raise CosimError(f"state became non-finite at t = {self._t:g} s: the model left its validity "
+                             f"(unstable or diverging); outputs are not usable")
+        if self._kcheck[1] > 1.0 and self._valid_scaled is not None:
+            warnings += self._validity(kx[:st.r])
+        return warnings
+
+    def _after_step(self, t, h):
+        st = self.stepper
+        s = st.state
         self._t = float(t) + float(h)
         warnings, self._pending = self._pending, []
         x = s.x
@@ -385,23 +454,28 @@ class CosimRotor:
             self._flags.add("tilt")
             out.append(f"t = {self._t:g} s: section tilt {tmax:.4g} rad exceeds the linear-range limit "
                        f"{TILT_LIMIT:g} rad (reported once per run)")
-        # keep checking only what has not been reported yet
-        n = self._n_trans
+        self._narrow_validity()
+        return out
+
+    def _narrow_validity(self):
+        """Keep checking only the limits not reported yet (from ``self._flags``)."""
+        n = 2 * self.model.n_nodes
+        self._valid_rows, self._valid_scaled, self._n_trans = self._valid_rows_all, self._valid_scaled_all, n
         if self._flags >= {"disp", "tilt"}:
             self._valid_scaled = None
         elif "disp" in self._flags:
-            self._valid_scaled = self._valid_scaled_all[n:]
-            self._valid_rows, self._n_trans = self._valid_rows_all[n:], 0
+            self._valid_scaled, self._valid_rows, self._n_trans = (self._valid_scaled_all[n:],
+                                                                    self._valid_rows_all[n:], 0)
         elif "tilt" in self._flags:
-            self._valid_scaled = self._valid_scaled_all[:n]
-            self._valid_rows = self._valid_rows_all[:n]
-        return out
+            self._valid_scaled, self._valid_rows = self._valid_scaled_all[:n], self._valid_rows_all[:n]
 
     def outputs(self) -> np.ndarray:
         """Output vector in the order of the interface table's outputs."""
         st = self.stepper
         if st is None:
             return np.array([v.start for v in self.table if v.causality == "output"], dtype=float)
+        if self._kernel is not None and self._ky_valid is st.state.x:
+            return self._ky.copy()          # computed by the compiled step for this very state
         lin = self._O @ st.state.x
         u = st.state.u
         P = np.empty((self._disk_y.size, 3))
@@ -416,8 +490,11 @@ class CosimRotor:
     # ---- state -----------------------------------------------------------------------------------------
     def get_state(self) -> dict:
         st = self.stepper
-        return {"params": dict(self.params), "t": self._t, "prev": None if self._prev is None else
-                (self._prev[0], self._prev[1].copy()), "flags": set(self._flags), "pending": list(self._pending),
+        prev = self._prev
+        if self.stepper is not None and self._kernel is not None:   # the compiled step keeps it in its buffer
+            prev = (float(self._kprev[0]), self._kprev[2:].copy()) if self._kprev[1] else None
+        return {"params": dict(self.params), "t": self._t, "prev": None if prev is None else
+                (prev[0], prev[1].copy()), "flags": set(self._flags), "pending": list(self._pending),
                 "stepper": None if st is None else st.get_state()}
 
     def set_state(self, state: dict) -> None:
@@ -432,8 +509,15 @@ class CosimRotor:
             self.stepper.set_state(state["stepper"])
         self._t = state["t"]
         self._prev = None if state["prev"] is None else (state["prev"][0], state["prev"][1].copy())
+        if self.stepper is not None and self._kernel is not None:
+            self._kprev[:] = 0.0
+            if self._prev is not None:
+                self._kprev[0], self._kprev[1], self._kprev[2:] = self._prev[0], 1.0, self._prev[1]
+            self._ky_valid = None
         self._flags = set(state["flags"])
         self._pending = list(state["pending"])
+        if self.stepper is not None:
+            self._narrow_validity()
 
     @staticmethod
     def state_to_bytes(state: dict) -> bytes:
