@@ -8,12 +8,18 @@ Run: ``OPENBLAS_NUM_THREADS=1 python bench/bench_core.py`` (prints a table; exit
 Speed: wall time of ``simulate`` (setup included) for the reduced model (modes < 1 kHz + static corrections, the
 FMU's default) and the full 272-state model; ratio = simulated time / wall time (target >= 20).
 Accuracy: max deviation of the 1 ms run from a full-order 0.1 ms run, relative to each channel's
-peak-to-peak, worst channel.
+peak-to-peak, worst channel. For the Fig. 11 case the error (5.5e-3) comes from the impact pulse: a 1 - cos pulse
+of displacement has a jump of acceleration (79 m/s^2 here) at its edges, which the first-order hold at 1 ms
+smears over one step; the base rotation alone gives 5e-4 (measured the same way), in line with physics.md 7.3.
 """
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # run from a checkout without installing
 
 from rotor_model import signals
 from rotor_model.assembly import build_model

@@ -119,6 +119,9 @@ int cosim_advance(int r, int nsub, double t0, double hs, double speed, double ga
                   int n_lin, int nd, const double *O, const double *disk_y, double *y,
                   double *prev, int nv, const double *V, double *check)
 {
+    /* reeval < 0: library step (Stepper.step) - u0 is the exact input at t0 + hs, one step, no hold */
+    const int exact_inputs = reeval < 0;
+    if (exact_inputs) { reeval = 0; nsub = 1; }
     /* jerk from the accelerations at the previous communication point: prev = [t_prev, has_prev, acc x6] */
     int moving = 0;
     for (int i = 0; i < 18; i++) if (u0[i] != 0.0) { moving = 1; break; }
@@ -142,7 +145,8 @@ int cosim_advance(int r, int nsub, double t0, double hs, double speed, double ga
     }
     for (int j = 1; j <= nsub; j++) {
         double tau = j * hs, t1 = t0 + j * hs;
-        for (int a = 0; a < 6; a++) {
+        if (exact_inputs) memcpy(u1, u0, sizeof(double) * 18);
+        else for (int a = 0; a < 6; a++) {
             double p = u0[3 * a], d = u0[3 * a + 1], acc = u0[3 * a + 2], jk = jerk[a];
             u1[3 * a] = p + tau * d + tau * tau / 2 * acc + tau * tau * tau / 6 * jk;
             u1[3 * a + 1] = d + tau * acc + tau * tau / 2 * jk;

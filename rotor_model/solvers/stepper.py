@@ -92,7 +92,7 @@ class Stepper:
     """
 
     def __init__(self, model, speed: float, *, dt: float = 1e-3, reduction: float | None = None,
-                 corrections: int = 1, unbalance: bool = True):
+                 corrections: int = 1, unbalance: bool = True, use_kernel: bool = True):
         if not (math.isfinite(speed) and speed >= 0):
             raise AnalysisError(f"speed: expected a finite value >= 0 rad/s, got {speed!r}")
         self._check_dt(dt)
@@ -124,6 +124,9 @@ class Stepper:
         self._out_rows = None
         self.state = None
         self.h = float(dt)
+        # compiled step (rotor_model.kernel) unless disabled with use_kernel=False or unavailable
+        from ..kernel import advance_function
+        self._use_kernel = bool(use_kernel) and advance_function() is not None
 
     # ---- discretisation ---------------------------------------------------------------------------------
     @staticmethod
@@ -225,6 +228,10 @@ class Stepper:
         t1 = s.t0 + (s.k + 1) * s.h
         u1 = np.array(u_next, dtype=float)
         cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
+        if ck is not None and self._use_kernel and not self._eff_state and not self._eff_force:
+            # rotating base: the compiled step (numpy's one stacked product is faster for the linear case)
+            self._kernel_step(d, s, u1)
+            return
         if ck is None and not self._eff_state and not self._eff_force:
             # linear, time-invariant step: x1 = Phi x + (G1 - G2) g + G2 F^T cf1 in one product
             cfv = np.asarray(cf)
@@ -258,6 +265,27 @@ class Stepper:
                 x = base + d.G2 @ g1
             g1 = g_of(x)
         s.x, s.g, s.u, s.k = x, g1, u1, s.k + 1
+
+    def _kernel_step(self, d, s, u1):
+        """The same step in the compiled kernel (rotor_model/_kernel.c, 'exact inputs' mode)."""
+        from ..kernel import advance_function
+        f = advance_function()
+        kb = self.__dict__.get("_kb")
+        if kb is None or kb["fast"] is not self.fast or kb["h"] != d.h:
+            mats = tuple(np.ascontiguousarray(a, dtype=float) for a in (d.Phi, d.G1mG2, d.G2, self.fast.F,
+                                                                      self.fast.KA))
+            bufs = (np.zeros(2 * self.r), np.zeros(self.r), np.zeros(18), np.zeros(6), np.zeros(18),
+                    np.zeros(6 * self.r + 2 * self.r * self.r), np.zeros(8), np.zeros(2))
+            kb = self._kb = {"fast": self.fast, "h": d.h, "mats": mats, "bufs": bufs,
+                             "a": tuple(m.ctypes.data for m in mats), "p": tuple(b.ctypes.data for b in bufs)}
+        kx, kg, ku = kb["bufs"][:3]
+        kx[:] = s.x
+        kg[:] = s.g
+        ku[:] = u1
+        a, p = kb["a"], kb["p"]
+        f(self.r, 1, s.t0 + s.k * s.h, s.h, self.speed, self._g, int(bool(self._grav)), self.corrections, p[2], p[3],
+          -1, a[0], a[1], a[2], a[3], a[4], p[0], p[1], p[4], p[5], 0, 0, 0, 0, 0, p[6], 0, 0, p[7])
+        s.x, s.g, s.u, s.k = kx.copy(), kg.copy(), np.array(u1, dtype=float), s.k + 1
 
     # ---- outputs ---------------------------------------------------------------------------------------------
     def physical(self, x=None) -> np.ndarray:
