@@ -7,6 +7,7 @@ preloaded, as docs/fmu.md tells non-Python hosts to do, and imports the rotor_mo
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import shutil
 import subprocess
 import sys
@@ -109,16 +110,22 @@ def test_c_host_agrees_with_fmpy(c_host, tmp_path):
 
 def test_c_host_uses_the_rotor_model_inside_the_fmu(c_host, tmp_path):
     """Reference: the FMU's resources/ directory. With PYTHONPATH holding only the venv's site-packages,
-    rotor_model is not importable outside the FMU (checked first with the venv's interpreter; the test
-    is skipped when rotor_model is installed there), so a clean run of the C host (exit status 0, no
-    error logged) shows the FMU runs on its bundled copy."""
+    rotor_model is not importable outside the FMU (the test builds a site directory of symlinks to the
+    venv's site-packages without rotor_model, and checks that first), so a clean run of the C host (exit
+    status 0, no error logged) shows the FMU runs on its bundled copy."""
+    # a site directory holding everything of the venv's site-packages except rotor_model (symlinks), so that
+    # the package is importable only from the FMU's resources/ even when it is installed (as in CI)
+    iso = tmp_path / "site"
+    iso.mkdir()
+    for entry in Path(site_packages()).iterdir():
+        if not entry.name.startswith(("rotor_model", "onboard_rotor", "__editable__", "_onboard")):
+            (iso / entry.name).symlink_to(entry)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env.update(PYTHONPATH=site_packages(), PYTHONNOUSERSITE="1")
-    probe = subprocess.run([sys.executable, "-c", "import importlib.util, sys; "
-                            "sys.exit(importlib.util.find_spec('rotor_model') is not None)"],
-                           env=env, cwd=tmp_path)
-    if probe.returncode != 0:
-        pytest.skip("rotor_model is installed in site-packages; the FMU's copy cannot be isolated")
+    env.update(PYTHONPATH=str(iso), PYTHONNOUSERSITE="1")
+    probe = subprocess.run([sys.executable, "-S", "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
+                            "import importlib.util; sys.exit(importlib.util.find_spec('rotor_model') is not None)",
+                            str(iso)], env=env, cwd=tmp_path)
+    assert probe.returncode == 0, "rotor_model is still importable outside the FMU"
     u = input_history(5, 1e-3)
     plan = tmp_path / "plan.txt"
     _write_plan(plan, u, 1e-3)
