@@ -72,6 +72,8 @@ from typing import Any
 
 import numpy as np
 
+from .units import rpm_to_rad_s
+
 __all__ = [
     "FORMAT",
     "DEFAULT_STATIONS",
@@ -307,8 +309,22 @@ def _frozen_meta(meta: Mapping[str, Any] | None) -> Mapping[str, Any]:
     return types.MappingProxyType(meta)
 
 
+class _RecordCommon:
+    """What FRF and time records share."""
+
+    @property
+    def speed_rad_s(self) -> float:
+        """Rotor speed, rad/s."""
+        return rpm_to_rad_s(self.speed_rpm)
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        """Channel names in file order."""
+        return tuple(self.channels)
+
+
 @dataclass(frozen=True, eq=False)
-class FrfRecord:
+class FrfRecord(_RecordCommon):
     """An impact (force) test: receptances measured at a set of channels.
 
     Parameters
@@ -363,15 +379,6 @@ class FrfRecord:
                                          allow_none=True))
         s(self, "meta", _frozen_meta(self.meta))
 
-    @property
-    def speed_rad_s(self) -> float:
-        """Rotor speed, rad/s."""
-        return self.speed_rpm * 2.0 * math.pi / 60.0
-
-    @property
-    def channel_names(self) -> tuple[str, ...]:
-        """Channel names in file order."""
-        return tuple(self.channels)
 
 
 @dataclass(frozen=True, eq=False)
@@ -537,7 +544,7 @@ def _complete_base_motion(t: np.ndarray, given: Mapping[str, np.ndarray]
 
 
 @dataclass(frozen=True, eq=False)
-class TimeRecord:
+class TimeRecord(_RecordCommon):
     """A run at constant speed: displacement time histories of station centres (m).
 
     Parameters
@@ -597,15 +604,6 @@ class TimeRecord:
                                          allow_none=True))
         s(self, "meta", _frozen_meta(self.meta))
 
-    @property
-    def speed_rad_s(self) -> float:
-        """Rotor speed, rad/s."""
-        return self.speed_rpm * 2.0 * math.pi / 60.0
-
-    @property
-    def channel_names(self) -> tuple[str, ...]:
-        """Channel names in file order."""
-        return tuple(self.channels)
 
     def rotor_angle(self) -> np.ndarray:
         """Rotor angle at each sample, rad: ``2 pi speed_rpm/60 * time_s``."""

@@ -170,6 +170,16 @@ def frf(model, speed: float, frequency_hz, excitation, response=None) -> FRFResu
     return FRFResult(speed, f, (station, direction), out)
 
 
+def unbalance_load(model, speed: float) -> np.ndarray:
+    """Complex 1X load F of the model's unbalances: forcing Re(F e^{i speed t}) (physics.md 5.3) [N]."""
+    F = np.zeros(model.n_dof, dtype=complex)
+    for ub in model.unbalances:
+        a = ub.md * speed ** 2 * np.exp(1j * ub.phase)
+        F[model.dof(ub.node, "u")] += -1j * a
+        F[model.dof(ub.node, "w")] += a
+    return F
+
+
 def unbalance_response(model, speed: float) -> UnbalanceResult:
     """Steady 1X response to the model's unbalances at ``speed`` [rad/s] (physics.md 5.3), plus the static sag.
 
@@ -177,11 +187,7 @@ def unbalance_response(model, speed: float) -> UnbalanceResult:
     alpha)] = Re(F e^{i Omega t}) with F = m_u d Omega^2 e^{i alpha} [-i, 1].
     """
     speed = _check_speed(speed)
-    F = np.zeros(model.n_dof, dtype=complex)
-    for ub in model.unbalances:
-        a = ub.md * speed ** 2 * np.exp(1j * ub.phase)
-        F[model.dof(ub.node, "u")] += -1j * a
-        F[model.dof(ub.node, "w")] += a
+    F = unbalance_load(model, speed)
     Z = model.K0(speed) - speed ** 2 * model.M + 1j * speed * model.C0(speed)
     X = np.linalg.solve(Z, F)
     st = static(model, speed)

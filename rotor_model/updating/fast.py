@@ -16,6 +16,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..assembly import build_model
+from ..solvers.frequency import unbalance_load
 
 
 class FastFixedBase:
@@ -73,11 +74,7 @@ class FastFixedBase:
     def unbalance(self, speed: float, out_dofs) -> np.ndarray:
         """Complex 1X amplitudes X (x = Re(X e^{i speed t})) at ``out_dofs`` [m] (solvers.frequency convention)."""
         m, T = self.model, self.T
-        F = np.zeros(m.n_dof, dtype=complex)
-        for ub in m.unbalances:
-            a = ub.md * speed ** 2 * np.exp(1j * ub.phase)
-            F[m.dof(ub.node, "u")] += -1j * a
-            F[m.dof(ub.node, "w")] += a
+        F = unbalance_load(m, speed)
         _, _, _, _, K, C = self._reduced(speed)
         Z = K - speed ** 2 * self.Mr + 1j * speed * C
         return T[list(out_dofs)] @ np.linalg.solve(Z, T.T @ F)
