@@ -23,6 +23,14 @@ def _projm(T, A):
     return A if T is None else T.T @ A @ T
 
 
+def _rotating(v_sin, v_cos, speed, beta, order=1):
+    """Forcing fn(t) = sin(n phi) v_sin + cos(n phi) v_cos with phi = speed t + beta (n = ``order``)."""
+    def fn(t):
+        ph = order * speed * t + beta
+        return math.sin(ph) * v_sin + math.cos(ph) * v_cos
+    return fn
+
+
 def curvature_matrices(L: float, phi: float):
     """B_tt, B_pp, B_tp = int N'^T N' dy of the section rotations theta, psi over an element (8x8).
 
@@ -85,12 +93,7 @@ class ShaftBowOp:
         K = m.Ks + speed * m.Ki
         As = _proj(T, K @ self.P - speed * (m.Di @ self.Q))
         Bc = _proj(T, K @ self.Q + speed * (m.Di @ self.P))
-        beta = self.beta
-
-        def fn(t):
-            ph = speed * t + beta
-            return math.sin(ph) * As + math.cos(ph) * Bc
-        return "forcing", fn
+        return "forcing", _rotating(As, Bc, speed, self.beta)
 
 
 class DiskSkewOp:
@@ -104,13 +107,7 @@ class DiskSkewOp:
         vc = np.zeros(self.n); vs = np.zeros(self.n)
         vc[self.i_t] = self.amp * speed ** 2          # theta: cos(phi)
         vs[self.i_p] = -self.amp * speed ** 2         # psi: -sin(phi)
-        vc, vs = _proj(T, vc), _proj(T, vs)
-        beta = self.beta
-
-        def fn(t):
-            ph = speed * t + beta
-            return math.cos(ph) * vc + math.sin(ph) * vs
-        return "forcing", fn
+        return "forcing", _rotating(_proj(T, vs), _proj(T, vc), speed, self.beta)
 
 
 class StiffnessVariationOp:
@@ -185,8 +182,4 @@ class MisalignmentOp:
 
     def prepare(self, T, speed):
         v = _proj(T, self.v)
-        beta = self.beta
-
-        def fn(t):
-            return math.cos(2 * speed * t + beta) * v
-        return "forcing", fn
+        return "forcing", _rotating(np.zeros_like(v), v, speed, self.beta, order=2)
