@@ -15,6 +15,21 @@ import numpy as np
 from .elements import shape_functions
 
 
+def _unit(n, i):
+    e = np.zeros(n)
+    e[i] = 1.0
+    return e
+
+
+def effect_basis_loads(model) -> list:
+    """Load vectors of every effect of the model whose static deflections a Ritz basis must contain (so that a
+    reduced model represents the effect: the crack's local stiffness change, the bow's loads, ...)."""
+    out = []
+    for op in model.extra.get("effects", ()):
+        out += op.basis_loads(model)
+    return out
+
+
 def _proj(T, v):
     return v if T is None else T.T @ v
 
@@ -88,12 +103,24 @@ class ShaftBowOp:
         ph = speed * t + self.beta
         return math.sin(ph) * self.P + math.cos(ph) * self.Q
 
-    def prepare(self, T, speed):
+    def _vectors(self, speed):
         m = self.model
         K = m.Ks + speed * m.Ki
-        As = _proj(T, K @ self.P - speed * (m.Di @ self.Q))
-        Bc = _proj(T, K @ self.Q + speed * (m.Di @ self.P))
-        return "forcing", _rotating(As, Bc, speed, self.beta)
+        return K @ self.P - speed * (m.Di @ self.Q), K @ self.Q + speed * (m.Di @ self.P)
+
+    def prepare(self, T, speed):
+        As, Bc = self._vectors(speed)
+        return "forcing", _rotating(_proj(T, As), _proj(T, Bc), speed, self.beta)
+
+    def basis_loads(self, model):
+        """Load vectors whose static deflections a reduced basis needs to represent this effect."""
+        m = self.model
+        return [m.Ks @ self.P, m.Ks @ self.Q, m.Ki @ self.P, m.Ki @ self.Q, m.Di @ self.P, m.Di @ self.Q]
+
+    def harmonic_load(self, speed):
+        """(order, V): the forcing is Re(V e^{i order speed t}) (physical DOFs, complex)."""
+        As, Bc = self._vectors(speed)
+        return 1, (Bc - 1j * As) * np.exp(1j * self.beta)
 
 
 class DiskSkewOp:
@@ -109,6 +136,16 @@ class DiskSkewOp:
         vs[self.i_p] = -self.amp * speed ** 2         # psi: -sin(phi)
         return "forcing", _rotating(_proj(T, vs), _proj(T, vc), speed, self.beta)
 
+    def basis_loads(self, model):
+        return [_unit(self.n, self.i_t), _unit(self.n, self.i_p)]
+
+    def harmonic_load(self, speed):
+        """(order, V): the forcing is Re(V e^{i order speed t}) (physical DOFs, complex)."""
+        V = np.zeros(self.n, complex)
+        V[self.i_t] = self.amp * speed ** 2
+        V[self.i_p] = 1j * self.amp * speed ** 2      # Re(i e^{i phi}) = -sin(phi)
+        return 1, V * np.exp(1j * self.beta)
+
 
 class StiffnessVariationOp:
     """Delta K(t) = c0(phi) S + c_c(phi) A + c_s(phi) B on some elements (asymmetry and breathing crack)."""
@@ -121,6 +158,36 @@ class StiffnessVariationOp:
     def delta_K(self, t, speed):
         c0, cc, cs = self.coeffs(speed * t + self.beta)
         return c0 * self.S + cc * self.A + cs * self.B
+
+    def basis_loads(self, model):
+        """The variation applied to the static sag and to the static deflections under unit loads at the
+        unbalances (the response it modulates), and, for a local variation (a crack), unit loads at its DOFs."""
+        K0 = model.K0(0.0)
+        base = [np.linalg.solve(K0, model.gravity_force((0.0, 0.0, -1.0)))]
+        for ub in model.unbalances:
+            for d in ("u", "w"):
+                base.append(np.linalg.solve(K0, _unit(model.n_dof, model.dof(ub.node, d))))
+        out = [X @ v for X in (self.S, self.A, self.B) for v in base]
+        rows = np.flatnonzero(np.abs(self.S).sum(axis=1) + np.abs(self.A).sum(axis=1))
+        if rows.size <= 16:
+            out += [_unit(model.n_dof, i) for i in rows]
+        return out
+
+    def tangent_stiffness(self, q):
+        """Stiffness at rest (rotor angle 0): Delta K(t = 0)."""
+        return self.delta_K(0.0, 0.0)
+
+    def restoring_force(self, q):
+        return self.delta_K(0.0, 0.0) @ q
+
+    def fourier(self, n_max: int = 4, n_samples: int = 64) -> dict:
+        """Fourier coefficients of the variation: Delta K(t) = sum_k e^{i k phi} (a_k S + b_k A + c_k B) with
+        phi = Omega t + beta; returns {k: (a_k, b_k, c_k)} for k = -n_max..n_max (exact for trigonometric
+        coefficient functions of degree <= n_max when n_samples > 2 n_max)."""
+        ph = 2 * np.pi * np.arange(n_samples) / n_samples
+        C = np.array([self.coeffs(p) for p in ph])          # (ns, 3)
+        F = np.fft.fft(C, axis=0) / n_samples                # F[k] multiplies e^{i k phi}
+        return {k: tuple(F[k % n_samples]) for k in range(-n_max, n_max + 1)}
 
     def prepare(self, T, speed):
         S, A, B = _projm(T, self.S), _projm(T, self.A), _projm(T, self.B)
@@ -159,6 +226,27 @@ class CubicBearingOp:
         self.k3 = effect.k3
         self.n = model.n_dof
 
+    def basis_loads(self, model):
+        return [_unit(self.n, self.iu), _unit(self.n, self.iw)]
+
+    def restoring_force(self, q):
+        """k3 (u^2 + w^2) (u, w) on the bearing DOFs (the force on the shaft is minus this)."""
+        f = np.zeros(self.n)
+        u, w = q[self.iu], q[self.iw]
+        r2 = u * u + w * w
+        f[self.iu], f[self.iw] = self.k3 * r2 * u, self.k3 * r2 * w
+        return f
+
+    def tangent_stiffness(self, q):
+        """d(restoring force)/dq: k3 [[3u^2 + w^2, 2uw], [2uw, u^2 + 3w^2]] on (u, w)."""
+        Kt = np.zeros((self.n, self.n))
+        u, w = q[self.iu], q[self.iw]
+        iu, iw = self.iu, self.iw
+        Kt[iu, iu] = self.k3 * (3 * u * u + w * w)
+        Kt[iw, iw] = self.k3 * (u * u + 3 * w * w)
+        Kt[iu, iw] = Kt[iw, iu] = 2 * self.k3 * u * w
+        return Kt
+
     def prepare(self, T, speed):
         rows = [self.iu, self.iw]
         C = np.eye(self.n)[rows] if T is None else T[rows]
@@ -183,3 +271,43 @@ class MisalignmentOp:
     def prepare(self, T, speed):
         v = _proj(T, self.v)
         return "forcing", _rotating(np.zeros_like(v), v, speed, self.beta, order=2)
+
+    def basis_loads(self, model):
+        return [self.v]
+
+    def harmonic_load(self, speed):
+        """(order, V): the forcing is Re(V e^{i order speed t}) (physical DOFs, complex)."""
+        return 2, self.v * np.exp(1j * self.beta)
+
+
+# ---- the effects frozen at rest (impact FRFs at zero speed) ------------------------------------------------------
+def rest_equilibrium(model) -> np.ndarray:
+    """Static equilibrium at rest (speed 0, rotor angle 0) with the state-dependent effects: K0 q = W + g(q).
+
+    Newton with the effects' tangent stiffness; linear effects converge in one step. Physical DOFs [m, rad].
+    """
+    K = model.K0(0.0)
+    W = model.gravity_force()
+    q = np.linalg.solve(K, W)
+    ops = [op for op in model.extra.get("effects", ()) if hasattr(op, "tangent_stiffness")]
+    if not ops:
+        return q
+    scale = max(np.max(np.abs(W)), 1e-30)
+    for _ in range(50):
+        Kt = K + sum(op.tangent_stiffness(q) for op in ops)
+        r = K @ q + sum(op.restoring_force(q) for op in ops) - W
+        if np.max(np.abs(r)) <= 1e-12 * scale:
+            break
+        q = q - np.linalg.solve(Kt, r)
+    return q
+
+
+def frozen_stiffness(model):
+    """Delta K of the effects frozen at rest: the stiffness variation at the rest angle (asymmetry, crack) and the
+    cubic bearing linearised about the static sag (k3 (3u^2 + w^2), k3 (u^2 + 3w^2), 2 k3 u w). None if no effect
+    changes the stiffness. Forcing effects (bow, skew, misalignment) do not act at rest."""
+    ops = [op for op in model.extra.get("effects", ()) if hasattr(op, "tangent_stiffness")]
+    if not ops:
+        return None
+    q = rest_equilibrium(model)
+    return sum(op.tangent_stiffness(q) for op in ops)

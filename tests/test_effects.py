@@ -223,23 +223,29 @@ def _first_order_harmonics(m, op, speed, orders):
 def test_parametric_stiffness_harmonics_match_first_order_theory(rig, kind):
     """Time-varying stiffness under gravity (unbalance off): the steady 2X (and, for the breathing crack, 1X and
     3X) content of the time response equals the first-order harmonic perturbation X_n = H(n Omega) F_n within
-    5 % (second-order terms scale with eps = 0.02 / kappa = 0.1 times the resonance amplification)."""
+    5 %. The neglected second-order terms are ~ eps (asymmetry, eps = 0.02) and ~ 1.1 kappa for the crack (its
+    compliance is concentrated in one element: the exact harmonic-space solution of diagnosis.forward exceeds the
+    first-order one by 1.1 %, 5.5 % and 11 % at kappa = 0.01, 0.05, 0.1), hence kappa = 0.01 here."""
     if kind == "asymmetry":
         r = with_effects(rig, e={"type": "stiffness_asymmetry", "ratio": 0.02, "phase_deg": 20.0})
         orders = (2,)
     else:
-        r = with_effects(rig, e={"type": "breathing_crack", "element": 12, "depth": 0.1, "phase_deg": 40.0})
+        r = with_effects(rig, e={"type": "breathing_crack", "element": 12, "depth": 0.01, "phase_deg": 40.0})
         orders = (1, 2, 3)
     m = dataclasses.replace(build_model(r), unbalances=())
     sp = 60.0
     out = simulate(m, sp, 14.0, dt=2.5e-4, reduction=1000.0, output_every=4)
     sel = out.time > 10.0
     pred = _first_order_harmonics(m, m.extra["effects"][0], sp, orders)
+    checked = 0
     for n in orders:
+        big = max(abs(pred[n][i]) for _, i in m.sensors)
         for name, i in m.sensors:
             x = harmonic(out.time[sel], out.channels[name][sel], sp, n)
-            if abs(pred[n][i]) > 1e-9:
+            if abs(pred[n][i]) > 1e-3 * big:       # channels the harmonic reaches (not a round-off zero)
                 assert x == pytest.approx(pred[n][i], abs=0.05 * abs(pred[n][i])), (n, name)
+                checked += 1
+    assert checked >= 2 * len(orders)
 
 
 def test_crack_fully_open_reduces_the_element_stiffness():

@@ -142,11 +142,28 @@ def stability_threshold(model, *, max_speed: float = 6000.0, n_grid: int = 60) -
     return StabilityResult(math.inf, math.nan, "none", float(max_speed))
 
 
+def _frozen(model, speed):
+    """Stiffness of the rig's state-dependent effects frozen at rest (effect_ops.frozen_stiffness), 0 if none.
+
+    At speed a time-varying or nonlinear effect makes the system non-LTI: no FRF exists, hence the error."""
+    from ..effect_ops import frozen_stiffness
+    dK = frozen_stiffness(model)
+    if dK is None:
+        return 0.0
+    if speed != 0.0:
+        kinds = sorted({type(op).__name__ for op in model.extra["effects"] if hasattr(op, "tangent_stiffness")})
+        raise AnalysisError(f"speed: an FRF with the time-varying/nonlinear effects {kinds} exists only at rest "
+                            f"(speed 0), got {speed!r} rad/s; use time integration or harmonic balance at speed")
+    return dK
+
+
 def frf(model, speed: float, frequency_hz, excitation, response=None) -> FRFResult:
     """Receptance [m/N] from a unit force at ``excitation = (station, 'x'|'z')`` to each response channel.
 
     ``response``: list of (name, station, direction); default the model's sensors. Direct solve per frequency of
-    [-w^2 M + i w C0 + K0] h = e (physics.md 7.2).
+    [-w^2 M + i w C0 + K0] h = e (physics.md 7.2). Effects that change the stiffness (stiffness asymmetry,
+    breathing crack, cubic bearing) are frozen at rest: the stiffness at the rest angle, the cubic bearing
+    linearised about the static sag (effect_ops.frozen_stiffness); such FRFs exist only at speed 0.
     """
     speed = _check_speed(speed)
     f = np.asarray(frequency_hz, dtype=float)
@@ -158,7 +175,7 @@ def frf(model, speed: float, frequency_hz, excitation, response=None) -> FRFResu
         chans = list(model.sensors)
     else:
         chans = [(name, model.station_dof(s, d)) for name, s, d in response]
-    K, C, M = model.K0(speed), model.C0(speed), model.M
+    K, C, M = model.K0(speed) + _frozen(model, speed), model.C0(speed), model.M
     rhs = np.zeros(model.n_dof, dtype=complex)
     rhs[j] = 1.0
     out = {name: np.empty(f.size, dtype=complex) for name, _ in chans}

@@ -29,7 +29,8 @@ from ..errors import AnalysisError
 
 
 def reduction_basis(model, f_max_hz: float = 1000.0) -> np.ndarray:
-    """Ritz basis T (n_dof x r): modes of (K_s + K_b, M) below ``f_max_hz`` plus static corrections."""
+    """Ritz basis T (n_dof x r): modes of (K_s + K_b, M) below ``f_max_hz`` plus static corrections for the base
+    loads, unbalances, bearings, sensors and the effects' own load patterns (effect_ops.effect_basis_loads)."""
     Ksym = model.Ks + model.Kb
     w2, V = sla.eigh(Ksym, model.M)
     keep = w2 < (2 * np.pi * f_max_hz) ** 2
@@ -46,6 +47,8 @@ def reduction_basis(model, f_max_hz: float = 1000.0) -> np.ndarray:
         e = np.zeros(model.n_dof)
         e[i] = 1.0
         loads.append(e)
+    from ..effect_ops import effect_basis_loads
+    loads += effect_basis_loads(model)      # what the effects need (e.g. a crack's local stiffness change)
     S = np.linalg.solve(Ksym, np.array(loads).T)
     S = S - modes @ (modes.T @ (model.M @ S))
     # drop dependent static vectors (relative to their own size), then Rayleigh-Ritz on the whole span

@@ -4,6 +4,10 @@ Per parameter set: assemble the fixed-base matrices (no onboard plane-split matr
 of (K_s + K_b, M) below ``f_max`` plus static corrections for unit loads at every DOF the records excite or
 observe, at the bearings and at the unbalances), then
 
+Effects that change the stiffness are frozen at rest in speed-0 FRFs (effect_ops.frozen_stiffness), as in
+``solvers.frequency.frf``; the 1X solve at speed ignores time-varying and nonlinear effects (the diagnosis uses
+harmonic balance for those).
+
 * FRFs by modal superposition of the reduced first-order system, vectorised over frequency:
   H(w) = C V diag(1 / (i w - lambda)) V^-1 B;
 * the steady 1X unbalance response by one reduced complex solve.
@@ -23,7 +27,9 @@ class FastFixedBase:
     def __init__(self, rig, dofs_of_interest, f_max_hz: float = 1000.0):
         m = build_model(rig, with_split=False)
         self.model = m
-        Ksym = m.Ks + m.Kb
+        from ..effect_ops import frozen_stiffness
+        self.dK_rest = frozen_stiffness(m)          # effects frozen at rest (None: no stiffness effect)
+        Ksym = m.Ks + m.Kb + (0.0 if self.dK_rest is None else self.dK_rest)
         w2, V = sla.eigh(Ksym, m.M, subset_by_value=(-np.inf, (2 * np.pi * f_max_hz) ** 2), driver="gvx")
         dofs = set(int(i) for i in dofs_of_interest)
         for b in m.bearings:
@@ -51,6 +57,8 @@ class FastFixedBase:
         if key not in self._modal:
             m, T = self.model, self.T
             K = T.T @ m.K0(speed) @ T
+            if self.dK_rest is not None and speed == 0.0:
+                K = K + T.T @ self.dK_rest @ T
             C = T.T @ m.C0(speed) @ T
             r = K.shape[0]
             Minv = np.linalg.inv(self.Mr)
