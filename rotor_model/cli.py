@@ -2,7 +2,8 @@
 
 Subcommands: ``modal``, ``campbell``, ``frf``, ``unbalance``, ``static``, ``simulate``, ``stability``,
 ``ply-table`` and ``main`` (the README's main job); ``synth`` (a measurement set with a known truth) and
-``update`` (model updating from a measurement set, :mod:`rotor_model.updating.jobs`). Each takes ``--rig FILE`` (default: the packaged default rig),
+``update`` (model updating from a measurement set, :mod:`rotor_model.updating.jobs`); ``diagnose`` (discrepancy
+diagnosis of a measurement set, :mod:`rotor_model.diagnosis.job`). Each takes ``--rig FILE`` (default: the packaged default rig),
 ``--out DIR`` (default ``results/<subcommand>``; ``results`` for ``main``), ``--speed RPM`` where a speed applies
 (default: the rig's ``operation.speed_rpm``), writes CSV tables and a PNG figure, and prints where it wrote
 them. With ``--json`` the main results are printed as one JSON document on stdout (frequencies in Hz, damping
@@ -134,7 +135,30 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also use records with base motion (time integration; slow)")
     p.add_argument("--no-figures", action="store_true", help="write the rig and the reports only")
     p.add_argument("--json", action="store_true", help="print the update report as JSON on stdout")
+
+    p = sub.add_parser("diagnose", help="discrepancy diagnosis: name the effect the baseline misses, fit it, "
+                                        "measure the held-out gain")
+    p.add_argument("set_dir", metavar="SET_DIR", help="measurement set folder (rotor-measurements/1)")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes for the screening (default 1)")
+    p.add_argument("--held-out", default=None,
+                   help="comma list of record ids to hold out (default: the median-speed run and the last FRF)")
+    p.add_argument("--effects", default=None,
+                   help="comma list of effect ids to look for (default: all)")
+    p.add_argument("--no-figures", action="store_true", help="write the reports and the extended rig only")
+    p.add_argument("--json", action="store_true", help="print the diagnosis report as JSON on stdout")
     return ap
+
+
+def _run_diagnose(args, progress):
+    from .diagnosis.engine import EFFECTS
+    from .diagnosis.job import run_diagnose
+    held = None if args.held_out is None else [s.strip() for s in args.held_out.split(",") if s.strip()]
+    effects = EFFECTS if args.effects is None else tuple(s.strip() for s in args.effects.split(",") if s.strip())
+    if not (isinstance(args.workers, int) and 1 <= args.workers <= 64):
+        raise AnalysisError(f"--workers: expected an integer in [1, 64], got {args.workers!r}")
+    return run_diagnose(args.set_dir, args.out, workers=args.workers, held_out=held, effects=effects,
+                        figures_=not args.no_figures, progress=progress)
 
 
 def _run_updating(args, progress, argv):
@@ -169,6 +193,13 @@ def _summary_lines(cmd, doc):
         for n, p in doc["parameters"].items():
             flag = "" if p["identifiable"] else "  (poorly identifiable)"
             yield f"{n} = {p['updated']:.6g} (initial {p['initial']:.6g}, rel. std {p['relative_std']:.3g}){flag}"
+    elif cmd == "diagnose":
+        g = doc["gain"]
+        yield f"cause: {doc['cause']} ({doc['extended_model']['label']})"
+        yield (f"gain: J {g['baseline']:.4g} -> {g['extended']:.4g} on "
+               f"{', '.join(g['held_out_records']) or 'the training records'} (1 = noise level)")
+        for f in doc["findings"][:4]:
+            yield f"  {f['effect']}: weight {f['score']:.3g}"
 
 
 def _run(args, progress):
@@ -230,6 +261,8 @@ def main(argv=None) -> int:
     try:
         if args.command in ("synth", "update"):
             res = _run_updating(args, progress, argv)
+        elif args.command == "diagnose":
+            res = _run_diagnose(args, progress)
         else:
             res = _run(args, progress)
     except (RigError, AnalysisError, MeasurementError) as exc:

@@ -16,7 +16,8 @@ from .units import RPM
 
 __all__ = ["campbell_figure", "modal_figure", "frf_figure", "orbit_figure", "time_figure", "static_figure",
            "ply_table_figure", "stability_figure", "scenario_figure", "unbalance_time_figure",
-           "update_frf_figure", "update_orbit_figure", "update_time_figure", "save"]
+           "update_frf_figure", "update_orbit_figure", "update_time_figure", "residual_spectrum_figure",
+           "frf_residual_figure", "save"]
 
 #: line styles of the model-updating overlays: measured, initial model, updated model
 _UPDATE_STYLES = (("measured", dict(color="0.55", lw=1.6)), ("initial model", dict(color="tab:blue", lw=0.9, ls="--")),
@@ -311,7 +312,14 @@ def scenario_figure(time, disks: dict, base_time, base: dict, *, induced: dict |
 
 
 # ----- model updating ---------------------------------------------------------------------------------------------
-def update_frf_figure(frequency_hz, measured: dict, initial: dict, updated: dict, *, title: str = "FRF"):
+def _styles(labels):
+    if labels is None:
+        return _UPDATE_STYLES
+    return tuple((lab, st) for lab, (_, st) in zip(labels, _UPDATE_STYLES))
+
+
+def update_frf_figure(frequency_hz, measured: dict, initial: dict, updated: dict, *, title: str = "FRF",
+                      labels=None):
     """Measured, initial-model and updated-model receptances: magnitude (log, m/N) and phase [deg] vs frequency
     [Hz], one column per channel. Each argument maps channel name -> complex array on ``frequency_hz``."""
     names = list(measured)
@@ -321,7 +329,7 @@ def update_frf_figure(frequency_hz, measured: dict, initial: dict, updated: dict
     for j, ch in enumerate(names):
         a1 = fig.add_subplot(2, n, j + 1)
         a2 = fig.add_subplot(2, n, n + j + 1, sharex=a1)
-        for (label, style), src in zip(_UPDATE_STYLES, (measured, initial, updated)):
+        for (label, style), src in zip(_styles(labels), (measured, initial, updated)):
             h = np.asarray(src[ch])
             mag = np.abs(h)
             a1.semilogy(f, np.where(mag > 0, mag, np.nan), label=label, **style)
@@ -341,7 +349,8 @@ def update_frf_figure(frequency_hz, measured: dict, initial: dict, updated: dict
     return fig
 
 
-def update_orbit_figure(measured: dict, initial: dict, updated: dict, pairs: dict, *, title: str = "Orbits"):
+def update_orbit_figure(measured: dict, initial: dict, updated: dict, pairs: dict, *, title: str = "Orbits",
+                        labels=None):
     """Measured vs initial vs updated orbits (x vs z, mm, means removed) per station.
 
     ``pairs``: station -> (x channel, z channel); the dicts map channel name -> displacement array [m].
@@ -350,7 +359,7 @@ def update_orbit_figure(measured: dict, initial: dict, updated: dict, pairs: dic
     fig = _figure((3.8 * n, 4.2), left=0.1, right=0.97, top=0.84, wspace=0.35)
     for i, (station, (cx, cz)) in enumerate(pairs.items()):
         ax = fig.add_subplot(1, n, i + 1)
-        for (label, style), src in zip(_UPDATE_STYLES, (measured, initial, updated)):
+        for (label, style), src in zip(_styles(labels), (measured, initial, updated)):
             x = np.asarray(src[cx], dtype=float)
             z = np.asarray(src[cz], dtype=float)
             ax.plot(1e3 * (x - x.mean()), 1e3 * (z - z.mean()), label=label, **style)
@@ -412,4 +421,60 @@ def unbalance_time_figure(time, traces: dict, steady_time, steady: dict, *, titl
             b.set_xlabel("time [s]")
     if title:
         fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def residual_spectrum_figure(frequency_hz, spectra: dict, rotation_hz: float, *, n_harmonics: int = 6,
+                             title: str = "Residual spectrum"):
+    """Amplitude spectra of residuals (measured - model) in noise units, one panel per channel, with the
+    harmonics 1X..nX of the rotation frequency marked. ``spectra``: label -> {channel -> amplitude array}."""
+    labels = list(spectra)
+    chans = list(next(iter(spectra.values())))
+    n = max(len(chans), 1)
+    fig = _figure((3.2 * n + 0.8, 3.4), left=0.07, right=0.98, top=0.82, bottom=0.15, wspace=0.3)
+    f = np.asarray(frequency_hz)
+    colours = ("tab:blue", "tab:red", "tab:green")
+    for j, ch in enumerate(chans):
+        ax = fig.add_subplot(1, n, j + 1)
+        for lab, c in zip(labels, colours):
+            ax.semilogy(f, np.maximum(np.asarray(spectra[lab][ch]), 1e-6), color=c, lw=0.8, label=lab)
+        for k in range(1, n_harmonics + 1):
+            if k * rotation_hz <= f[-1]:
+                ax.axvline(k * rotation_hz, color="0.6", lw=0.6, ls=":")
+                ax.text(k * rotation_hz, 1.0, f"{k}X", fontsize=6, transform=ax.get_xaxis_transform(),
+                        ha="center", va="bottom")
+        ax.set_xlim(0, min(f[-1], (n_harmonics + 1) * rotation_hz))
+        ax.set_xlabel("frequency [Hz]", fontsize=8)
+        ax.set_title(ch, fontsize=9, pad=12)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3, which="both")
+        if j == 0:
+            ax.set_ylabel("residual amplitude [noise sigma]", fontsize=8)
+            ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def frf_residual_figure(frequency_hz, residuals: dict, *, title: str = "FRF residual"):
+    """|measured - model| / sigma per frequency line, one panel per channel, with the noise level (1) marked.
+    ``residuals``: label -> {channel -> array}."""
+    labels = list(residuals)
+    chans = list(next(iter(residuals.values())))
+    n = max(len(chans), 1)
+    fig = _figure((3.2 * n + 0.8, 3.2), left=0.07, right=0.98, top=0.84, bottom=0.16, wspace=0.3)
+    f = np.asarray(frequency_hz)
+    colours = ("tab:blue", "tab:red", "tab:green")
+    for j, ch in enumerate(chans):
+        ax = fig.add_subplot(1, n, j + 1)
+        for lab, c in zip(labels, colours):
+            ax.semilogy(f, np.maximum(np.asarray(residuals[lab][ch]), 1e-3), color=c, lw=0.8, label=lab)
+        ax.axhline(1.0, color="0.3", lw=0.8, ls="--")
+        ax.set_xlabel("frequency [Hz]", fontsize=8)
+        ax.set_title(ch, fontsize=9)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3, which="both")
+        if j == 0:
+            ax.set_ylabel("|residual| [noise sigma]", fontsize=8)
+            ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
     return fig

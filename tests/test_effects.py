@@ -341,3 +341,44 @@ def test_harmonic_balance_equals_time_stepper_steady_state(rig, effect):
         for n in (1, 2, 3):
             x = harmonic(out.time[sel], out.channels[name][sel], sp, n)
             assert x == pytest.approx(hb.at_sensors[name][n], abs=0.01 * a1), (name, n)
+
+
+def test_cubic_bearing_frozen_at_rest_equals_the_tangent_linear_bearing(rig):
+    """Closed form: a cubic radial spring k3 (u^2 + w^2)(u, w) linearised about the static sag (0, w_s) has the
+    tangent stiffness k3 w_s^2 horizontally and 3 k3 w_s^2 vertically. The FRF at rest of the cubic rig (frozen by
+    effect_ops.frozen_stiffness) equals that of the linear rig with those stiffnesses added to the bearing, to
+    1e-9 of the peak (round-off of two direct solves); the sag comes from effect_ops.rest_equilibrium and is
+    checked against the stepper's own static equilibrium (Newton with a finite-difference Jacobian), to 1e-9."""
+    from rotor_model.effect_ops import rest_equilibrium
+    from rotor_model.solvers.frequency import frf
+    from rotor_model.solvers.stepper import Stepper
+    k3 = 2e9
+    r = with_effects(rig, e={"type": "bearing_nonlinearity", "bearing": "bearing2", "k3": k3})
+    m = build_model(r)
+    q = rest_equilibrium(m)
+    st = Stepper(m, 0.0, reduction=None, unbalance=False)
+    z = st.equilibrium(0.0, np.zeros(18))[:m.n_dof]
+    assert np.max(np.abs(q - z)) <= 1e-9 * np.max(np.abs(q))
+    node = dict((b.key, b.node) for b in r.bearings)["bearing2"]
+    us, ws = q[m.dof(node, "u")], q[m.dof(node, "w")]
+    assert abs(us) < 1e-12 and ws < 0
+    lin = r.with_params({"bearing2.kxx": r.get("bearing2.kxx") + k3 * ws ** 2,
+                         "bearing2.kzz": r.get("bearing2.kzz") + 3 * k3 * ws ** 2})
+    lin = with_effects(lin)                       # the same rig without the effect
+    f = np.linspace(1.0, 120.0, 240)
+    for d in ("x", "z"):
+        a = frf(m, 0.0, f, ("D2", d)).responses
+        b = frf(build_model(lin), 0.0, f, ("D2", d)).responses
+        peak = max(np.max(np.abs(v)) for v in b.values())
+        for k in a:
+            assert np.max(np.abs(a[k] - b[k])) <= 1e-9 * peak, (d, k)
+    # the frozen stiffness matters: 3 k3 w_s^2 is a sizeable part of the bearing's kzz
+    assert 3 * k3 * ws ** 2 > 0.05 * r.get("bearing2.kzz")
+
+
+def test_frf_at_speed_with_a_time_varying_effect_is_an_error(rig):
+    from rotor_model.errors import AnalysisError
+    from rotor_model.solvers.frequency import frf
+    m = build_model(with_effects(rig, e={"type": "stiffness_asymmetry", "ratio": 0.02, "phase_deg": 0.0}))
+    with pytest.raises(AnalysisError, match="speed"):
+        frf(m, 50.0, [10.0, 20.0, 30.0], ("D2", "x"))

@@ -1,0 +1,1 @@
+"""Discrepancy diagnosis (issue 6): hidden-effect battery and diagnosis engine."""

@@ -1,0 +1,361 @@
+"""Hidden-effect battery: synthetic measurement sets that each hide one model discrepancy (issue 6).
+
+Every set is made without the inverse crime: the diagnosis works on the 33-element default rig, the hidden data
+come from the truth rig refined to ``factor`` x more elements (:func:`refine_rig`), time integration at 0.25 ms
+(the diagnosis' fast models are modal / harmonic balance), effect parameters drawn at random
+(:func:`draw_case`) and 1 % noise. A set's folder holds the records and the 33-element *baseline* rig only; the
+truth goes to a file outside the folder (:func:`make_set` refuses a truth file inside it).
+
+Records of a set: ``frf_d2x``, ``frf_d2z`` (impact FRFs at rest, all four probes, so the cross FRFs are in) and
+``run_<rpm>`` at 400, 700 and 992 rpm (fixed base, constant speed, from static equilibrium, steady window
+6..8 s = 8000 samples).
+
+Ranges of the hidden effects (33-element numbering; refined by :func:`refine_rig`)
+--------------------------------------------------------------------------------------
+Numbers: noise-free truth records with and without the effect at the low end of its range, the difference in
+units of the 1 % noise sigma of its record (FRF: RMS / max over the 400 lines x 4 channels; runs: 1X/2X/3X
+amplitudes of a joint harmonic fit over the 8000 samples, whose own uncertainty is sigma sqrt(2/8000) = 0.016).
+
+* ``bearing_cross_coupling``: one bearing; kxz = kzx = rho sqrt(kxx kzz), |rho| in [0.2, 0.5], random sign
+  (rotated principal axes: about 6-15 deg at B1, 45 deg with k(1 +- rho) at the isotropic B2). Raised from
+  0.15: at B1 rho = 0.15 gives only 0.18 sigma RMS (max 5.4) in frf_d2z and 0.1 sigma 1X in the runs.
+* ``added_mass``: node in 2..33, mass in [0.03, 0.15] kg (disks 0.75 kg, shaft 0.19 kg). Weakest: at the B2
+  node (28), 0.28 sigma RMS / max 7.9 in frf_d2z; at B1's neighbour node 2, 2.2 sigma RMS; mid-span 66 sigma.
+* ``base_flexibility``: one bearing; housing mass [0.5, 3] kg, support frequency sqrt(k/m)/2pi in [40, 150] Hz
+  (x, z independent; inside the 250 Hz FRF band), damping ratio [0.02, 0.05]. Even the stiffest case is 23-80
+  sigma RMS in the FRFs.
+* ``shaft_bow``: amplitude [20, 100] um at mid-span, phase U(0, 360). 20 um: 1X 14 sigma at 400 rpm.
+* ``disk_skew``: disk1 or disk2, angle [0.01, 0.03] rad, phase U(0, 360). 0.01 rad: 1X 0.1-0.9 sigma (disk1),
+  2-3 sigma (disk2); the evidence is the moment signature of the 1X, not its size.
+* ``stiffness_asymmetry``: ratio [0.02, 0.08], phase U(0, 360). 0.02: 2X 2 sigma at 400 rpm; the frozen
+  asymmetry at rest makes cross FRFs of ~80 sigma RMS.
+* ``breathing_crack``: element 8..30, depth [0.3, 0.6], phase U(0, 360). Narrowed from 2..31: the static bending
+  moment vanishes at the free drive end and over B1 (elements 1..4 give < 0.01 sigma in every harmonic), and
+  grows to 0.1 sigma 2X at element 7 (depth 0.3, refined mesh: the crack spans half a 33-element); element 31
+  gives 0.08 sigma 2X (plus FRF evidence only if open at rest). Elements 9..30: 0.2-1 sigma in 2X or 3X.
+* ``bearing_nonlinearity``: one bearing; k3 such that 3 k3 w_s^2 (w_s: static sag at the bearing) is a fraction
+  [0.2, 0.5] of its kzz. Raised from [0.1, 0.4]: at 0.1 the at-rest signature is a 10 % kzz change, which a drift
+  reproduces, and the distinguishing 2X is only 0.02-0.03 sigma at B2 (0.1 sigma at B1).
+* ``misalignment``: node 1 (drive-end coupling) or a bearing node, force [1, 5] N, angle and phase U(0, 360).
+  1 N at B1: 2X 1.1 sigma at 400 rpm; at node 1 or B2: 4-17 sigma.
+
+Drift: for every effect other than ``none`` and ``parameter_drift``, with probability 0.5 a small drift is added
+as well (kxx, kzz, dxx, dzz of both bearings x exp(N(0, 0.03)), unbalance magnitudes x U(0.97, 1.03)), so that
+the diagnosis must separate drift from new physics. ``parameter_drift``: kxx, kzz, dxx, dzz of both bearings
+x exp(U(-0.35, 0.35)) with at least two of the eight moved by more than 15 %, unbalance magnitudes x
+U(0.8, 1.25), phases + U(-20, 20) deg. ``none``: nothing changed.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..assembly import build_model
+from ..effects import EFFECT_IDS, effect_to_dict
+from ..errors import AnalysisError
+from ..measurements import MeasurementSet, write_measurement_set
+from ..rig import rig_from_dict, rig_to_dict, save_rig
+from ..solvers.frequency import static
+from ..updating.synth import synth_records
+
+__all__ = ["EFFECT_IDS", "RANGES", "refine_rig", "with_effect", "draw_case", "truth_rig", "make_set", "battery",
+           "DEFAULT_SPEEDS_RPM"]
+
+DEFAULT_SPEEDS_RPM = (400, 700, 992)
+BEARING_FIELDS = ("kxx", "kzz", "dxx", "dzz")
+
+#: Documented ranges of draw_case (checked by the tests). Node/element numbers are of the 33-element rig.
+RANGES = {
+    "bearing_cross_coupling": {"rho_abs": (0.2, 0.5)},
+    "added_mass": {"node": (2, 33), "mass": (0.03, 0.15)},
+    "base_flexibility": {"mass": (0.5, 3.0), "f_support_hz": (40.0, 150.0), "zeta": (0.02, 0.05)},
+    "shaft_bow": {"amplitude": (20e-6, 100e-6), "phase_deg": (0.0, 360.0)},
+    "disk_skew": {"angle": (0.01, 0.03), "phase_deg": (0.0, 360.0)},
+    "stiffness_asymmetry": {"ratio": (0.02, 0.08), "phase_deg": (0.0, 360.0)},
+    "breathing_crack": {"element": (8, 30), "depth": (0.3, 0.6), "phase_deg": (0.0, 360.0)},
+    "bearing_nonlinearity": {"frac": (0.2, 0.5)},
+    "misalignment": {"force": (1.0, 5.0), "angle_deg": (0.0, 360.0), "phase_deg": (0.0, 360.0)},
+    "parameter_drift": {"log_factor": (-0.35, 0.35), "unbalance_factor": (0.8, 1.25), "phase_shift_deg": (-20.0, 20.0)},
+    "small_drift": {"log_sigma": 0.03, "unbalance_factor": (0.97, 1.03)},
+}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# rigs
+# --------------------------------------------------------------------------------------------------------------
+def refine_rig(rig, factor: int = 2):
+    """The same rig with every element split into ``factor`` equal elements.
+
+    Node n becomes node factor (n - 1) + 1 (same position): bearings, disks and effects with a ``node`` keep their
+    place; a breathing crack in element e moves to element factor (e - 1) + 1, the first sub-element (the crack
+    then spans 1/factor of the original element, deliberately).
+    """
+    if isinstance(factor, bool) or not isinstance(factor, int) or factor < 1:
+        raise AnalysisError(f"factor: expected an integer >= 1, got {factor!r}")
+    if factor == 1:
+        return rig
+    doc = rig_to_dict(rig)
+    y = list(rig.node_positions)
+    ny = [y[0]]
+    for a, b in zip(y[:-1], y[1:]):
+        ny += [a + (b - a) * k / factor for k in range(1, factor)] + [b]
+    doc["mesh"] = {"node_positions": ny}
+
+    def mapn(n):
+        return factor * (n - 1) + 1
+
+    for group in ("bearings", "disks"):
+        for d in doc.get(group, {}).values():
+            d["node"] = mapn(d["node"])
+    for e in doc.get("effects", {}).values():
+        if "node" in e:
+            e["node"] = mapn(e["node"])
+        if "element" in e:
+            e["element"] = factor * (e["element"] - 1) + 1
+    return rig_from_dict(doc, source=rig.source)
+
+
+def with_effect(rig, table: dict | None, key: str = "hidden"):
+    """``rig`` with the effect ``table`` (``{"type": ..., fields}``) added as ``[effects.<key>]``."""
+    if table is None:
+        return rig
+    doc = rig_to_dict(rig)
+    doc.setdefault("effects", {})[key] = dict(table)
+    return rig_from_dict(doc, source=rig.source)
+
+
+def truth_rig(baseline, case: dict, factor: int = 2):
+    """The refined truth rig of a case: refine_rig(baseline.with_params(values) + effect table, factor)."""
+    r = with_effect(baseline.with_params(dict(case.get("values") or {})), case.get("effect_table"))
+    return refine_rig(r, factor)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# hidden truths
+# --------------------------------------------------------------------------------------------------------------
+def _u(rng, lo_hi):
+    lo, hi = lo_hi
+    return float(rng.uniform(lo, hi))
+
+
+def _phase(rng):
+    return float(rng.uniform(0.0, 360.0))
+
+
+def _small_drift(rng, baseline) -> dict:
+    s = RANGES["small_drift"]
+    v = {}
+    for b in baseline.bearings:
+        for f in BEARING_FIELDS:
+            x = getattr(b, f)
+            if x > 0:
+                v[f"{b.key}.{f}"] = x * math.exp(rng.normal(0.0, s["log_sigma"]))
+    for d in baseline.disks:
+        if d.unbalance > 0:
+            v[f"{d.key}.unbalance"] = d.unbalance * _u(rng, s["unbalance_factor"])
+    return v
+
+
+def _big_drift(rng, baseline) -> dict:
+    r = RANGES["parameter_drift"]
+    names = [(b, f) for b in baseline.bearings for f in BEARING_FIELDS if getattr(b, f) > 0]
+    while True:
+        logs = rng.uniform(*r["log_factor"], size=len(names))
+        if np.sum(np.abs(np.expm1(logs)) > 0.15) >= 2:
+            break
+    v = {f"{b.key}.{f}": getattr(b, f) * math.exp(float(lg)) for (b, f), lg in zip(names, logs)}
+    for d in baseline.disks:
+        if d.unbalance > 0:
+            v[f"{d.key}.unbalance"] = d.unbalance * _u(rng, r["unbalance_factor"])
+        ph = d.unbalance_phase_deg + _u(rng, r["phase_shift_deg"])
+        v[f"{d.key}.unbalance_phase_deg"] = (ph + 360.0) % 360.0
+    return v
+
+
+def _static_w(baseline, node):
+    m = build_model(baseline)
+    return float(static(m).displacement[m.dof(node, "w")])
+
+
+def draw_case(effect_id: str, rng, baseline) -> dict:
+    """A hidden truth: ``{"effect", "values", "effect_table", "drift"}``.
+
+    ``values``: rig-vocabulary parameter changes (absolute values, e.g. ``{"bearing1.kzz": 1.9e5}``);
+    ``effect_table``: the ``[effects.hidden]`` table (``type`` and fields, 33-element node/element numbers) or
+    None; ``drift``: whether a drift was added to the effect. Ranges: :data:`RANGES` and the module docstring.
+    """
+    if effect_id not in EFFECT_IDS:
+        raise AnalysisError(f"effect_id: expected one of {list(EFFECT_IDS)}, got {effect_id!r}")
+    R = RANGES.get(effect_id, {})
+    values, table, drift = {}, None, False
+    if effect_id == "parameter_drift":
+        values = _big_drift(rng, baseline)
+        drift = True
+    elif effect_id != "none":
+        drift = bool(rng.uniform() < 0.5)
+        if drift:
+            values = _small_drift(rng, baseline)
+        cur = baseline.with_params(values)
+        bkeys = [b.key for b in baseline.bearings]
+        if effect_id == "bearing_cross_coupling":
+            b = {x.key: x for x in cur.bearings}[bkeys[int(rng.integers(len(bkeys)))]]
+            rho = _u(rng, R["rho_abs"]) * (1.0 if rng.uniform() < 0.5 else -1.0)
+            k = rho * math.sqrt(b.kxx * b.kzz)
+            values.update({f"{b.key}.kxz": k, f"{b.key}.kzx": k})
+        elif effect_id == "added_mass":
+            table = {"type": "added_mass", "node": int(rng.integers(R["node"][0], R["node"][1] + 1)),
+                     "mass": _u(rng, R["mass"])}
+        elif effect_id == "base_flexibility":
+            key = bkeys[int(rng.integers(len(bkeys)))]
+            m = _u(rng, R["mass"])
+            zeta = _u(rng, R["zeta"])
+            kx = m * (2 * math.pi * _u(rng, R["f_support_hz"])) ** 2
+            kz = m * (2 * math.pi * _u(rng, R["f_support_hz"])) ** 2
+            table = {"type": "base_flexibility", "bearing": key, "mass": m, "kxx": kx, "kzz": kz,
+                     "dxx": 2 * zeta * math.sqrt(kx * m), "dzz": 2 * zeta * math.sqrt(kz * m)}
+        elif effect_id == "shaft_bow":
+            table = {"type": "shaft_bow", "amplitude": _u(rng, R["amplitude"]), "phase_deg": _phase(rng)}
+        elif effect_id == "disk_skew":
+            dk = [d.key for d in baseline.disks]
+            table = {"type": "disk_skew", "disk": dk[int(rng.integers(len(dk)))], "angle": _u(rng, R["angle"]),
+                     "phase_deg": _phase(rng)}
+        elif effect_id == "stiffness_asymmetry":
+            table = {"type": "stiffness_asymmetry", "ratio": _u(rng, R["ratio"]), "phase_deg": _phase(rng)}
+        elif effect_id == "breathing_crack":
+            table = {"type": "breathing_crack", "element": int(rng.integers(R["element"][0], R["element"][1] + 1)),
+                     "depth": _u(rng, R["depth"]), "phase_deg": _phase(rng)}
+        elif effect_id == "bearing_nonlinearity":
+            b = {x.key: x for x in baseline.bearings}[bkeys[int(rng.integers(len(bkeys)))]]
+            ws = _static_w(baseline, b.node)
+            frac = _u(rng, R["frac"])
+            table = {"type": "bearing_nonlinearity", "bearing": b.key, "k3": frac * b.kzz / (3.0 * ws * ws)}
+        elif effect_id == "misalignment":
+            nodes = sorted({1} | {b.node for b in baseline.bearings})
+            table = {"type": "misalignment", "node": nodes[int(rng.integers(len(nodes)))],
+                     "force": _u(rng, R["force"]), "angle_deg": _phase(rng), "phase_deg": _phase(rng)}
+    return {"effect": effect_id, "values": {k: float(v) for k, v in values.items()}, "effect_table": table,
+            "drift": drift}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# sets
+# --------------------------------------------------------------------------------------------------------------
+def _inside(p: Path, folder: Path) -> bool:
+    p, folder = p.resolve(), folder.resolve()
+    return p == folder or folder in p.parents
+
+
+def make_set(baseline, case: dict, out_dir, *, seed: int, noise: float = 0.01, speeds_rpm=DEFAULT_SPEEDS_RPM,
+             n_freq: int = 400, f_max_hz: float = 250.0, dt: float = 2.5e-4, window=(6.0, 8.0), factor: int = 2,
+             truth_file=None, reduction="auto") -> Path:
+    """Write the measurement set of ``case`` to ``out_dir``; the truth to ``truth_file`` (outside ``out_dir``).
+
+    Truth rig: :func:`truth_rig` (refined ``factor`` x). Records: ``frf_d2x``, ``frf_d2z`` and ``run_<rpm>`` per
+    speed, by :func:`rotor_model.updating.synth.synth_records`. The set's rig is the 33-element ``baseline``
+    (``baseline_rig.toml`` beside the records); nothing about the truth is written in ``out_dir``.
+
+    ``reduction`` of the stepper: ``"auto"`` is 1500 Hz (error < 1e-8 of the signal RMS against full order for
+    the linear rig, cubic bearing and flexible support, 9e-5 for the asymmetry; for a crack 3e-5 of its 2X
+    and 7e-5 of its 3X since the stepper's Ritz basis holds the effects' load patterns - before that it missed
+    ~45 % of the crack's 2X). Or a float [Hz] or None (full order).
+    """
+    out = Path(out_dir)
+    if truth_file is not None and _inside(Path(truth_file), out):
+        raise AnalysisError(f"truth_file: expected a path outside the set folder {str(out)!r} (the answer must not "
+                            f"be in the set), got {str(truth_file)!r}")
+    truth = truth_rig(baseline, case, factor)
+    if reduction == "auto":
+        reduction = 1500.0
+    records = ("frf_d2x", "frf_d2z") + tuple(f"run_{int(r) if float(r).is_integer() else r}" for r in speeds_rpm)
+    recs = synth_records(truth, records=records, noise=noise, seed=seed, f_max_hz=f_max_hz, n_freq=n_freq,
+                         window=tuple(window), dt=dt, reduction=reduction)
+    out.mkdir(parents=True, exist_ok=True)
+    rig_file = (out / "baseline_rig.toml").resolve()
+    save_rig(baseline, rig_file)
+    write_measurement_set(MeasurementSet(description=f"synthetic measurement set: noise {noise:g}",
+                                         records=tuple(recs)), out, rig=rig_file, overwrite=True)
+    if truth_file is not None:
+        tf = Path(truth_file)
+        tf.parent.mkdir(parents=True, exist_ok=True)
+        tf.write_text(json.dumps({
+            "set": str(out.resolve()), "case": case, "seed": seed, "noise": noise, "factor": factor, "dt": dt,
+            "window": list(window), "records": [r.id for r in recs],
+            "truth_effects": {e.key: effect_to_dict(e) for e in truth.effects},
+            "truth_values": {k: truth.get(k) for k in case.get("values", {})}}, indent=2))
+    return out
+
+
+def battery(effect_ids, n_per_effect: int, root, *, seed: int, baseline=None, **kw) -> list:
+    """``n_per_effect`` sets per effect id under ``root/sets/set_<k>``, truths in ``root/truth/set_<k>.json``.
+
+    Deterministic in ``seed``. The set numbers are shuffled, so a folder name says nothing about its effect.
+    Keyword arguments go to :func:`make_set`. Returns ``[(set_dir, truth_path), ...]`` in set-number order.
+    """
+    from ..rig import default_rig
+    baseline = default_rig() if baseline is None else baseline
+    ids = [e for e in effect_ids for _ in range(int(n_per_effect))]
+    for e in ids:
+        if e not in EFFECT_IDS:
+            raise AnalysisError(f"effect_ids: expected ids from {list(EFFECT_IDS)}, got {e!r}")
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(len(ids))
+    root = Path(root)
+    out = [None] * len(ids)
+    for j, k in enumerate(order):          # j-th drawn case goes to set number k
+        case_rng = np.random.default_rng([int(seed), j])
+        case = draw_case(ids[j], case_rng, baseline)
+        name = f"set_{int(k):03d}"
+        sd, tp = root / "sets" / name, root / "truth" / f"{name}.json"
+        make_set(baseline, case, sd, seed=int(case_rng.integers(2 ** 31)), truth_file=tp, **kw)
+        out[k] = (sd, tp)
+    return out
+
+
+def evaluate_battery(pairs, *, workers: int = 1, progress=None) -> list:
+    """Diagnose every set of ``pairs`` (from :func:`battery`) and compare with its truth file (read only after the
+    diagnosis). Returns one dict per set: set, truth, cause, held-out J (baseline, extended), seconds."""
+    import time
+
+    from ..updating.jobs import load_set
+    from .engine import diagnose
+    out = []
+    for sd, tp in pairs:
+        rig, _, mset = load_set(sd)
+        t0 = time.perf_counter()
+        d = diagnose(rig, mset, workers=workers)
+        dt = time.perf_counter() - t0
+        truth = json.loads(Path(tp).read_text())["case"]["effect"]
+        ids = d.held_out or d.train
+        res = {"set": str(sd), "truth": truth, "cause": d.cause, "seconds": dt,
+               "J_baseline": d.J(d.baseline, ids), "J_extended": d.J(d.extended, ids),
+               "label": d.extended.label}
+        out.append(res)
+        if progress:
+            progress(f"{Path(sd).name}: truth {truth}, cause {d.cause} ({d.extended.label}), held-out J "
+                     f"{res['J_baseline']:.4g} -> {res['J_extended']:.4g}, {dt:.1f} s")
+    return out
+
+
+def confusion(results) -> tuple:
+    """(ids, matrix) with matrix[i][j] = number of sets whose truth is ids[i] and reported cause ids[j]."""
+    ids = list(EFFECT_IDS)
+    M = [[0] * len(ids) for _ in ids]
+    for r in results:
+        M[ids.index(r["truth"])][ids.index(r["cause"])] += 1
+    return ids, M
+
+
+def confusion_text(results) -> str:
+    ids, M = confusion(results)
+    short = {e: e[:10] for e in ids}
+    w = max(len(e) for e in ids)
+    lines = ["truth \\ cause".ljust(w) + " " + " ".join(short[e].rjust(10) for e in ids)]
+    for e, row in zip(ids, M):
+        lines.append(e.ljust(w) + " " + " ".join(str(v).rjust(10) for v in row))
+    n = len(results)
+    ok = sum(r["truth"] == r["cause"] for r in results)
+    lines.append(f"accuracy {ok}/{n} = {ok / max(n, 1):.1%}")
+    return "\n".join(lines)

@@ -1,0 +1,571 @@
+"""Discrepancy diagnosis: compare the baseline with the records, name the missing effect, fit the extended model and
+measure its gain on held-out records (pipeline: measurements + rig -> data reduction -> forward -> **engine** ->
+report).
+
+Procedure (the choices and their reasons are in docs/diagnosis.md):
+
+1. Reduce the records (``data``): FRFs at rest, runs to harmonics 1X..3X; split into training and held-out records
+   (default: the median-speed run and the last FRF are held out).
+2. Baseline: the rig as given (its own unbalances). Residuals in noise units; J = mean square (1 = noise).
+3. Drift: refit the drift subset (bearing stiffness and damping, unbalances) on the training records.
+4. Screening: every candidate of every effect id (``candidates``: locations x starts) is fitted with the drift
+   subset frozen at step 3's values (its own parameters, the unbalances and its linear loads free), on the
+   training records; per effect the best location is kept.
+5. Joint fit: the best ``n_joint`` effects by screening gain are refitted together with the drift subset.
+6. Selection: score = chi^2 on the held-out records + 2 x (number of fitted real parameters) (Akaike's penalty),
+   for the baseline (0 parameters), drift, and each jointly fitted effect. The lowest score names the cause:
+   ``none`` if the baseline as given wins, ``parameter_drift`` if drift alone wins. Findings are ranked by
+   Akaike weight exp(-(score - best)/2), normalised. Without held-out records the training chi^2 is used
+   (and the report says so).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..assembly import build_model
+from ..effects import EFFECT_IDS
+from ..errors import AnalysisError
+from ..rig import rig_from_dict, rig_to_dict
+from .candidates import (BOW_UNIT, KEY, MISALIGNMENT_UNIT, SKEW_UNIT, Candidate, candidates, drift_params)
+from .data import DEFAULT_MODEL_TOLERANCE, reduce_set, split_held_out
+from .forward import UNBALANCE_UNIT, Forward, FrfSpec, RunSpec
+
+#: effects the engine looks for (every id but the two verdicts)
+EFFECTS = tuple(e for e in EFFECT_IDS if e not in ("none", "parameter_drift"))
+PENALTY_PER_PARAMETER = 2.0
+#: false-alarm probability of the likelihood-ratio test that admits an extension (per extension and set)
+SIGNIFICANCE = 1e-4
+#: least-squares budgets (iterations; each adds a finite-difference Jacobian): joint fits, screening fits
+MAX_ITERATIONS = 30
+SCREEN_ITERATIONS = 15
+
+
+@dataclass
+class Fit:
+    label: str
+    effect: str
+    candidate: Candidate | None
+    values: dict                     #: nonlinear parameters (rig vocabulary)
+    coefficients: dict               #: linear coefficients (source -> complex)
+    chi2: dict                       #: record id -> chi^2 (sum of squared normalised residuals)
+    n_params: int
+    rig: object = None
+    nfev: int = 0
+
+    def total(self, ids):
+        return float(sum(self.chi2[i] for i in ids))
+
+
+@dataclass
+class Diagnosis:
+    cause: str
+    findings: list
+    baseline: Fit
+    drift: Fit
+    fits: dict                       #: effect -> joint Fit
+    screening: dict                  #: effect -> (best screening Fit, n candidates)
+    train: list
+    held_out: list
+    n_data: dict
+    frfs: list
+    runs: list
+    skipped: list
+    stats: dict = field(default_factory=dict)
+    predictions: dict = field(default_factory=dict)     #: 'baseline' / 'extended' -> per record predictions
+
+    @property
+    def extended(self) -> Fit:
+        if self.cause == "none":
+            return self.baseline
+        if self.cause == "parameter_drift":
+            return self.drift
+        return self.fits[self.cause]
+
+    def J(self, fit, ids):
+        n = sum(self.n_data[i] for i in ids)
+        return fit.total(ids) / max(n, 1)
+
+
+class Problem:
+    """The records, the forward model and the residuals of the diagnosis of one set against one rig."""
+
+    def __init__(self, rig, mset, *, held_out=None, model_tolerance: float = DEFAULT_MODEL_TOLERANCE,
+                 harmonics: int = 3):
+        self.rig0 = rig
+        self.model0 = build_model(rig, with_split=False)
+        self.frfs, self.runs, self.skipped = reduce_set(mset, self.model0, harmonics=harmonics)
+        self.train, self.held = split_held_out(self.frfs, self.runs, held_out)
+        self.rho = float(model_tolerance)
+        self.forward = Forward([FrfSpec(it.id, it.in_dof, it.out_dofs, it.f) for it in self.frfs],
+                               [RunSpec(it.id, it.speed, it.out_dofs) for it in self.runs], harmonics=harmonics)
+        self.scale = {it.id: np.sqrt(it.sigma ** 2 + (self.rho * np.abs(it.data)) ** 2) for it in self.frfs}
+        self.scale.update({it.id: np.sqrt(it.std[:, :harmonics] ** 2 + (self.rho * np.abs(it.data)) ** 2)
+                           for it in self.runs})
+        self.items = {it.id: it for it in self.frfs + self.runs}
+        self.n_data = {k: it.n_data for k, it in self.items.items()}
+        self._dict0 = rig_to_dict(rig)
+        self.nfev = 0
+
+    # ---- rigs ----------------------------------------------------------------------------------------------
+    def structure(self, cand: Candidate | None):
+        """The rig of a candidate's structure (its effect tables added to the baseline), parameters at start."""
+        if cand is None or not cand.tables:
+            return self.rig0
+        d = dict(self._dict0)
+        eff = dict(d.get("effects", {}))
+        eff.update({k: dict(v) for k, v in cand.tables.items()})
+        d["effects"] = eff
+        return rig_from_dict(d)
+
+    # ---- residuals -----------------------------------------------------------------------------------------
+    def predict(self, rig, *, basis=None, linear=True, linear_effects=False, train=None, only_train=False):
+        """(prediction per record, linear coefficients, basis). With ``linear``, the unbalances (and with
+        ``linear_effects`` the effects' loads) are fitted on the training runs by weighted linear least squares."""
+        self.nfev += 1
+        train = self.train if train is None else train
+        p = self.forward.evaluate(rig, basis=basis, linear_unbalance=linear, linear_effects=linear_effects,
+                                  records=None if only_train is False else train)
+        pred = dict(p.frf)
+        coef = {}
+        runs = [it for it in self.runs if it.id in p.runs]
+        names = ()
+        for it in runs:
+            names = p.runs[it.id].names
+            break
+        if names:
+            rows, rhs = [], []
+            for it in runs:
+                if it.id not in train:
+                    continue
+                rp = p.runs[it.id]
+                s = self.scale[it.id]
+                A = (rp.columns / s[None]).reshape(len(names), -1).T
+                b = ((it.data - rp.fixed) / s).ravel()
+                rows.append(np.vstack([A.real, A.imag]))
+                rhs.append(np.concatenate([b.real, b.imag]))
+            if rows:
+                c, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
+            else:
+                c = np.zeros(len(names))
+            for it in runs:
+                rp = p.runs[it.id]
+                pred[it.id] = rp.fixed + np.tensordot(c, rp.columns, 1)
+            for (src, part), v in zip(names, c):
+                coef[src] = coef.get(src, 0j) + (v if part == "re" else 1j * v)
+        else:
+            for it in runs:
+                pred[it.id] = p.runs[it.id].fixed
+        return pred, coef, p.basis
+
+    def residuals(self, pred) -> dict:
+        out = {}
+        for k, it in self.items.items():
+            if k not in pred:
+                continue
+            r = (pred[k] - it.data) / self.scale[k]
+            out[k] = np.concatenate([r.real.ravel(), r.imag.ravel()])
+        return out
+
+    def chi2(self, pred) -> dict:
+        return {k: float(v @ v) for k, v in self.residuals(pred).items()}
+
+    # ---- fitting -------------------------------------------------------------------------------------------
+    def fit(self, label, effect, cand, params, fixed_values=None, *, max_nfev=None, basis=None):
+        """Least squares over ``params`` (rig vocabulary), the linear coefficients by variable projection;
+        ``fixed_values`` are set and not fitted. Returns a :class:`Fit` (chi^2 on every record)."""
+        rig_s = self.structure(cand)
+        fixed_values = dict(fixed_values or {})
+        lin_eff = bool(cand and cand.linear_effects)
+        nonlin_unb = bool(cand and cand.nonlinear_unbalance)
+        params = list(params)
+        if nonlin_unb:
+            params += self._unbalance_params(fixed_values)
+        start_rig = rig_s.with_params({**fixed_values, **{p.name: p.start for p in params}})
+        if basis is None:
+            basis = self.forward.basis(build_model(start_rig, with_split=False))
+        n0 = self.nfev
+
+        def rig_of(x):
+            vals = dict(fixed_values)
+            vals.update({p.name: p.from_x(xi) for p, xi in zip(params, x)})
+            return rig_s.with_params(vals)
+
+        def res(x, ids):
+            try:
+                pred, coef, _ = self.predict(rig_of(x), basis=basis, linear=not nonlin_unb,
+                                             linear_effects=lin_eff, only_train=True)
+            except (ValueError, np.linalg.LinAlgError, AnalysisError):
+                return None, None
+            r = self.residuals(pred)
+            return np.concatenate([r[i] for i in ids]), (pred, coef)
+
+        def fun(x):
+            v, _ = res(x, self.train)
+            if v is None:
+                return np.full(self._n_train, 1e6)
+            return v
+
+        if any(p.grid for p in params):
+            params = self._grid_start(params, rig_s, fixed_values, basis, nonlin_unb, lin_eff)
+        if params:
+            x0 = np.array([p.to_x(p.start) for p in params])
+            lo = np.array([p.x_bounds[0] for p in params])
+            hi = np.array([p.x_bounds[1] for p in params])
+            x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+            # max_nfev counts iterations here (the finite-difference Jacobian's evaluations come on top)
+            sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", diff_step=1e-6, x_scale=1.0,
+                                max_nfev=max_nfev or MAX_ITERATIONS, xtol=1e-10, ftol=1e-10)
+            x = sol.x
+        else:
+            x = np.zeros(0)
+        rig = rig_of(x)
+        pred, coef, _ = self.predict(rig, basis=basis, linear=not nonlin_unb, linear_effects=lin_eff)
+        values = {p.name: p.from_x(xi) for p, xi in zip(params, x)}
+        n_par = len(params) + (0 if nonlin_unb else 2 * len(self.rig0.disks)) + (cand.n_linear if cand else 0)
+        f = Fit(label, effect, cand, {**fixed_values, **values}, coef, self.chi2(pred), n_par, rig,
+                self.nfev - n0)
+        f.basis = basis
+        f.prediction = pred
+        return f
+
+    def _grid_start(self, params, rig_s, fixed_values, basis, nonlin_unb, lin_eff):
+        """Evaluate the training chi^2 on the grid of the parameters that have one (the others at their start)
+        and restart from the best point (phases and sizes of periodic effects have several local minima)."""
+        import itertools
+        gridded = [p for p in params if p.grid]
+        best, best_v = None, math.inf
+        for combo in itertools.product(*(p.grid for p in gridded)):
+            vals = dict(fixed_values)
+            vals.update({p.name: p.start for p in params})
+            vals.update({p.name: v for p, v in zip(gridded, combo)})
+            try:
+                pred, _, _ = self.predict(rig_s.with_params(vals), basis=basis, linear=not nonlin_unb,
+                                          linear_effects=lin_eff, only_train=True)
+            except (ValueError, np.linalg.LinAlgError, AnalysisError):
+                continue
+            v = sum(self.chi2(pred).values())
+            if v < best_v:
+                best, best_v = combo, v
+        if best is None:
+            return params
+        new = dict(zip((p.name for p in gridded), best))
+        return [_restart(p, new[p.name]) if p.name in new else p for p in params]
+
+    @property
+    def _n_train(self):
+        return sum(self.n_data[i] for i in self.train)
+
+    def _unbalance_params(self, fixed_values):
+        from .candidates import Param
+        out = []
+        for d in self.rig0.disks:
+            md = max(fixed_values.get(f"{d.key}.unbalance", d.unbalance), 1e-7)
+            ph = fixed_values.get(f"{d.key}.unbalance_phase_deg", d.unbalance_phase_deg)
+            out.append(Param(f"{d.key}.unbalance", md, md / 20, md * 20))
+            out.append(Param(f"{d.key}.unbalance_phase_deg", ph, ph - 180.0, ph + 180.0, log=False))
+        return out
+
+    def baseline(self) -> Fit:
+        pred, _, basis = self.predict(self.rig0, linear=False)
+        f = Fit("baseline (rig as given)", "none", None, {}, {}, self.chi2(pred), 0, self.rig0, 1)
+        f.basis, f.prediction = basis, pred
+        return f
+
+
+def unbalance_values(coef, rig):
+    """Rig-vocabulary unbalance values from fitted linear coefficients (magnitude [kg m], phase [deg])."""
+    out = {}
+    for d in rig.disks:
+        if d.key in coef:
+            c = coef[d.key] * UNBALANCE_UNIT
+            out[f"{d.key}.unbalance"] = float(abs(c))
+            out[f"{d.key}.unbalance_phase_deg"] = float(math.degrees(math.atan2(c.imag, c.real)) % 360.0)
+    return out
+
+
+def effect_parameters(fit: Fit, rig) -> dict:
+    """Location and SI size of a fitted effect, for the report (and the extended rig's effect table)."""
+    c = fit.candidate
+    if c is None:
+        return {}
+    loc = {k: v for k, v in c.location.items() if not k.startswith("start")}
+    out = {"location": loc}
+    if "node" in loc:
+        out["location"]["y_m"] = float(rig.node_positions[loc["node"] - 1])
+        st = [k for k, n in rig.stations().items() if n == loc["node"] and not k.startswith("N")]
+        if st:
+            out["location"]["station"] = st[0]
+    if "element" in loc:
+        e = loc["element"]
+        out["location"]["y_m"] = [float(rig.node_positions[e - 1]), float(rig.node_positions[e])]
+    v = fit.values
+    if fit.effect == "bearing_cross_coupling":
+        b = loc["bearing"]
+        out.update({"kxz_N_per_m": v[f"{b}.kxz"], "kzx_N_per_m": v[f"{b}.kzx"]})
+    elif fit.effect == "added_mass":
+        out["mass_kg"] = v[f"{KEY}.mass"]
+    elif fit.effect == "base_flexibility":
+        m, kx, kz = v[f"{KEY}.mass"], v[f"{KEY}.kxx"], v[f"{KEY}.kzz"]
+        out.update({"mass_kg": m, "kxx_N_per_m": kx, "kzz_N_per_m": kz, "dxx_N_s_per_m": v[f"{KEY}.dxx"],
+                    "dzz_N_s_per_m": v[f"{KEY}.dzz"], "support_frequency_x_hz": math.sqrt(kx / m) / (2 * math.pi),
+                    "support_frequency_z_hz": math.sqrt(kz / m) / (2 * math.pi)})
+    elif fit.effect in ("shaft_bow", "disk_skew"):
+        z = fit.coefficients.get(KEY, 0j) * (BOW_UNIT if fit.effect == "shaft_bow" else SKEW_UNIT)
+        out["amplitude_m" if fit.effect == "shaft_bow" else "angle_rad"] = float(abs(z))
+        out["phase_deg"] = float(math.degrees(math.atan2(z.imag, z.real)) % 360.0)
+    elif fit.effect == "stiffness_asymmetry":
+        out.update({"ratio": v[f"{KEY}.ratio"], "phase_deg": v[f"{KEY}.phase_deg"] % 180.0})
+    elif fit.effect == "breathing_crack":
+        out.update({"depth": v[f"{KEY}.depth"], "phase_deg": v[f"{KEY}.phase_deg"] % 360.0})
+    elif fit.effect == "bearing_nonlinearity":
+        out["k3_N_per_m3"] = v[f"{KEY}.k3"]
+    elif fit.effect == "misalignment":
+        cx = fit.coefficients.get(f"{KEY}_x", 0j) * MISALIGNMENT_UNIT
+        cz = fit.coefficients.get(f"{KEY}_z", 0j) * MISALIGNMENT_UNIT
+        A = np.array([[cx.real, cx.imag], [cz.real, cz.imag]])
+        U, s, Vt = np.linalg.svd(A)
+        u, vv = U[:, 0] * np.sign(U[1, 0] if abs(U[1, 0]) > abs(U[0, 0]) else U[0, 0]), Vt[0]
+        if np.sign(U[1, 0] if abs(U[1, 0]) > abs(U[0, 0]) else U[0, 0]) < 0:
+            vv = -vv
+        out.update({"force_N": float(s[0]), "angle_deg": float(math.degrees(math.atan2(u[0], u[1])) % 360.0),
+                    "phase_deg": float(math.degrees(math.atan2(vv[1], vv[0])) % 360.0),
+                    "ellipticity": float(s[1] / s[0]) if s[0] > 0 else 0.0})
+    return out
+
+
+def extended_rig(fit: Fit, rig0):
+    """The extended rig: the fitted drift values, unbalances and the effect with its fitted size."""
+    vals = {k: v for k, v in fit.values.items() if not k.startswith(KEY)}
+    vals.update(unbalance_values(fit.coefficients, rig0))
+    d = rig_to_dict(rig0.with_params(vals))
+    c = fit.candidate
+    if c is not None and c.tables:
+        p = effect_parameters(fit, rig0)
+        eff = dict(d.get("effects", {}))
+        if fit.effect == "misalignment":
+            t = dict(c.tables[f"{KEY}_z"])
+            t.update(force=max(p["force_N"], 1e-12), angle_deg=p["angle_deg"], phase_deg=p["phase_deg"])
+            eff[KEY] = t
+        else:
+            t = dict(c.tables[KEY])
+            for k, v in fit.values.items():
+                if k.startswith(KEY + "."):
+                    t[k.split(".", 1)[1]] = v
+            if fit.effect == "shaft_bow":
+                t.update(amplitude=p["amplitude_m"], phase_deg=p["phase_deg"])
+            elif fit.effect == "disk_skew":
+                t.update(angle=p["angle_rad"], phase_deg=p["phase_deg"])
+            eff[KEY] = t
+        d["effects"] = eff
+    return rig_from_dict(d)
+
+
+def diagnose(rig, mset, *, held_out=None, effects=EFFECTS, n_joint: int = 3,
+             model_tolerance: float = DEFAULT_MODEL_TOLERANCE, workers: int = 1, progress=None) -> Diagnosis:
+    """Diagnose a measurement set against a baseline rig (see the module docstring)."""
+    t0 = time.perf_counter()
+    say = progress or (lambda msg: None)
+    unknown = [e for e in effects if e not in EFFECTS]
+    if unknown:
+        raise AnalysisError(f"effects: expected ids among {list(EFFECTS)}, got {unknown}")
+    P = Problem(rig, mset, held_out=held_out, model_tolerance=model_tolerance)
+    base = P.baseline()
+    say(f"baseline: J train {_J(P, base, P.train):.3g}, held-out {_J(P, base, P.held):.3g}")
+    dparams = drift_params(rig)
+    drift = P.fit("parameter drift (bearings, unbalances)", "parameter_drift", None, dparams)
+    say(f"drift: J train {_J(P, drift, P.train):.3g}, held-out {_J(P, drift, P.held):.3g} ({drift.nfev} evaluations)")
+    drift_vals = {k: v for k, v in drift.values.items()}
+    drift_vals.update(unbalance_values(drift.coefficients, rig))
+    # screening: each candidate with the drift subset frozen
+    screening = {}
+    t1 = time.perf_counter()
+    # the drift subset is frozen at the baseline values: a drift fit may have absorbed part of the effect
+    fixed = {p.name: p.start for p in dparams}
+    fixed_unb = unbalance_values(drift.coefficients, rig)
+    with _Pool(P, workers) as pool:
+        # coarse pass: every candidate without a location grid, every 3rd node/element of the others
+        pending = {}
+        for eff in effects:
+            allc = candidates(rig, eff)
+            pending[eff] = (allc, [c for c in allc if _coarse(c)])
+        jobs = [(eff, c) for eff in effects for c in pending[eff][1]]
+        results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb) for eff, c in jobs])
+        by_eff = {eff: [] for eff in effects}
+        for (eff, c), f in zip(jobs, results):
+            by_eff[eff].append(f)
+        # fine pass: the neighbours (+-2) of the two best coarse locations
+        jobs = []
+        for eff in effects:
+            allc, coarse = pending[eff]
+            if len(coarse) == len(allc):
+                continue
+            ranked = sorted(by_eff[eff], key=lambda f: f.total(P.train))
+            near = set()
+            for f in ranked[:2]:
+                g = _grid(f.candidate)
+                near.update(range(g - 2, g + 3))
+            jobs += [(eff, c) for c in allc if not _coarse(c) and _grid(c) in near]
+        results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb) for eff, c in jobs])
+        for (eff, c), f in zip(jobs, results):
+            by_eff[eff].append(f)
+    for eff in effects:
+        fl = by_eff[eff]
+        best = min(fl, key=lambda f: f.total(P.train))
+        screening[eff] = (best, len(fl))
+        say(f"screen {eff}: best {best.label}, J train {_J(P, best, P.train):.4g} ({len(fl)} candidates)")
+    t2 = time.perf_counter()
+    # joint fits of the leading effects
+    gain = {e: drift.total(P.train) - s[0].total(P.train) - PENALTY_PER_PARAMETER * s[0].candidate.n_params
+            for e, s in screening.items()}
+    lead = [e for e in sorted(gain, key=gain.get, reverse=True)][:n_joint]
+    fits = {}
+    for eff in lead:
+        s = screening[eff][0]
+        c = s.candidate
+        start = {p.name: s.values[p.name] for p in c.params}
+        params = [_restart(p, start[p.name]) for p in c.params] + [_restart(p, p.start) for p in dparams]
+        f = P.fit(c.label, eff, c, params, _unbalance_start(c, s, rig))
+        fits[eff] = f
+        say(f"joint {eff}: J train {_J(P, f, P.train):.4g}, held-out {_J(P, f, P.held):.4g} ({f.nfev} evaluations)")
+    t3 = time.perf_counter()
+    # selection
+    ids = P.held if P.held else P.train
+    models = {"none": base, "parameter_drift": drift, **fits}
+    score = {k: f.total(ids) + PENALTY_PER_PARAMETER * f.n_params for k, f in models.items()}
+    accepted = _accepted(P, base, drift, fits, ids)
+    best = min(accepted, key=score.get)
+    findings = _findings(P, models, score, screening, ids)
+    d = Diagnosis(best, findings, base, drift, fits, screening, P.train, P.held, P.n_data, P.frfs, P.runs,
+                  P.skipped)
+    d.stats = {"seconds": time.perf_counter() - t0, "screening_s": t2 - t1, "joint_s": t3 - t2,
+               "evaluations": P.nfev, "selection_records": ids,
+               "selection_on": "held-out records" if P.held else "training records (nothing held out)",
+               "model_tolerance": P.rho, "score": score}
+    d.problem = P
+    return d
+
+
+def significant(P, ref: Fit, ext: Fit) -> tuple:
+    """Likelihood-ratio test of a nested extension on the training records: (passes, delta chi^2, threshold).
+
+    Under the null (the extension is not needed) the drop in chi^2 is chi^2-distributed with the number of added
+    parameters; the threshold is its 1 - ``SIGNIFICANCE`` quantile."""
+    from scipy.stats import chi2 as chi2_dist
+    dp = max(ext.n_params - ref.n_params, 1)
+    drop = ref.total(P.train) - ext.total(P.train)
+    thr = float(chi2_dist.ppf(1.0 - SIGNIFICANCE, dp))
+    return drop > thr, float(drop), thr
+
+
+def _accepted(P, base, drift, fits, ids):
+    """Models that improve on their reference beyond the noise: significant on the training records (likelihood
+    ratio) and better on the selection records (held-out). The baseline is always a candidate."""
+    acc = {"none": base}
+    ok, _, _ = significant(P, base, drift)
+    if ok and drift.total(ids) < base.total(ids):
+        acc["parameter_drift"] = drift
+    for e, f in fits.items():
+        ok, _, _ = significant(P, drift, f)
+        if ok and f.total(ids) < drift.total(ids) and f.total(ids) < base.total(ids):
+            acc[e] = f
+    return acc
+
+
+def _restart(p, value):
+    """The parameter restarted at ``value`` (clipped to its bounds), without a grid."""
+    from .candidates import Param
+    v = min(max(value, p.lo), p.hi)
+    return Param(p.name, v, p.lo, p.hi, p.log)
+
+
+def _unbalance_start(c, s, rig):
+    """Cubic bearing: the screening's unbalances start the joint fit (they are nonlinear parameters there)."""
+    if not c.nonlinear_unbalance:
+        return {}
+    return {k: v for k, v in s.values.items() if ".unbalance" in k}
+
+
+def _grid(c):
+    return c.location.get("node", c.location.get("element"))
+
+
+def _coarse(c):
+    g = _grid(c)
+    return g is None or (g - 1) % 3 == 0
+
+
+_PROBLEM = None
+
+
+def _screen_one(args):
+    eff, cand, fixed, fixed_unb = args
+    P = _PROBLEM
+    fx = dict(fixed)
+    if cand.nonlinear_unbalance:
+        fx.update(fixed_unb)
+    f = P.fit(cand.label, eff, cand, cand.params, fx, max_nfev=SCREEN_ITERATIONS)
+    f.basis = None          # keep what travels between processes small
+    f.prediction = None
+    f.nfev_total = P.nfev
+    return f
+
+
+class _Pool:
+    """Screening map: in this process, or in ``workers`` forked processes sharing the Problem."""
+
+    def __init__(self, P, workers):
+        self.P, self.workers = P, int(workers or 1)
+        self.pool = None
+
+    def __enter__(self):
+        global _PROBLEM
+        _PROBLEM = self.P
+        if self.workers > 1:
+            import multiprocessing as mp
+            self.pool = mp.get_context("fork").Pool(self.workers)
+        return self
+
+    def map(self, fn, items):
+        if self.pool is None:
+            return [fn(i) for i in items]
+        out = self.pool.map(fn, items, chunksize=1)
+        self.P.nfev += sum(f.nfev for f in out)
+        return out
+
+    def __exit__(self, *exc):
+        global _PROBLEM
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+        _PROBLEM = None
+        return False
+
+
+def _J(P, fit, ids):
+    if not ids:
+        return float("nan")
+    return fit.total(ids) / sum(P.n_data[i] for i in ids)
+
+
+def _findings(P, models, score, screening, ids):
+    best = min(score.values())
+    w = {k: math.exp(-0.5 * (s - best)) for k, s in score.items()}
+    tot = sum(w.values())
+    out = []
+    for k, f in models.items():
+        out.append({"effect": k, "score": w[k] / tot, "label": f.label, "n_params": f.n_params,
+                    "selection_score": score[k], "J_train": _J(P, f, P.train), "J_held_out": _J(P, f, P.held),
+                    "fit": f})
+    for e, (s, n) in screening.items():
+        if e in models:
+            continue
+        out.append({"effect": e, "score": 0.0, "label": s.label, "n_params": s.n_params,
+                    "selection_score": None, "J_train": _J(P, s, P.train), "J_held_out": None, "fit": s,
+                    "screened_only": True, "n_candidates": n})
+    out.sort(key=lambda d: (-d["score"], d["J_train"]))
+    return out

@@ -1,0 +1,339 @@
+"""Fast forward model of the diagnosis: impact FRFs at rest and the periodic steady state 1X..NX of constant-speed
+runs, for a rig with any effect of :mod:`rotor_model.effects` (pipeline: assembly -> effect operators -> **this**
+-> diagnosis engine). No time integration.
+
+Reduced coordinates q = T z with a Ritz basis T: the modes of (K_s + K_b + Delta K_rest, M) below ``f_max_hz``
+plus static corrections for unit loads at every DOF the records touch (sensors, FRF inputs, bearings, unbalance
+nodes, support DOFs, the DOFs an effect acts on), gravity, and the effects' own load vectors (the stiffness
+variation applied to the static sag and to the unbalance static deflections; the bow loads). A basis can be kept
+fixed while parameters change (``basis=``): the static corrections make it exact for changes at those DOFs and
+accurate to second order elsewhere (the tests compare with full-order solves).
+
+Runs (fixed base, constant speed Omega, keyphasor time t, rotor angle phi = Omega t + beta of each effect):
+
+    q(t) = sum_{n=-Ns..Ns} Q_n e^{i n Omega t},  Q_{-n} = conj(Q_n),  one-sided amplitudes Y_n = 2 Q_n (n >= 1)
+
+* linear time-invariant model: one complex solve per harmonic, Z_n = K0 - (n Omega)^2 M + i n Omega C0;
+* stiffness variation (asymmetry, crack): Delta K(t) = sum_k e^{i k (Omega t + beta)} (a_k S + b_k A + c_k B)
+  couples the harmonics: Z_n Q_n + sum_k D_k Q_{n-k} = F_n, one solve of size (2 Ns + 1) r (exact for the
+  truncated harmonic set; Ns = harmonics + 1 so that the reported harmonics are converged);
+* cubic bearing: harmonic balance condensed on the bearing DOFs (alternating frequency-time, Newton), the rest
+  by the linear receptances.
+
+Forcing terms that are linear in a complex coefficient (the unbalance m_u d e^{i alpha} of each disk, and the
+bow, skew and misalignment loads when asked with ``linear_effects=True``) are returned as *columns* (responses to
+unit real and unit imaginary coefficients), so the engine fits them by linear least squares (variable
+projection) - valid whenever the model is linear in q (every effect except the cubic bearing, for which the
+unbalance stays in the fixed forcing).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..assembly import build_model
+from ..effect_ops import CubicBearingOp, StiffnessVariationOp, effect_basis_loads, frozen_stiffness
+from ..errors import AnalysisError
+
+#: scale of a unit unbalance column [kg m] (keeps the linear coefficients of order 1)
+UNBALANCE_UNIT = 1e-4
+
+
+@dataclass(frozen=True)
+class FrfSpec:
+    id: str
+    in_dof: int
+    out_dofs: tuple
+    frequency_hz: np.ndarray
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    id: str
+    speed: float                 #: rad/s
+    out_dofs: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class RunPrediction:
+    fixed: np.ndarray            #: (n_out, harmonics) complex one-sided amplitudes of the fixed forcing
+    columns: np.ndarray          #: (n_col, n_out, harmonics) responses to unit linear coefficients
+    names: tuple                 #: column names: (source, 're'|'im')
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    frf: dict                    #: id -> (n_out, n_freq) complex receptance [m/N]
+    runs: dict                   #: id -> RunPrediction
+    basis: np.ndarray
+
+
+def _op_kind(op):
+    if isinstance(op, CubicBearingOp):
+        return "cubic"
+    if isinstance(op, StiffnessVariationOp):
+        return "variation"
+    return "forcing"
+
+
+def ritz_basis(model, dofs, extra_loads=(), f_max_hz: float = 1000.0) -> np.ndarray:
+    """Modes of (K_s + K_b + Delta K_rest, M) below ``f_max_hz`` plus static corrections of unit loads at
+    ``dofs`` and of ``extra_loads`` (vectors), M-orthogonalised (physics of updating.fast.FastFixedBase)."""
+    dK = frozen_stiffness(model)
+    Ks = model.Ks + model.Kb + (0.0 if dK is None else dK)
+    Ks = 0.5 * (Ks + Ks.T)
+    w2, V = sla.eigh(Ks, model.M, subset_by_value=(-np.inf, (2 * np.pi * f_max_hz) ** 2), driver="gvx")
+    dofs = sorted(set(int(i) for i in dofs))
+    E = np.zeros((model.n_dof, len(dofs)))
+    E[dofs, np.arange(len(dofs))] = 1.0
+    loads = [E, model.gravity_force((0.0, 0.0, -1.0))[:, None]]
+    for v in extra_loads:
+        v = np.asarray(v)
+        loads.append(np.real(v).reshape(model.n_dof, -1))
+        if np.iscomplexobj(v):
+            loads.append(np.imag(v).reshape(model.n_dof, -1))
+    E = np.hstack(loads)
+    E = E[:, np.linalg.norm(E, axis=0) > 0]
+    S = np.linalg.solve(Ks, E)
+    S -= V @ (V.T @ (model.M @ S))
+    S /= np.maximum(np.linalg.norm(S, axis=0), 1e-300)
+    Q, R, _ = sla.qr(S, mode="economic", pivoting=True)
+    rank = int(np.sum(np.abs(np.diag(R)) > 1e-8 * abs(R[0, 0])))
+    span = np.hstack([V, Q[:, :rank]])
+    _, W = sla.eigh(span.T @ Ks @ span, span.T @ model.M @ span)
+    return span @ W
+
+
+class Forward:
+    """Predictions of a list of FRF and run records for rigs of the same DOF layout."""
+
+    def __init__(self, frfs, runs, *, harmonics: int = 3, f_max_hz: float = 1000.0):
+        self.frfs, self.runs = tuple(frfs), tuple(runs)
+        self.N = int(harmonics)
+        self.Ns = self.N + 1
+        self.f_max = float(f_max_hz)
+        d = set()
+        for s in self.frfs:
+            d.update([s.in_dof, *s.out_dofs])
+        for s in self.runs:
+            d.update(s.out_dofs)
+        self.dofs = d
+
+    # ---- basis ---------------------------------------------------------------------------------------------
+    def basis(self, model) -> np.ndarray:
+        dofs = set(self.dofs)
+        for b in model.bearings:
+            dofs.update((model.dof(b.node, "u"), model.dof(b.node, "w")))
+        for ub in model.unbalances:
+            dofs.update(model.dof(ub.node, d) for d in ("u", "w", "theta", "psi"))
+        dofs.update(range(model.n_shaft_dof, model.n_dof))          # support DOFs
+        loads = effect_basis_loads(model)
+        return ritz_basis(model, dofs, loads, self.f_max)
+
+    # ---- evaluation ------------------------------------------------------------------------------------------
+    def evaluate(self, rig, *, basis=None, linear_unbalance: bool = True, linear_effects: bool = False,
+                 model=None, records=None) -> Prediction:
+        """Predictions of the records (all, or the ids in ``records``)."""
+        m = model if model is not None else build_model(rig, with_split=False)
+        T = self.basis(m) if basis is None else basis
+        if T.shape[0] != m.n_dof:
+            raise AnalysisError(f"basis: expected {m.n_dof} rows for this rig, got {T.shape[0]}")
+        ops = m.extra.get("effects", ())
+        cubic = [op for op in ops if isinstance(op, CubicBearingOp)]
+        var = [op for op in ops if isinstance(op, StiffnessVariationOp)]
+        forcing = [op for op in ops if hasattr(op, "harmonic_load")]
+        Mr = T.T @ m.M @ T
+        dK = frozen_stiffness(m)
+        frf = {}
+        frfs = [s for s in self.frfs if records is None or s.id in records]
+        if frfs:
+            K = T.T @ m.K0(0.0) @ T + (0.0 if dK is None else T.T @ dK @ T)
+            C = T.T @ m.C0(0.0) @ T
+            lam, V, Vi, Minv = _modal(Mr, C, K)
+            r = Mr.shape[0]
+            for s in frfs:
+                B = np.concatenate([np.zeros(r), Minv @ T[s.in_dof]])
+                Cm = np.hstack([T[list(s.out_dofs)], np.zeros((len(s.out_dofs), r))])
+                w = 2 * np.pi * np.asarray(s.frequency_hz, dtype=float)
+                frf[s.id] = (Cm @ V) @ ((Vi @ B)[:, None] / (1j * w[None, :] - lam[:, None]))
+        runs = {}
+        lin_unb = linear_unbalance and not cubic
+        for s in self.runs:
+            if records is not None and s.id not in records:
+                continue
+            runs[s.id] = self._run(m, T, Mr, s, var, cubic, forcing, lin_unb, linear_effects,
+                                   [(d.key, d.node) for d in rig.disks])
+        return Prediction(frf, runs, T)
+
+    def _run(self, m, T, Mr, spec, var, cubic, forcing, lin_unb, lin_eff, disks):
+        W = spec.speed
+        Ns, N = self.Ns, self.N
+        r = T.shape[1]
+        Kr, Cr = T.T @ m.K0(W) @ T, T.T @ m.C0(W) @ T
+        nh = 2 * Ns + 1
+        harm = np.arange(-Ns, Ns + 1)
+        # right-hand sides: list of (name, {n: V_n physical complex}) with forcing Re(V e^{i n W t})
+        fixed = {0: m.gravity_force().astype(complex)}
+        cols = []
+
+        def add_fixed(n, V):
+            fixed[n] = fixed.get(n, 0) + V
+
+        def unit_unbalance(node):
+            V = np.zeros(m.n_dof, complex)
+            V[m.dof(node, "u")] = -1j * W * W
+            V[m.dof(node, "w")] = W * W
+            return V
+
+        if lin_unb:
+            for key, node in disks:
+                V = unit_unbalance(node) * UNBALANCE_UNIT
+                cols.append(((key, "re"), 1, V))
+                cols.append(((key, "im"), 1, 1j * V))
+        else:
+            for ub in m.unbalances:
+                add_fixed(1, unit_unbalance(ub.node) * ub.md * np.exp(1j * ub.phase))
+        for op in forcing:
+            n, V = op.harmonic_load(W)
+            if lin_eff:
+                key = getattr(op, "key", type(op).__name__)
+                cols.append(((key, "re"), n, V))
+                cols.append(((key, "im"), n, 1j * V))
+            else:
+                add_fixed(n, V)
+        # operator in harmonic space
+        Z = [Kr - (k * W) ** 2 * Mr + 1j * k * W * Cr for k in harm]
+        if var:
+            L = np.zeros((nh * r, nh * r), complex)
+            for i in range(nh):
+                L[i * r:(i + 1) * r, i * r:(i + 1) * r] = Z[i]
+            for op in var:
+                Sr, Ar, Br = (T.T @ X @ T for X in (op.S, op.A, op.B))
+                for k, (a, b, c) in op.fourier(2 * Ns).items():
+                    if abs(a) + abs(b) + abs(c) < 1e-15:
+                        continue
+                    D = np.exp(1j * k * op.beta) * (a * Sr + b * Ar + c * Br)
+                    for i, n in enumerate(harm):
+                        j = i - k                       # Q_{n-k}
+                        if 0 <= j < nh:
+                            L[i * r:(i + 1) * r, j * r:(j + 1) * r] += D
+            lu = sla.lu_factor(L)
+            solve = lambda F: sla.lu_solve(lu, F)
+        else:
+            lus = [sla.lu_factor(z) for z in Z]
+
+            def solve(F):
+                X = np.empty_like(F)
+                for i in range(nh):
+                    X[i * r:(i + 1) * r] = sla.lu_solve(lus[i], F[i * r:(i + 1) * r])
+                return X
+
+        def rhs(loads):
+            """Stack two-sided harmonic loads {n: V} (n >= 0) as columns of the harmonic-space system."""
+            F = np.zeros((nh * r,), complex)
+            for n, V in loads.items():
+                Vr = T.T @ V
+                if n == 0:
+                    F[Ns * r:(Ns + 1) * r] += Vr.real
+                else:
+                    F[(Ns + n) * r:(Ns + n + 1) * r] += Vr / 2
+                    F[(Ns - n) * r:(Ns - n + 1) * r] += np.conj(Vr) / 2
+            return F
+
+        Fs = [rhs(fixed)] + [rhs({n: V}) for _, n, V in cols]
+        X = solve(np.column_stack(Fs))
+        C = T[list(spec.out_dofs)]
+
+        def one_sided(x):
+            Q = x.reshape(nh, r)
+            return 2 * (C @ Q[Ns + 1:Ns + 1 + N].T)          # (n_out, N)
+
+        if cubic:
+            return RunPrediction(self._cubic(m, T, spec, cubic, solve, rhs, X[:, 0], C), np.zeros((0,)), ())
+        return RunPrediction(one_sided(X[:, 0]), np.array([one_sided(X[:, j + 1]) for j in range(len(cols))]),
+                             tuple(c[0] for c in cols))
+
+    def _cubic(self, m, T, spec, cubic, solve, rhs_of, x_lin, C):
+        """Harmonic balance condensed on the cubic bearings' DOFs (AFT, Newton with a finite-difference
+        Jacobian of the small condensed system)."""
+        Ns, N, W = self.Ns, self.N, spec.speed
+        r = T.shape[1]
+        nh = 2 * Ns + 1
+        idx = []
+        for op in cubic:
+            idx += [op.iu, op.iw]
+        nb = len(idx)
+        # receptances from unit harmonic loads at the nonlinear DOFs (two-sided columns)
+        cols = []
+        for j in range(nb):
+            for n in range(nh):
+                F = np.zeros(nh * r, complex)
+                F[n * r:(n + 1) * r] = T[idx[j]]
+                cols.append(F)
+        H = solve(np.column_stack(cols))                                   # (nh r, nb nh)
+        Tb = T[idx]                                                        # (nb, r)
+
+        def at(x, rows):                                                   # two-sided harmonics at rows
+            return np.einsum("br,hr->bh", rows, x.reshape(nh, r))
+        Ub_lin = at(x_lin, Tb)                                             # (nb, nh)
+        Hb = np.array([[at(H[:, j * nh + n], Tb) for n in range(nh)] for j in range(nb)])  # (nb_in, nh_in, nb, nh)
+        ns = 8 * Ns + 8
+        tt = np.arange(ns) / ns * 2 * np.pi
+        E = np.exp(1j * np.outer(np.arange(-Ns, Ns + 1), tt))              # (nh, ns)
+
+        def nl_force(Ub):
+            u = np.real(Ub @ E)                                            # (nb, ns) (Ub two-sided)
+            f = np.zeros_like(u)
+            for k, op in enumerate(cubic):
+                uu, ww = u[2 * k], u[2 * k + 1]
+                r2 = uu * uu + ww * ww
+                f[2 * k], f[2 * k + 1] = -op.k3 * r2 * uu, -op.k3 * r2 * ww
+            return (f @ np.conj(E).T) / ns                                 # (nb, nh) two-sided coefficients
+
+        def to_real(Ub):                                                   # n >= 0 part, real vector
+            P = Ub[:, Ns:]
+            return np.concatenate([P[:, 0].real, P[:, 1:].real.ravel(), P[:, 1:].imag.ravel()])
+
+        def from_real(v):
+            P = np.zeros((nb, Ns + 1), complex)
+            P[:, 0] = v[:nb]
+            P[:, 1:] = (v[nb:nb + nb * Ns] + 1j * v[nb + nb * Ns:]).reshape(nb, Ns)
+            return np.hstack([np.conj(P[:, :0:-1]), P])
+
+        def resid(v):
+            Ub = from_real(v)
+            G = nl_force(Ub)
+            return to_real(Ub - Ub_lin - np.einsum("jn,jnbh->bh", G, Hb))
+
+        v = to_real(Ub_lin)
+        scale = max(np.max(np.abs(v)), 1e-12)
+        for _ in range(40):
+            R0 = resid(v)
+            if np.max(np.abs(R0)) <= 1e-10 * scale:
+                break
+            h = 1e-6 * scale
+            J = np.empty((v.size, v.size))
+            for j in range(v.size):
+                e = np.zeros(v.size); e[j] = h
+                J[:, j] = (resid(v + e) - resid(v - e)) / (2 * h)
+            v = v - np.linalg.solve(J, R0)
+        else:
+            raise AnalysisError(f"cubic bearing harmonic balance at {W:.4g} rad/s: Newton did not converge "
+                                f"(residual {np.max(np.abs(R0)) / scale:.2e})")
+        G = nl_force(from_real(v))                                         # (nb, nh)
+        x = x_lin + H @ G.ravel()                                          # column order j*nh + n
+        Q = x.reshape(nh, r)
+        return 2 * (C @ Q[Ns + 1:Ns + 1 + N].T)
+
+
+def _modal(M, C, K):
+    r = M.shape[0]
+    Minv = np.linalg.inv(M)
+    A = np.zeros((2 * r, 2 * r))
+    A[:r, r:] = np.eye(r)
+    A[r:, :r] = -Minv @ K
+    A[r:, r:] = -Minv @ C
+    lam, V = np.linalg.eig(A)
+    return lam, V, np.linalg.inv(V), Minv

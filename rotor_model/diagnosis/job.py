@@ -1,0 +1,373 @@
+"""``onboard-rotor diagnose SET_DIR --out DIR`` (pipeline: diagnosis engine -> **job** -> CLI): run the engine on a
+measurement set, write ``report.json`` (format "rotor-diagnosis/1"), ``report.md``, ``extended_rig.toml`` and the
+figures (FRF overlays and residuals, orbits, residual spectra with the harmonics of the rotation marked).
+
+Residuals are in noise units everywhere (J = mean square of (model - measured) / scale per record; 1 = the
+noise level; scale = sqrt(sigma^2 + (model_tolerance |measured|)^2), see ``data``).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .. import io_results as io
+from ..report import JobOutput
+from ..rig import save_rig
+from .engine import EFFECTS, diagnose, effect_parameters, extended_rig, significant, unbalance_values
+
+FORMAT = "rotor-diagnosis/1"
+GAIN_METRIC = ("J on the held-out records: mean square of (model - measured)/scale over every held-out number "
+               "(FRF real and imaginary parts per line and channel; 1X..3X harmonic amplitudes of the runs); 1 = "
+               "the noise level. The extended model was fitted without these records.")
+
+#: what each effect's signature is (physics.md 9), quoted in the evidence
+SIGNATURE = {
+    "bearing_cross_coupling": "cross FRFs at rest and tilted 1X ellipses",
+    "added_mass": "FRF peaks lowered mode by mode according to the mode shape at the mass",
+    "base_flexibility": "a support mode: an extra FRF peak at a speed-independent frequency",
+    "shaft_bow": "a 1X that does not scale as Omega^2 (runout at low speed)",
+    "disk_skew": "a 1X moment unbalance (scales as Omega^2, with a moment signature unlike a mass unbalance)",
+    "stiffness_asymmetry": "2X with gravity, and cross FRFs at rest from the rotated principal axes",
+    "breathing_crack": "1X, 2X and 3X with gravity, phase tied to the crack",
+    "bearing_nonlinearity": "2X/3X super-harmonics and a gravity-dependent vertical bearing stiffness",
+    "misalignment": "a 2X load fixed in the base frame (no change of the FRFs at rest)",
+}
+
+
+# ---- residual characterisation -------------------------------------------------------------------------------
+def characterise(P, fit) -> dict:
+    """Where and how a model's residual departs from the noise, per record (for the report and evidence)."""
+    out = {}
+    for it in P.frfs:
+        pred = fit.prediction[it.id]
+        r = np.abs(pred - it.data) / P.scale[it.id]
+        k = np.unravel_index(int(np.argmax(r)), r.shape)
+        cross = [i for i, n in enumerate(it.names) if n[-1] != it.direction]
+        d = {"kind": "frf", "J": _J_rec(P, it.id, pred),
+             "max_sigma": float(r[k]), "at_hz": float(it.f[k[1]]), "channel": it.names[k[0]]}
+        d["bands"] = _bands(it.f, r)
+        if cross:
+            lev = np.sqrt(np.mean(np.abs(it.data[cross]) ** 2)) / it.sigma
+            d["cross_channels_rms_sigma"] = float(lev)
+            d["cross_channels_model_rms_sigma"] = float(np.sqrt(np.mean(np.abs(pred[cross]) ** 2)) / it.sigma)
+        d["peaks_measured_hz"] = _peaks(it.f, np.abs(it.data[[i for i in range(len(it.names)) if i not in cross]
+                                                         or [0]]).max(axis=0))
+        d["peaks_model_hz"] = _peaks(it.f, np.abs(pred[[i for i in range(len(it.names)) if i not in cross]
+                                                  or [0]]).max(axis=0))
+        out[it.id] = d
+    for it in P.runs:
+        pred = fit.prediction[it.id]
+        dev = np.abs(pred - it.data) / P.scale[it.id]                     # (n_ch, N) in noise units
+        amp = np.abs(it.data) / it.std[:, :it.harmonics]
+        d = {"kind": "run", "speed_rpm": it.speed_rpm, "J": _J_rec(P, it.id, pred),
+             "harmonic_departure_sigma": {f"{n + 1}X": {ch: float(dev[c, n]) for c, ch in enumerate(it.names)}
+                                          for n in range(it.harmonics)},
+             "measured_harmonic_sigma": {f"{n + 1}X": float(amp[:, n].max()) for n in range(it.harmonics)},
+             "non_synchronous_rms_over_sigma": float(np.sqrt(np.mean(it.residual ** 2)) / it.sigma_t)}
+        f, spec = _spectrum(it.t, it.residual, it.sigma_t)
+        w = spec.max(axis=0)
+        k = int(np.argmax(w[1:])) + 1
+        d["largest_non_synchronous_peak"] = {"hz": float(f[k]), "order": float(f[k] / (it.speed / (2 * np.pi))),
+                                             "sigma": float(w[k])}
+        out[it.id] = d
+    return out
+
+
+def _J_rec(P, rid, pred):
+    r = (pred - P.items[rid].data) / P.scale[rid]
+    return float(np.mean(np.concatenate([r.real.ravel(), r.imag.ravel()]) ** 2))
+
+
+def _bands(f, r, edges=(0, 20, 40, 80, 160, 1e9)):
+    out = {}
+    for a, b in zip(edges[:-1], edges[1:]):
+        m = (f >= a) & (f < b)
+        if m.any():
+            out[f"{a:g}-{b:g} Hz" if b < 1e8 else f">= {a:g} Hz"] = float(np.sqrt(np.mean(r[:, m] ** 2)))
+    return out
+
+
+def _peaks(f, mag, n=6):
+    """Frequencies of the largest local maxima of |H| (prominent peaks)."""
+    i = np.flatnonzero((mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:])) + 1
+    i = i[np.argsort(mag[i])[::-1][:n]]
+    return sorted(float(f[k]) for k in i if mag[k] > 0.05 * mag.max())
+
+
+def _spectrum(t, y, sigma):
+    """One-sided amplitude spectrum (Hann window, amplitude-corrected) of the rows of y, in units of the noise
+    amplitude a white noise of std sigma leaves per line (so that noise is ~1)."""
+    n = t.size
+    w = np.hanning(n)
+    Y = np.fft.rfft(y * w, axis=1) * 2 / w.sum()
+    f = np.fft.rfftfreq(n, float(np.median(np.diff(t))))
+    noise = sigma * 2 * np.sqrt(np.sum(w ** 2)) / w.sum()
+    return f, np.abs(Y).T / noise
+
+
+# ---- evidence -------------------------------------------------------------------------------------------------
+def _evidence(P, d, entry, char_base):
+    e = entry["effect"]
+    f = entry["fit"]
+    if e == "none":
+        jb = d.J(d.baseline, P.train)
+        return (f"the baseline as given leaves J = {jb:.3g} on the training records and "
+                f"{d.J(d.baseline, P.held) if P.held else float('nan'):.3g} on the held-out records (1 = noise); "
+                + ("no extension improves the held-out prediction beyond the noise"
+                   if d.cause == "none" else "but an extension explains the data better (see above)"))
+    ok, drop, thr = significant(P, d.baseline if e == "parameter_drift" else d.drift, f)
+    ref = "baseline" if e == "parameter_drift" else "drift-only fit"
+    txt = (f"fit on the training records: J {d.J(d.baseline if e == 'parameter_drift' else d.drift, P.train):.4g}"
+           f" ({ref}) -> {d.J(f, P.train):.4g}; chi^2 drop {drop:.1f} against the {thr:.1f} a chance improvement "
+           f"with {max(f.n_params - (0 if e == 'parameter_drift' else d.drift.n_params), 1)} more parameter(s) "
+           f"stays below at p = 1e-4 ({'significant' if ok else 'not significant'})")
+    if entry.get("screened_only"):
+        txt += f"; screened over {entry['n_candidates']} location/start candidates with the drift subset frozen, " \
+               f"not among the leading effects"
+        return txt
+    if P.held:
+        txt += (f"; held-out J {d.J(d.drift if e != 'parameter_drift' else d.baseline, P.held):.4g} -> "
+                f"{d.J(f, P.held):.4g}")
+    if e in SIGNATURE:
+        txt += f". Signature sought: {SIGNATURE[e]}"
+        txt += _signature_numbers(P, e, char_base)
+    return txt
+
+
+def _signature_numbers(P, e, cb):
+    """The measured quantities behind an effect's signature (baseline residual, noise units)."""
+    bits = []
+    if e in ("bearing_cross_coupling", "stiffness_asymmetry"):
+        for it in P.frfs:
+            c = cb[it.id]
+            if "cross_channels_rms_sigma" in c:
+                bits.append(f"cross FRFs of {it.id}: {c['cross_channels_rms_sigma']:.3g} sigma RMS measured, "
+                            f"{c['cross_channels_model_rms_sigma']:.3g} predicted by the baseline")
+    if e in ("added_mass", "base_flexibility"):
+        for it in P.frfs:
+            c = cb[it.id]
+            bits.append(f"{it.id}: peaks measured at {', '.join(f'{x:.1f}' for x in c['peaks_measured_hz'])} Hz, "
+                        f"baseline at {', '.join(f'{x:.1f}' for x in c['peaks_model_hz'])} Hz; largest residual "
+                        f"{c['max_sigma']:.3g} sigma at {c['at_hz']:.1f} Hz ({c['channel']})")
+    if e in ("stiffness_asymmetry", "breathing_crack", "bearing_nonlinearity", "misalignment"):
+        for it in P.runs:
+            c = cb[it.id]
+            bits.append(f"{it.id}: measured 2X {c['measured_harmonic_sigma']['2X']:.3g} sigma, 3X "
+                        f"{c['measured_harmonic_sigma']['3X']:.3g} sigma of their estimation noise (the baseline "
+                        f"has none)")
+    if e in ("shaft_bow", "disk_skew", "breathing_crack"):
+        for it in P.runs:
+            c = cb[it.id]
+            dev = max(c["harmonic_departure_sigma"]["1X"].values())
+            bits.append(f"{it.id}: 1X departs from the baseline by up to {dev:.3g} noise units")
+    return ("; measured: " + "; ".join(bits)) if bits else ""
+
+
+# ---- the document -----------------------------------------------------------------------------------------------
+def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
+    P = d.problem
+    char_base = characterise(P, d.baseline)
+    ext = d.extended
+    char_ext = characterise(P, ext)
+    findings = []
+    for entry in d.findings:
+        e, f = entry["effect"], entry["fit"]
+        if e == "none":
+            params = {}
+        elif e == "parameter_drift":
+            params = _drift_parameters(f, rig)
+        else:
+            params = effect_parameters(f, rig)
+            params["drift"] = _drift_parameters(f, rig)
+        findings.append({"effect": e, "score": float(entry["score"]), "evidence": _evidence(P, d, entry, char_base),
+                         "parameters": params, "label": entry["label"], "n_params": entry["n_params"],
+                         "J_train": entry["J_train"], "J_held_out": entry["J_held_out"],
+                         "selection_score": entry["selection_score"]})
+    # every effect id appears once (effects the engine was not asked to look for are listed as such)
+    seen = {f["effect"] for f in findings}
+    for e in ("none", "parameter_drift") + EFFECTS:
+        if e not in seen:
+            findings.append({"effect": e, "score": 0.0, "evidence": "not examined (not in the effects asked for)",
+                             "parameters": {}})
+    held = list(P.held)
+    gain_ids = held if held else list(P.train)
+    ext_params = {} if d.cause == "none" else (_drift_parameters(ext, rig) if d.cause == "parameter_drift"
+                                               else effect_parameters(ext, rig))
+    doc = {
+        "format": FORMAT,
+        "set": None if set_dir is None else str(set_dir),
+        "cause": d.cause,
+        "findings": findings,
+        "baseline": {"residual": {k: v["J"] for k, v in char_base.items()},
+                     "where": char_base},
+        "extended_model": {"effect": d.cause, "label": ext.label, "parameters": ext_params,
+                           "rig_file": rig_file, "residual": {k: v["J"] for k, v in char_ext.items()},
+                           "where": char_ext},
+        "gain": {"metric": GAIN_METRIC if held else GAIN_METRIC.replace("held-out", "training") +
+                 " (nothing could be held out: too few records)",
+                 "baseline": d.J(d.baseline, gain_ids), "extended": d.J(ext, gain_ids),
+                 "held_out_records": held},
+        "records": {k: {"kind": "frf" if k in {i.id for i in P.frfs} else "run",
+                        "use": "held out" if k in held else "training", "n_numbers": P.n_data[k],
+                        "noise": float(P.items[k].sigma if hasattr(P.items[k], "sigma") else P.items[k].sigma_t)}
+                    for k in P.items},
+        "skipped_records": [{"id": i, "reason": r} for i, r in P.skipped],
+        "method": {"selection": d.stats["selection_on"], "penalty_per_parameter": 2.0,
+                   "significance": "likelihood-ratio test at p = 1e-4 on the training records",
+                   "model_tolerance": P.rho, "harmonics_compared": P.runs[0].harmonics if P.runs else None},
+        "stats": {"seconds": d.stats["seconds"], "screening_s": d.stats["screening_s"],
+                  "joint_s": d.stats["joint_s"], "evaluations": d.stats["evaluations"]},
+    }
+    return doc
+
+
+def _drift_parameters(f, rig):
+    out = {}
+    for k, v in f.values.items():
+        if k.startswith("diag"):
+            continue
+        try:
+            out[k] = {"value": float(v), "baseline": float(rig.get(k))}
+        except Exception:       # pragma: no cover - a vocabulary name the rig cannot read back
+            out[k] = {"value": float(v)}
+    for k, v in unbalance_values(f.coefficients, rig).items():
+        out[k] = {"value": v, "baseline": float(rig.get(k))}
+    return out
+
+
+# ---- views for figures ------------------------------------------------------------------------------------------
+def _reconstruct(it, Y):
+    """Time signal of harmonic amplitudes Y (n_ch, N) on the record's samples, with the measured mean."""
+    n = np.arange(1, Y.shape[1] + 1)
+    E = np.exp(1j * it.speed * np.outer(n, it.t))
+    y = np.real(Y @ E)
+    return y + (it.y - y).mean(axis=1, keepdims=True)
+
+
+def figures(d, out: Path) -> list:
+    from .. import plotting as pl
+    P = d.problem
+    files = []
+    ext = d.extended
+    labels = ("measured", "baseline", f"extended ({d.cause})")
+    for it in P.frfs:
+        meas = dict(zip(it.names, it.data))
+        b = dict(zip(it.names, d.baseline.prediction[it.id]))
+        e = dict(zip(it.names, ext.prediction[it.id]))
+        files.append(pl.save(pl.update_frf_figure(it.f, meas, b, e, labels=labels,
+                                                  title=f"{it.id}: measured vs simulated"), out / f"frf_{it.id}.png"))
+        res = {lab: dict(zip(it.names, np.abs(fit.prediction[it.id] - it.data) / P.scale[it.id]))
+               for lab, fit in (("baseline", d.baseline), (labels[2], ext))}
+        files.append(pl.save(pl.frf_residual_figure(it.f, res, title=f"{it.id}: residual in noise units"),
+                             out / f"frf_residual_{it.id}.png"))
+    for it in P.runs:
+        rev = 2 * np.pi / it.speed
+        k = it.t <= it.t[0] + 3 * rev
+        yb, ye = _reconstruct(it, d.baseline.prediction[it.id]), _reconstruct(it, ext.prediction[it.id])
+        meas = {n: it.y[i][k] for i, n in enumerate(it.names)}
+        b = {n: yb[i][k] for i, n in enumerate(it.names)}
+        e = {n: ye[i][k] for i, n in enumerate(it.names)}
+        pairs = {}
+        for n in it.names:
+            if n.endswith("x") and n[:-1] + "z" in it.names:
+                pairs[n[:-1]] = (n, n[:-1] + "z")
+        if pairs:
+            files.append(pl.save(pl.update_orbit_figure(meas, b, e, pairs, labels=labels,
+                                                        title=f"{it.id}: orbits over 3 revolutions"),
+                                 out / f"orbit_{it.id}.png"))
+        spectra = {}
+        for lab, y in (("baseline", yb), (labels[2], ye)):
+            f, S = _spectrum(it.t, it.y - y, it.sigma_t)
+            spectra[lab] = {n: S[:, i] for i, n in enumerate(it.names)}
+        files.append(pl.save(pl.residual_spectrum_figure(f, spectra, it.speed / (2 * np.pi),
+                                                         title=f"{it.id}: spectrum of measured - simulated"),
+                             out / f"spectrum_{it.id}.png"))
+    return files
+
+
+# ---- markdown -----------------------------------------------------------------------------------------------------
+def report_md(doc, figs=()) -> str:
+    L = [f"# Discrepancy diagnosis: cause `{doc['cause']}`", ""]
+    g = doc["gain"]
+    L.append(f"Set: `{doc['set']}`. Cause: **{doc['cause']}**. Held-out records: "
+             f"{', '.join(g['held_out_records']) or 'none'}. Gain ({'held-out' if g['held_out_records'] else 'training'}"
+             f" J, 1 = noise): baseline {g['baseline']:.4g} -> extended {g['extended']:.4g}.")
+    L.append("")
+    L.append(f"Metric: {g['metric']}")
+    L.append("")
+    em = doc["extended_model"]
+    L += ["## Extended model", "", f"`{em['label']}` written to `{em['rig_file']}`.", ""]
+    if em["parameters"]:
+        L.append("```")
+        L += _flat(em["parameters"])
+        L.append("```")
+        L.append("")
+    L += ["## Findings (most likely first)", "",
+          "| rank | effect | weight | J train | J held-out | parameters |", "|---|---|---|---|---|---|"]
+    for i, f in enumerate(doc["findings"], 1):
+        if "J_train" not in f:
+            continue
+        jh = f.get("J_held_out")
+        L.append(f"| {i} | {f['effect']} | {f['score']:.3g} | {f['J_train']:.4g} | "
+                 f"{'-' if jh is None else f'{jh:.4g}'} | {f.get('label', '')} |")
+    L.append("")
+    L += ["### Why the named cause explains the data and the others do not", ""]
+    for f in doc["findings"]:
+        L.append(f"- **{f['effect']}**: {f['evidence']}.")
+    L.append("")
+    L += ["## Records: where the baseline departs from the noise", "",
+          "| record | use | J baseline | J extended | where |", "|---|---|---|---|---|"]
+    for rid, r in doc["records"].items():
+        wb = doc["baseline"]["where"][rid]
+        we = doc["extended_model"]["where"][rid]
+        if wb["kind"] == "frf":
+            where = (f"max {wb['max_sigma']:.3g} sigma at {wb['at_hz']:.1f} Hz ({wb['channel']}); bands: " +
+                     ", ".join(f"{k} {v:.2g}" for k, v in wb["bands"].items()))
+        else:
+            hd = wb["harmonic_departure_sigma"]
+            where = "; ".join(f"{h}: up to {max(v.values()):.3g} sigma" for h, v in hd.items())
+            ns = wb["largest_non_synchronous_peak"]
+            where += (f"; non-synchronous residual {wb['non_synchronous_rms_over_sigma']:.3g} x noise RMS, largest "
+                      f"peak {ns['sigma']:.3g} at {ns['hz']:.2f} Hz ({ns['order']:.2f}X)")
+        L.append(f"| {rid} | {r['use']} | {wb['J']:.4g} | {we['J']:.4g} | {where} |")
+    L.append("")
+    if doc["skipped_records"]:
+        L += ["Skipped records: " + "; ".join(f"{s['id']} ({s['reason']})" for s in doc["skipped_records"]), ""]
+    m = doc["method"]
+    L += ["## Method", "",
+          f"Selection on {m['selection']}: score = chi^2 + {m['penalty_per_parameter']:g} per fitted parameter; an "
+          f"extension is admitted only if {m['significance']} and it improves the held-out chi^2. Residual scale: "
+          f"noise and a model tolerance of {m['model_tolerance']:g} x |measured|. "
+          f"{doc['stats']['evaluations']} model evaluations in {doc['stats']['seconds']:.1f} s.", ""]
+    if figs:
+        L += ["## Figures", ""] + [f"![{Path(f).stem}]({Path(f).name})" for f in figs] + [""]
+    return "\n".join(L)
+
+
+def _flat(d, prefix=""):
+    out = []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out += _flat(v, f"{prefix}{k}.")
+        else:
+            out.append(f"{prefix}{k} = {v:.6g}" if isinstance(v, float) else f"{prefix}{k} = {v}")
+    return out
+
+
+def run_diagnose(set_dir, out, *, workers: int = 1, held_out=None, effects=EFFECTS, figures_: bool = True,
+                 progress=None) -> JobOutput:
+    from ..updating.jobs import load_set
+    rig, rig_path, mset = load_set(set_dir)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    d = diagnose(rig, mset, held_out=held_out, effects=effects, workers=workers, progress=progress)
+    files = [save_rig(extended_rig(d.extended, rig), out / "extended_rig.toml")]
+    figs = figures(d, out) if figures_ else []
+    doc = document(d, rig, set_dir=Path(set_dir).resolve())
+    doc["figures"] = [Path(f).name for f in figs]
+    files.append(io.write_json(doc, out / "report.json"))
+    (out / "report.md").write_text(report_md(doc, figs), encoding="utf-8")
+    files.append(out / "report.md")
+    return JobOutput(doc, tuple(files) + tuple(figs))
