@@ -37,10 +37,10 @@ def main(argv=None):
     a = ap.parse_args(argv)
     root = Path(a.root) if a.root else Path(tempfile.mkdtemp(prefix="diag_battery_"))
     t0 = time.perf_counter()
-    pairs = battery(EFFECT_IDS, a.per_effect, root, seed=a.seed)
+    pairs = battery(EFFECT_IDS, a.per_effect, root, seed=a.seed, reuse=True)
     t_gen = time.perf_counter() - t0
-    print(f"battery: {len(pairs)} sets ({a.per_effect} per effect id, seed {a.seed}) in {root}, generated in "
-          f"{t_gen:.0f} s ({t_gen / len(pairs):.1f} s per set)", flush=True)
+    print(f"battery: {len(pairs)} sets ({a.per_effect} per effect id, seed {a.seed}) in {root}, generated (or "
+          f"reused) in {t_gen:.0f} s", flush=True)
     res = evaluate_battery(pairs, workers=a.workers, progress=lambda m: print(m, flush=True))
     print()
     print(confusion_text(res))

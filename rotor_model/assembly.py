@@ -302,6 +302,8 @@ def build_model(rig, *, with_split: bool = True) -> Model:
             effects.append(ops.CubicBearingOp(model, e, by_key[e.bearing].node))
         elif e.type == "misalignment":
             effects.append(ops.MisalignmentOp(model, e))
+    for op, e in zip(effects, [e for e in rig.effects if e.type not in ("added_mass", "base_flexibility")]):
+        op.key = e.key          # the rig-file key of the effect (names its loads in harmonic solves)
     if effects:
         model.extra["effects"] = tuple(effects)
     return model

@@ -145,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma list of record ids to hold out (default: the median-speed run and the last FRF)")
     p.add_argument("--effects", default=None,
                    help="comma list of effect ids to look for (default: all)")
+    p.add_argument("--model-tolerance", type=float, default=None,
+                   help="relative discrepancy below which model and data count as equal (default 3e-4; raise it "
+                        "for data simulated with coarse time steps, e.g. 2e-3 for 1 ms at ~1000 rpm)")
     p.add_argument("--no-figures", action="store_true", help="write the reports and the extended rig only")
     p.add_argument("--json", action="store_true", help="print the diagnosis report as JSON on stdout")
     return ap
@@ -155,10 +158,17 @@ def _run_diagnose(args, progress):
     from .diagnosis.job import run_diagnose
     held = None if args.held_out is None else [s.strip() for s in args.held_out.split(",") if s.strip()]
     effects = EFFECTS if args.effects is None else tuple(s.strip() for s in args.effects.split(",") if s.strip())
+    bad = [e for e in effects if e not in EFFECTS]
+    if bad or not effects:
+        raise AnalysisError(f"--effects: expected a comma list of effect ids among {list(EFFECTS)}, got "
+                            f"{args.effects!r}")
     if not (isinstance(args.workers, int) and 1 <= args.workers <= 64):
         raise AnalysisError(f"--workers: expected an integer in [1, 64], got {args.workers!r}")
+    tol = args.model_tolerance
+    if tol is not None and not (0.0 <= tol <= 0.1):
+        raise AnalysisError(f"--model-tolerance: expected a relative value in [0, 0.1], got {tol!r}")
     return run_diagnose(args.set_dir, args.out, workers=args.workers, held_out=held, effects=effects,
-                        figures_=not args.no_figures, progress=progress)
+                        figures_=not args.no_figures, progress=progress, model_tolerance=tol)
 
 
 def _run_updating(args, progress, argv):

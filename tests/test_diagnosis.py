@@ -179,12 +179,14 @@ def test_diagnose_command_on_a_synth_set_names_parameter_drift(tmp_path):
         assert (out / f).stat().st_size > 1000
 
 
-def test_diagnose_command_rejects_a_bad_set_with_a_message(tmp_path):
+def test_diagnose_command_rejects_bad_input_with_a_message(tmp_path):
+    """Exit code 2 and a one-line message naming what is wrong: a folder that is no set, an unknown effect id."""
     r = _run_cli("diagnose", str(tmp_path / "missing"), "--out", str(tmp_path / "o"))
     assert r.returncode == 2
     assert "measurement.json" in r.stderr
     r = _run_cli("diagnose", str(tmp_path), "--out", str(tmp_path / "o"), "--effects", "rub")
     assert r.returncode == 2
+    assert "--effects" in r.stderr and "'rub'" in r.stderr and "misalignment" in r.stderr
 
 
 def _write_foreign_set(folder: Path, truth):

@@ -8,7 +8,9 @@ truth goes to a file outside the folder (:func:`make_set` refuses a truth file i
 
 Records of a set: ``frf_d2x``, ``frf_d2z`` (impact FRFs at rest, all four probes, so the cross FRFs are in) and
 ``run_<rpm>`` at 400, 700 and 992 rpm (fixed base, constant speed, from static equilibrium, steady window
-6..8 s = 8000 samples).
+10..12 s = 8000 samples). The window starts at 10 s: with a flexible
+support the start-up transient still leaves 9e-4 of the 1X at 6-8 s (1.4e-4 at 10-12 s), which a fit to
+harmonics reads as a model error.
 
 Ranges of the hidden effects (33-element numbering; refined by :func:`refine_rig`)
 --------------------------------------------------------------------------------------
@@ -249,7 +251,7 @@ def _inside(p: Path, folder: Path) -> bool:
 
 
 def make_set(baseline, case: dict, out_dir, *, seed: int, noise: float = 0.01, speeds_rpm=DEFAULT_SPEEDS_RPM,
-             n_freq: int = 400, f_max_hz: float = 250.0, dt: float = 2.5e-4, window=(6.0, 8.0), factor: int = 2,
+             n_freq: int = 400, f_max_hz: float = 250.0, dt: float = 2.5e-4, window=(10.0, 12.0), factor: int = 2,
              truth_file=None, reduction="auto") -> Path:
     """Write the measurement set of ``case`` to ``out_dir``; the truth to ``truth_file`` (outside ``out_dir``).
 
@@ -288,11 +290,12 @@ def make_set(baseline, case: dict, out_dir, *, seed: int, noise: float = 0.01, s
     return out
 
 
-def battery(effect_ids, n_per_effect: int, root, *, seed: int, baseline=None, **kw) -> list:
+def battery(effect_ids, n_per_effect: int, root, *, seed: int, baseline=None, reuse: bool = False, **kw) -> list:
     """``n_per_effect`` sets per effect id under ``root/sets/set_<k>``, truths in ``root/truth/set_<k>.json``.
 
     Deterministic in ``seed``. The set numbers are shuffled, so a folder name says nothing about its effect.
-    Keyword arguments go to :func:`make_set`. Returns ``[(set_dir, truth_path), ...]`` in set-number order.
+    With ``reuse``, a set already in ``root`` whose truth file holds the same case is kept. Keyword arguments go
+    to :func:`make_set`. Returns ``[(set_dir, truth_path), ...]`` in set-number order.
     """
     from ..rig import default_rig
     baseline = default_rig() if baseline is None else baseline
@@ -309,7 +312,12 @@ def battery(effect_ids, n_per_effect: int, root, *, seed: int, baseline=None, **
         case = draw_case(ids[j], case_rng, baseline)
         name = f"set_{int(k):03d}"
         sd, tp = root / "sets" / name, root / "truth" / f"{name}.json"
-        make_set(baseline, case, sd, seed=int(case_rng.integers(2 ** 31)), truth_file=tp, **kw)
+        set_seed = int(case_rng.integers(2 ** 31))
+        if reuse and (sd / "measurement.json").is_file() and tp.is_file() and \
+                json.loads(tp.read_text())["case"] == json.loads(json.dumps(case)):
+            out[k] = (sd, tp)      # made before by the same seed (same case): keep it
+            continue
+        make_set(baseline, case, sd, seed=set_seed, truth_file=tp, **kw)
         out[k] = (sd, tp)
     return out
 
@@ -328,9 +336,8 @@ def evaluate_battery(pairs, *, workers: int = 1, progress=None) -> list:
         d = diagnose(rig, mset, workers=workers)
         dt = time.perf_counter() - t0
         truth = json.loads(Path(tp).read_text())["case"]["effect"]
-        ids = d.held_out or d.train
         res = {"set": str(sd), "truth": truth, "cause": d.cause, "seconds": dt,
-               "J_baseline": d.J(d.baseline, ids), "J_extended": d.J(d.extended, ids),
+               "J_baseline": d.J_held(d.baseline), "J_extended": d.J_held(d.extended),
                "label": d.extended.label}
         out.append(res)
         if progress:

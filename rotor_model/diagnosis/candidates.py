@@ -82,7 +82,7 @@ def drift_params(rig):
     return tuple(out)
 
 
-def candidates(rig, effect: str, *, support_freqs_hz=(45.0, 75.0, 120.0)):
+def candidates(rig, effect: str, *, support_freqs_hz=(35.0, 50.0, 70.0, 100.0, 140.0, 200.0)):
     """Every (location, start) candidate of ``effect`` on ``rig`` (a list; the engine screens them)."""
     n_nodes, n_el = rig.n_nodes, rig.n_nodes - 1
     out = []
@@ -98,17 +98,21 @@ def candidates(rig, effect: str, *, support_freqs_hz=(45.0, 75.0, 120.0)):
                                  {KEY: {"type": "added_mass", "node": n, "mass": 0.02}},
                                  (Param(f"{KEY}.mass", 0.02, 1e-4, 2.0),)))
     elif effect == "base_flexibility":
+        # one candidate per bearing; the support stiffnesses start from the best point of a grid of support
+        # frequencies (x and z independently, 1 kg housing), the damping at 3 % of critical
+        m = 1.0
+        kk = [m * (2 * math.pi * f) ** 2 for f in support_freqs_hz]
+        k0 = kk[len(kk) // 2]
+        d0 = 2 * 0.03 * math.sqrt(k0 * m)
         for b in rig.bearings:
-            for f in support_freqs_hz:
-                m = 1.0
-                k = m * (2 * math.pi * f) ** 2
-                d = 2 * 0.03 * m * 2 * math.pi * f
-                out.append(Candidate(effect, {"bearing": b.key, "start_hz": f},
-                                     {KEY: {"type": "base_flexibility", "bearing": b.key, "mass": m, "kxx": k,
-                                            "kzz": k, "dxx": d, "dzz": d}},
-                                     (Param(f"{KEY}.mass", m, 0.05, 20.0), Param(f"{KEY}.kxx", k, k / 30, k * 30),
-                                      Param(f"{KEY}.kzz", k, k / 30, k * 30), Param(f"{KEY}.dxx", d, d / 30, d * 30),
-                                      Param(f"{KEY}.dzz", d, d / 30, d * 30))))
+            out.append(Candidate(effect, {"bearing": b.key},
+                                 {KEY: {"type": "base_flexibility", "bearing": b.key, "mass": m, "kxx": k0,
+                                        "kzz": k0, "dxx": d0, "dzz": d0}},
+                                 (Param(f"{KEY}.mass", m, 0.05, 20.0),
+                                  Param(f"{KEY}.kxx", k0, k0 / 100, k0 * 100, grid=tuple(kk)),
+                                  Param(f"{KEY}.kzz", k0, k0 / 100, k0 * 100, grid=tuple(kk)),
+                                  Param(f"{KEY}.dxx", d0, d0 / 100, d0 * 100),
+                                  Param(f"{KEY}.dzz", d0, d0 / 100, d0 * 100))))
     elif effect == "shaft_bow":
         out.append(Candidate(effect, {}, {KEY: {"type": "shaft_bow", "amplitude": BOW_UNIT, "phase_deg": 0.0}},
                              linear_effects=True, n_linear=2))
@@ -136,13 +140,15 @@ def candidates(rig, effect: str, *, support_freqs_hz=(45.0, 75.0, 120.0)):
                                  {KEY: {"type": "bearing_nonlinearity", "bearing": b.key, "k3": CUBIC_SCREEN_START}},
                                  (Param(f"{KEY}.k3", CUBIC_SCREEN_START, 1e4, 1e15),), nonlinear_unbalance=True))
     elif effect == "misalignment":
+        # the effect's own model: a 2X line load along angle_deg (nonlinear, grid over half a turn; a load along
+        # a + 180 is the same load with the phase + 180), force and phase as one complex linear coefficient
         for n in range(1, n_nodes + 1):
             out.append(Candidate(effect, {"node": n},
-                                 {f"{KEY}_x": {"type": "misalignment", "node": n, "force": MISALIGNMENT_UNIT,
-                                               "angle_deg": 90.0, "phase_deg": 0.0},
-                                  f"{KEY}_z": {"type": "misalignment", "node": n, "force": MISALIGNMENT_UNIT,
-                                               "angle_deg": 0.0, "phase_deg": 0.0}},
-                                 linear_effects=True, n_linear=4))
+                                 {KEY: {"type": "misalignment", "node": n, "force": MISALIGNMENT_UNIT,
+                                        "angle_deg": 0.0, "phase_deg": 0.0}},
+                                 (Param(f"{KEY}.angle_deg", 0.0, -90.0, 270.0, log=False,
+                                        grid=tuple(np.arange(0.0, 180.0, 15.0))),),
+                                 linear_effects=True, n_linear=2))
     else:
         raise ValueError(f"effect: no candidates for {effect!r}")
     return out

@@ -9,10 +9,14 @@ a_n and b_n is sigma sqrt(diag((X^T X)^-1)) with sigma the record's ``noise_std`
 e(t). Harmonics above N (``n_fit`` > N) are fitted only so that they do not leak into 1X..NX; what is left in
 e(t) beyond the noise is reported as non-synchronous content.
 
-Comparison scale: sqrt(sigma^2 + (rho |data|)^2) per number, with rho = ``model_tolerance`` (default 1e-3): the
-diagnosis does not claim discrepancies below 0.1 % of the signal, the order of what a different discretisation
-of the same physics leaves (33 vs 66 elements, harmonic balance vs time integration at 0.25 ms; measured in
-tests/test_diagnosis.py).
+Comparison scale: sqrt(sigma^2 + (rho |data|)^2) per number, with rho = ``model_tolerance`` (default 3e-4): the
+diagnosis does not claim discrepancies below 0.03 % of the signal. What a different discretisation of the same
+physics leaves is below that: 33 vs 66 elements change the 1X by 5e-9 and the FRFs by 2e-6 of their peak;
+time integration with a first-order-hold step h attenuates a harmonic at w by (w h)^2 / 12, 5.6e-5 for 1X at
+992 rpm and h = 0.25 ms (the battery's truths). Data simulated with coarser steps need a larger tolerance:
+h = 1 ms gives 9e-4 at 1X and 3.6e-3 at 2X (``--model-tolerance 2e-3``). The harmonic estimates themselves are
+far more precise (sigma sqrt(2/N) = 1.6 % of the sample noise for 8000 samples), so without this floor a
+0.01 % model-form difference would read as new physics.
 """
 from __future__ import annotations
 
@@ -22,15 +26,9 @@ import numpy as np
 
 from ..errors import AnalysisError
 from ..measurements import MeasurementSet
+from ..updating.objective import sigma_frf      # noise of an FRF without noise_std: the updating's estimator
 
-DEFAULT_MODEL_TOLERANCE = 1e-3
-
-
-def sigma_frf(H: np.ndarray) -> float:
-    """Noise std of an FRF from the median absolute second difference along frequency (robust to peaks)."""
-    d2 = H[..., 2:] - 2 * H[..., 1:-1] + H[..., :-2]
-    mad = np.median(np.abs(np.concatenate([d2.real.ravel(), d2.imag.ravel()])))
-    return max(1.4826 * mad / np.sqrt(6.0), 1e-30)
+DEFAULT_MODEL_TOLERANCE = 3e-4
 
 
 def harmonic_fit(t, Y, speed, n_fit):

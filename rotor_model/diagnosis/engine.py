@@ -12,11 +12,13 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
    subset frozen at step 3's values (its own parameters, the unbalances and its linear loads free), on the
    training records; per effect the best location is kept.
 5. Joint fit: the best ``n_joint`` effects by screening gain are refitted together with the drift subset.
-6. Selection: score = chi^2 on the held-out records + 2 x (number of fitted real parameters) (Akaike's penalty),
-   for the baseline (0 parameters), drift, and each jointly fitted effect. The lowest score names the cause:
-   ``none`` if the baseline as given wins, ``parameter_drift`` if drift alone wins. Findings are ranked by
-   Akaike weight exp(-(score - best)/2), normalised. Without held-out records the training chi^2 is used
-   (and the report says so).
+6. Admission: a likelihood-ratio test on the training records (p = 1e-4) against the nested reference, and a
+   better cross-validated prediction of the held-out records (each predicted by the model fitted without it).
+7. Selection among the admitted: score = sum over held-out records of J + 2 x (fitted real parameters) / n
+   (Akaike's penalty per number, n the mean held-out record size), for the baseline (0 parameters), drift,
+   and each jointly fitted effect. The lowest score names the cause: ``none`` if the baseline as given wins,
+   ``parameter_drift`` if drift alone wins; the chosen model is then refitted on every record. Findings are
+   ranked by Akaike weight. Without held-out records the training records are used (the report says so).
 """
 from __future__ import annotations
 
@@ -90,6 +92,14 @@ class Diagnosis:
         n = sum(self.n_data[i] for i in ids)
         return fit.total(ids) / max(n, 1)
 
+    def J_held(self, fit):
+        """Mean over the held-out records of their J, each record predicted by the model fitted without it
+        (cross-validation); training records when nothing is held out."""
+        if not self.held_out:
+            return float(np.mean([fit.chi2[k] / self.n_data[k] for k in self.train]))
+        cv = getattr(fit, "cv", None) or {k: fit.chi2[k] for k in self.held_out}
+        return float(np.mean([v / self.n_data[k] for k, v in cv.items()]))
+
 
 class Problem:
     """The records, the forward model and the residuals of the diagnosis of one set against one rig."""
@@ -99,7 +109,16 @@ class Problem:
         self.rig0 = rig
         self.model0 = build_model(rig, with_split=False)
         self.frfs, self.runs, self.skipped = reduce_set(mset, self.model0, harmonics=harmonics)
-        self.train, self.held = split_held_out(self.frfs, self.runs, held_out)
+        train, self.held = split_held_out(self.frfs, self.runs, held_out)
+        ids = [it.id for it in self.frfs + self.runs]
+        if held_out is None and len(self.held) == 2:
+            # two folds, each holding out one record: the median-speed run (trained on both FRFs and the other
+            # runs), then the last FRF (trained on the other FRF and every run)
+            self.folds = [([i for i in ids if i != h], [h]) for h in self.held]
+        else:
+            self.folds = [(train, list(self.held))]
+        self.train = self.folds[0][0]          # screening and the admission test use the first fold's training
+        self.all_ids = ids
         self.rho = float(model_tolerance)
         self.forward = Forward([FrfSpec(it.id, it.in_dof, it.out_dofs, it.f) for it in self.frfs],
                                [RunSpec(it.id, it.speed, it.out_dofs) for it in self.runs], harmonics=harmonics)
@@ -175,9 +194,11 @@ class Problem:
         return {k: float(v @ v) for k, v in self.residuals(pred).items()}
 
     # ---- fitting -------------------------------------------------------------------------------------------
-    def fit(self, label, effect, cand, params, fixed_values=None, *, max_nfev=None, basis=None):
-        """Least squares over ``params`` (rig vocabulary), the linear coefficients by variable projection;
-        ``fixed_values`` are set and not fitted. Returns a :class:`Fit` (chi^2 on every record)."""
+    def fit(self, label, effect, cand, params, fixed_values=None, *, max_nfev=None, basis=None, train=None):
+        """Least squares over ``params`` (rig vocabulary) on the ``train`` records (default: the first fold's),
+        the linear coefficients by variable projection; ``fixed_values`` are set and not fitted. Returns a
+        :class:`Fit` (chi^2 on every record)."""
+        train = list(self.train if train is None else train)
         rig_s = self.structure(cand)
         fixed_values = dict(fixed_values or {})
         lin_eff = bool(cand and cand.linear_effects)
@@ -198,20 +219,22 @@ class Problem:
         def res(x, ids):
             try:
                 pred, coef, _ = self.predict(rig_of(x), basis=basis, linear=not nonlin_unb,
-                                             linear_effects=lin_eff, only_train=True)
+                                             linear_effects=lin_eff, only_train=True, train=train)
             except (ValueError, np.linalg.LinAlgError, AnalysisError):
                 return None, None
             r = self.residuals(pred)
             return np.concatenate([r[i] for i in ids]), (pred, coef)
 
+        n_train = sum(self.n_data[i] for i in train)
+
         def fun(x):
-            v, _ = res(x, self.train)
+            v, _ = res(x, train)
             if v is None:
-                return np.full(self._n_train, 1e6)
+                return np.full(n_train, 1e6)
             return v
 
         if any(p.grid for p in params):
-            params = self._grid_start(params, rig_s, fixed_values, basis, nonlin_unb, lin_eff)
+            params = self._grid_start(params, rig_s, fixed_values, basis, nonlin_unb, lin_eff, train)
         if params:
             x0 = np.array([p.to_x(p.start) for p in params])
             lo = np.array([p.x_bounds[0] for p in params])
@@ -224,16 +247,39 @@ class Problem:
         else:
             x = np.zeros(0)
         rig = rig_of(x)
-        pred, coef, _ = self.predict(rig, basis=basis, linear=not nonlin_unb, linear_effects=lin_eff)
+        pred, coef, _ = self.predict(rig, basis=basis, linear=not nonlin_unb, linear_effects=lin_eff, train=train)
         values = {p.name: p.from_x(xi) for p, xi in zip(params, x)}
         n_par = len(params) + (0 if nonlin_unb else 2 * len(self.rig0.disks)) + (cand.n_linear if cand else 0)
         f = Fit(label, effect, cand, {**fixed_values, **values}, coef, self.chi2(pred), n_par, rig,
                 self.nfev - n0)
         f.basis = basis
         f.prediction = pred
+        f.params = tuple(params)
+        f.fixed = {k: v for k, v in fixed_values.items() if k not in values}
+        f.train = train
         return f
 
-    def _grid_start(self, params, rig_s, fixed_values, basis, nonlin_unb, lin_eff):
+    def refit(self, fit, train):
+        """The same model refitted on other training records, started from ``fit``'s values."""
+        params = [_restart(p, fit.values[p.name]) for p in fit.params]
+        if fit.candidate is not None and fit.candidate.nonlinear_unbalance:
+            params = [p for p in params if ".unbalance" not in p.name]     # fit() adds them again
+            fixed = {**fit.fixed, **{k: v for k, v in fit.values.items() if ".unbalance" in k}}
+        else:
+            fixed = dict(fit.fixed)
+        return self.fit(fit.label, fit.effect, fit.candidate, params, fixed, basis=fit.basis, train=train)
+
+    def cross_validate(self, fit):
+        """chi^2 of every held-out record predicted by the model fitted without it (fold by fold); stored as
+        ``fit.cv``. The first fold's fit is ``fit`` itself (it was fitted on the first fold's training)."""
+        cv = {}
+        for k, (train, held) in enumerate(self.folds):
+            f = fit if (k == 0 or fit.n_params == 0) else self.refit(fit, train)
+            cv.update({h: f.chi2[h] for h in held})
+        fit.cv = cv
+        return cv
+
+    def _grid_start(self, params, rig_s, fixed_values, basis, nonlin_unb, lin_eff, train):
         """Evaluate the training chi^2 on the grid of the parameters that have one (the others at their start)
         and restart from the best point (phases and sizes of periodic effects have several local minima)."""
         import itertools
@@ -245,7 +291,7 @@ class Problem:
             vals.update({p.name: v for p, v in zip(gridded, combo)})
             try:
                 pred, _, _ = self.predict(rig_s.with_params(vals), basis=basis, linear=not nonlin_unb,
-                                          linear_effects=lin_eff, only_train=True)
+                                          linear_effects=lin_eff, only_train=True, train=train)
             except (ValueError, np.linalg.LinAlgError, AnalysisError):
                 continue
             v = sum(self.chi2(pred).values())
@@ -255,10 +301,6 @@ class Problem:
             return params
         new = dict(zip((p.name for p in gridded), best))
         return [_restart(p, new[p.name]) if p.name in new else p for p in params]
-
-    @property
-    def _n_train(self):
-        return sum(self.n_data[i] for i in self.train)
 
     def _unbalance_params(self, fixed_values):
         from .candidates import Param
@@ -325,16 +367,9 @@ def effect_parameters(fit: Fit, rig) -> dict:
     elif fit.effect == "bearing_nonlinearity":
         out["k3_N_per_m3"] = v[f"{KEY}.k3"]
     elif fit.effect == "misalignment":
-        cx = fit.coefficients.get(f"{KEY}_x", 0j) * MISALIGNMENT_UNIT
-        cz = fit.coefficients.get(f"{KEY}_z", 0j) * MISALIGNMENT_UNIT
-        A = np.array([[cx.real, cx.imag], [cz.real, cz.imag]])
-        U, s, Vt = np.linalg.svd(A)
-        u, vv = U[:, 0] * np.sign(U[1, 0] if abs(U[1, 0]) > abs(U[0, 0]) else U[0, 0]), Vt[0]
-        if np.sign(U[1, 0] if abs(U[1, 0]) > abs(U[0, 0]) else U[0, 0]) < 0:
-            vv = -vv
-        out.update({"force_N": float(s[0]), "angle_deg": float(math.degrees(math.atan2(u[0], u[1])) % 360.0),
-                    "phase_deg": float(math.degrees(math.atan2(vv[1], vv[0])) % 360.0),
-                    "ellipticity": float(s[1] / s[0]) if s[0] > 0 else 0.0})
+        z = fit.coefficients.get(KEY, 0j) * MISALIGNMENT_UNIT
+        out.update({"force_N": float(abs(z)), "angle_deg": float(v[f"{KEY}.angle_deg"] % 360.0),
+                    "phase_deg": float(math.degrees(math.atan2(z.imag, z.real)) % 360.0)})
     return out
 
 
@@ -347,20 +382,17 @@ def extended_rig(fit: Fit, rig0):
     if c is not None and c.tables:
         p = effect_parameters(fit, rig0)
         eff = dict(d.get("effects", {}))
-        if fit.effect == "misalignment":
-            t = dict(c.tables[f"{KEY}_z"])
-            t.update(force=max(p["force_N"], 1e-12), angle_deg=p["angle_deg"], phase_deg=p["phase_deg"])
-            eff[KEY] = t
-        else:
-            t = dict(c.tables[KEY])
-            for k, v in fit.values.items():
-                if k.startswith(KEY + "."):
-                    t[k.split(".", 1)[1]] = v
-            if fit.effect == "shaft_bow":
-                t.update(amplitude=p["amplitude_m"], phase_deg=p["phase_deg"])
-            elif fit.effect == "disk_skew":
-                t.update(angle=p["angle_rad"], phase_deg=p["phase_deg"])
-            eff[KEY] = t
+        t = dict(c.tables[KEY])
+        for k, v in fit.values.items():
+            if k.startswith(KEY + "."):
+                t[k.split(".", 1)[1]] = v
+        if fit.effect == "shaft_bow":
+            t.update(amplitude=p["amplitude_m"], phase_deg=p["phase_deg"])
+        elif fit.effect == "disk_skew":
+            t.update(angle=p["angle_rad"], phase_deg=p["phase_deg"])
+        elif fit.effect == "misalignment":
+            t.update(force=p["force_N"], angle_deg=p["angle_deg"], phase_deg=p["phase_deg"])
+        eff[KEY] = t
         d["effects"] = eff
     return rig_from_dict(d)
 
@@ -379,8 +411,6 @@ def diagnose(rig, mset, *, held_out=None, effects=EFFECTS, n_joint: int = 3,
     dparams = drift_params(rig)
     drift = P.fit("parameter drift (bearings, unbalances)", "parameter_drift", None, dparams)
     say(f"drift: J train {_J(P, drift, P.train):.3g}, held-out {_J(P, drift, P.held):.3g} ({drift.nfev} evaluations)")
-    drift_vals = {k: v for k, v in drift.values.items()}
-    drift_vals.update(unbalance_values(drift.coefficients, rig))
     # screening: each candidate with the drift subset frozen
     screening = {}
     t1 = time.perf_counter()
@@ -432,14 +462,32 @@ def diagnose(rig, mset, *, held_out=None, effects=EFFECTS, n_joint: int = 3,
         f = P.fit(c.label, eff, c, params, _unbalance_start(c, s, rig))
         fits[eff] = f
         say(f"joint {eff}: J train {_J(P, f, P.train):.4g}, held-out {_J(P, f, P.held):.4g} ({f.nfev} evaluations)")
+    # cross-validation: each held-out record predicted by the model fitted without it
+    models = {"none": base, "parameter_drift": drift, **fits}
+    for f in models.values():
+        if P.held:
+            P.cross_validate(f)
     t3 = time.perf_counter()
     # selection
     ids = P.held if P.held else P.train
-    models = {"none": base, "parameter_drift": drift, **fits}
-    score = {k: f.total(ids) + PENALTY_PER_PARAMETER * f.n_params for k, f in models.items()}
-    accepted = _accepted(P, base, drift, fits, ids)
+    nbar = _mean_size(P)
+    score = {k: _held_score(P, f) + PENALTY_PER_PARAMETER * f.n_params / nbar for k, f in models.items()}
+    accepted = _accepted(P, base, drift, fits)
     best = min(accepted, key=score.get)
-    findings = _findings(P, models, score, screening, ids)
+    findings = _findings(P, models, score, screening, ids, accepted)
+    # the extended model: the chosen one refitted on every record (its held-out gain is the cross-validated one)
+    if best != "none":
+        final = P.refit(models[best], P.all_ids)
+        final.cv = models[best].cv if P.held else None
+        models[best] = final
+        if best == "parameter_drift":
+            drift = final
+        else:
+            fits[best] = final
+        for entry in findings:
+            if entry["effect"] == best:
+                entry["fit"] = final
+    say(f"cause {best}: {time.perf_counter() - t0:.1f} s")
     d = Diagnosis(best, findings, base, drift, fits, screening, P.train, P.held, P.n_data, P.frfs, P.runs,
                   P.skipped)
     d.stats = {"seconds": time.perf_counter() - t0, "screening_s": t2 - t1, "joint_s": t3 - t2,
@@ -462,16 +510,32 @@ def significant(P, ref: Fit, ext: Fit) -> tuple:
     return drop > thr, float(drop), thr
 
 
-def _accepted(P, base, drift, fits, ids):
+def _held_score(P, f):
+    """Sum over the held-out records of their J (mean square in noise units), each record predicted by the model
+    fitted without it; every record counts once, whatever its size (an FRF has ~3000 numbers, a run's harmonics
+    24: pooling them would let a small systematic FRF shift outweigh a run the model fails). Training records
+    when nothing is held out."""
+    if not P.held:
+        return float(sum(f.chi2[i] / P.n_data[i] for i in P.train))
+    return float(sum(v / P.n_data[k] for k, v in f.cv.items()))
+
+
+def _mean_size(P):
+    ids = P.held or P.train
+    return sum(P.n_data[i] for i in ids) / len(ids)
+
+
+def _accepted(P, base, drift, fits):
     """Models that improve on their reference beyond the noise: significant on the training records (likelihood
-    ratio) and better on the selection records (held-out). The baseline is always a candidate."""
+    ratio) and better on the held-out records (cross-validated). The baseline is always a candidate."""
     acc = {"none": base}
+    h = {k: _held_score(P, f) for k, f in (("none", base), ("parameter_drift", drift), *fits.items())}
     ok, _, _ = significant(P, base, drift)
-    if ok and drift.total(ids) < base.total(ids):
+    if ok and h["parameter_drift"] < h["none"]:
         acc["parameter_drift"] = drift
     for e, f in fits.items():
         ok, _, _ = significant(P, drift, f)
-        if ok and f.total(ids) < drift.total(ids) and f.total(ids) < base.total(ids):
+        if ok and h[e] < h["parameter_drift"] and h[e] < h["none"]:
             acc[e] = f
     return acc
 
@@ -552,20 +616,38 @@ def _J(P, fit, ids):
     return fit.total(ids) / sum(P.n_data[i] for i in ids)
 
 
-def _findings(P, models, score, screening, ids):
-    best = min(score.values())
-    w = {k: math.exp(-0.5 * (s - best)) for k, s in score.items()}
+def _findings(P, models, score, screening, ids, accepted):
+    """Ranked findings: the admitted models by Akaike weight exp(-(score - best) n/2) (n the mean held-out record
+    size: the score in chi^2 units), normalised over the admitted; then the models that were not admitted
+    (weight 0: not significant, or no better on the held-out records), then the screened-only effects."""
+    best = min(score[k] for k in accepted)
+    nbar = _mean_size(P)
+    w = {k: (math.exp(max(-0.5 * (s - best) * nbar, -700.0)) if k in accepted else 0.0) for k, s in score.items()}
     tot = sum(w.values())
     out = []
+    nh = len(P.held or P.train)
     for k, f in models.items():
-        out.append({"effect": k, "score": w[k] / tot, "label": f.label, "n_params": f.n_params,
-                    "selection_score": score[k], "J_train": _J(P, f, P.train), "J_held_out": _J(P, f, P.held),
-                    "fit": f})
+        entry = {"effect": k, "score": w[k] / tot, "label": f.label, "n_params": f.n_params,
+                 "selection_score": score[k], "J_train": _J(P, f, P.train), "J_held_out": _held_score(P, f) / nh,
+                 "fit": f, "admitted": k in accepted}
+        if k != "none":
+            ref = models["none"] if k == "parameter_drift" else models["parameter_drift"]
+            ok, drop, thr = significant(P, ref, f)
+            entry.update(reference="baseline" if k == "parameter_drift" else "drift-only fit",
+                         J_ref_train=_J(P, ref, P.train), J_ref_held_out=_held_score(P, ref) / nh,
+                         lr={"significant": ok, "chi2_drop": drop, "threshold": thr,
+                             "added_parameters": max(f.n_params - ref.n_params, 1)})
+        out.append(entry)
     for e, (s, n) in screening.items():
         if e in models:
             continue
+        ok, drop, thr = significant(P, models["none"], s)
         out.append({"effect": e, "score": 0.0, "label": s.label, "n_params": s.n_params,
                     "selection_score": None, "J_train": _J(P, s, P.train), "J_held_out": None, "fit": s,
-                    "screened_only": True, "n_candidates": n})
-    out.sort(key=lambda d: (-d["score"], d["J_train"]))
+                    "screened_only": True, "n_candidates": n, "reference": "baseline",
+                    "J_ref_train": _J(P, models["none"], P.train),
+                    "lr": {"significant": ok, "chi2_drop": drop, "threshold": thr,
+                           "added_parameters": max(s.n_params, 1)}})
+    out.sort(key=lambda d: (-d["score"], not d.get("admitted", False), d["selection_score"] is None,
+                            d["selection_score"] if d["selection_score"] is not None else d["J_train"]))
     return out

@@ -18,9 +18,10 @@ from ..rig import save_rig
 from .engine import EFFECTS, diagnose, effect_parameters, extended_rig, significant, unbalance_values
 
 FORMAT = "rotor-diagnosis/1"
-GAIN_METRIC = ("J on the held-out records: mean square of (model - measured)/scale over every held-out number "
-               "(FRF real and imaginary parts per line and channel; 1X..3X harmonic amplitudes of the runs); 1 = "
-               "the noise level. The extended model was fitted without these records.")
+GAIN_METRIC = ("mean over the held-out records of J, the mean square of (model - measured)/scale over the record's "
+               "numbers (FRF real and imaginary parts per line and channel; 1X..3X harmonic amplitudes of a run); "
+               "1 = the noise level. Each held-out record is predicted by the model fitted without it (one fold "
+               "per held-out record).")
 
 #: what each effect's signature is (physics.md 9), quoted in the evidence
 SIGNATURE = {
@@ -110,26 +111,27 @@ def _spectrum(t, y, sigma):
 # ---- evidence -------------------------------------------------------------------------------------------------
 def _evidence(P, d, entry, char_base):
     e = entry["effect"]
-    f = entry["fit"]
     if e == "none":
-        jb = d.J(d.baseline, P.train)
-        return (f"the baseline as given leaves J = {jb:.3g} on the training records and "
-                f"{d.J(d.baseline, P.held) if P.held else float('nan'):.3g} on the held-out records (1 = noise); "
-                + ("no extension improves the held-out prediction beyond the noise"
-                   if d.cause == "none" else "but an extension explains the data better (see above)"))
-    ok, drop, thr = significant(P, d.baseline if e == "parameter_drift" else d.drift, f)
-    ref = "baseline" if e == "parameter_drift" else "drift-only fit"
-    txt = (f"fit on the training records: J {d.J(d.baseline if e == 'parameter_drift' else d.drift, P.train):.4g}"
-           f" ({ref}) -> {d.J(f, P.train):.4g}; chi^2 drop {drop:.1f} against the {thr:.1f} a chance improvement "
-           f"with {max(f.n_params - (0 if e == 'parameter_drift' else d.drift.n_params), 1)} more parameter(s) "
-           f"stays below at p = 1e-4 ({'significant' if ok else 'not significant'})")
+        return (f"the baseline as given leaves J = {entry['J_train']:.4g} on the training records and "
+                f"{entry['J_held_out']:.4g} on the held-out records (1 = noise); "
+                + ("no extension improves the held-out prediction beyond the noise" if d.cause == "none"
+                   else "an extension explains the data better (see above)"))
+    if "lr" not in entry:
+        return "not examined"
+    lr = entry["lr"]
+    txt = (f"fit on the training records: J {entry['J_ref_train']:.4g} ({entry['reference']}) -> "
+           f"{entry['J_train']:.4g}; chi^2 drop {lr['chi2_drop']:.1f} against {lr['threshold']:.1f}, the level a "
+           f"chance improvement with {lr['added_parameters']} more parameter(s) stays below at p = 1e-4 "
+           f"({'significant' if lr['significant'] else 'not significant'})")
     if entry.get("screened_only"):
-        txt += f"; screened over {entry['n_candidates']} location/start candidates with the drift subset frozen, " \
-               f"not among the leading effects"
+        txt += (f"; screened over {entry['n_candidates']} location/start candidates with the drift subset frozen, "
+                f"not among the leading effects")
         return txt
     if P.held:
-        txt += (f"; held-out J {d.J(d.drift if e != 'parameter_drift' else d.baseline, P.held):.4g} -> "
-                f"{d.J(f, P.held):.4g}")
+        txt += f"; held-out J {entry['J_ref_held_out']:.4g} -> {entry['J_held_out']:.4g}"
+        if not entry.get("admitted", True):
+            txt += (" - not admitted: " + ("not significant on the training records" if not lr["significant"]
+                                            else "no better prediction of the held-out records"))
     if e in SIGNATURE:
         txt += f". Signature sought: {SIGNATURE[e]}"
         txt += _signature_numbers(P, e, char_base)
@@ -143,8 +145,9 @@ def _signature_numbers(P, e, cb):
         for it in P.frfs:
             c = cb[it.id]
             if "cross_channels_rms_sigma" in c:
-                bits.append(f"cross FRFs of {it.id}: {c['cross_channels_rms_sigma']:.3g} sigma RMS measured, "
-                            f"{c['cross_channels_model_rms_sigma']:.3g} predicted by the baseline")
+                bits.append(f"cross FRFs of {it.id}: {c['cross_channels_rms_sigma']:.3g} sigma RMS measured "
+                            f"(noise alone: 1.41), {c['cross_channels_model_rms_sigma']:.3g} predicted by the "
+                            f"baseline")
     if e in ("added_mass", "base_flexibility"):
         for it in P.frfs:
             c = cb[it.id]
@@ -184,7 +187,7 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
         findings.append({"effect": e, "score": float(entry["score"]), "evidence": _evidence(P, d, entry, char_base),
                          "parameters": params, "label": entry["label"], "n_params": entry["n_params"],
                          "J_train": entry["J_train"], "J_held_out": entry["J_held_out"],
-                         "selection_score": entry["selection_score"]})
+                         "selection_score": entry["selection_score"], "admitted": entry.get("admitted", False)})
     # every effect id appears once (effects the engine was not asked to look for are listed as such)
     seen = {f["effect"] for f in findings}
     for e in ("none", "parameter_drift") + EFFECTS:
@@ -192,7 +195,6 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
             findings.append({"effect": e, "score": 0.0, "evidence": "not examined (not in the effects asked for)",
                              "parameters": {}})
     held = list(P.held)
-    gain_ids = held if held else list(P.train)
     ext_params = {} if d.cause == "none" else (_drift_parameters(ext, rig) if d.cause == "parameter_drift"
                                                else effect_parameters(ext, rig))
     doc = {
@@ -207,7 +209,7 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                            "where": char_ext},
         "gain": {"metric": GAIN_METRIC if held else GAIN_METRIC.replace("held-out", "training") +
                  " (nothing could be held out: too few records)",
-                 "baseline": d.J(d.baseline, gain_ids), "extended": d.J(ext, gain_ids),
+                 "baseline": d.J_held(d.baseline), "extended": d.J_held(ext),
                  "held_out_records": held},
         "records": {k: {"kind": "frf" if k in {i.id for i in P.frfs} else "run",
                         "use": "held out" if k in held else "training", "n_numbers": P.n_data[k],
@@ -224,9 +226,10 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
 
 
 def _drift_parameters(f, rig):
+    own = {p.name for p in f.candidate.params} if f.candidate is not None else set()
     out = {}
     for k, v in f.values.items():
-        if k.startswith("diag"):
+        if k.startswith("diag") or k in own:
             continue
         try:
             out[k] = {"value": float(v), "baseline": float(rig.get(k))}
@@ -295,6 +298,11 @@ def report_md(doc, figs=()) -> str:
              f"{', '.join(g['held_out_records']) or 'none'}. Gain ({'held-out' if g['held_out_records'] else 'training'}"
              f" J, 1 = noise): baseline {g['baseline']:.4g} -> extended {g['extended']:.4g}.")
     L.append("")
+    if g["extended"] > 1.2:
+        L.append(f"Note: the extended model still leaves J = {g['extended']:.3g} (above the noise level 1): the named "
+                 f"cause explains most of the discrepancy, not all of it (a model-form difference, e.g. a crack "
+                 f"shorter than an element, or a second effect). Read the per-record table below.")
+        L.append("")
     L.append(f"Metric: {g['metric']}")
     L.append("")
     em = doc["extended_model"]
@@ -357,12 +365,13 @@ def _flat(d, prefix=""):
 
 
 def run_diagnose(set_dir, out, *, workers: int = 1, held_out=None, effects=EFFECTS, figures_: bool = True,
-                 progress=None) -> JobOutput:
+                 progress=None, model_tolerance=None) -> JobOutput:
     from ..updating.jobs import load_set
     rig, rig_path, mset = load_set(set_dir)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    d = diagnose(rig, mset, held_out=held_out, effects=effects, workers=workers, progress=progress)
+    kw = {} if model_tolerance is None else {"model_tolerance": float(model_tolerance)}
+    d = diagnose(rig, mset, held_out=held_out, effects=effects, workers=workers, progress=progress, **kw)
     files = [save_rig(extended_rig(d.extended, rig), out / "extended_rig.toml")]
     figs = figures(d, out) if figures_ else []
     doc = document(d, rig, set_dir=Path(set_dir).resolve())

@@ -35,9 +35,11 @@ OBJECTIVE_DEFINITION = (
     "estimated from the data. J = 1 when the model explains the data down to the noise.")
 
 
-def _sigma_frf(H: np.ndarray) -> float:
-    d2 = H[2:] - 2 * H[1:-1] + H[:-2]
-    mad = np.median(np.abs(np.concatenate([d2.real, d2.imag])))
+def sigma_frf(H: np.ndarray) -> float:
+    """Noise std of an FRF (complex, last axis = frequency) from the median absolute second difference along
+    frequency (robust to resonance peaks): the second difference of white noise has variance 6 sigma^2."""
+    d2 = H[..., 2:] - 2 * H[..., 1:-1] + H[..., :-2]
+    mad = np.median(np.abs(np.concatenate([d2.real.ravel(), d2.imag.ravel()])))
     return max(1.4826 * mad / np.sqrt(6.0), 1e-30)
 
 
@@ -66,7 +68,7 @@ class UpdateObjective:
                 names = list(rec.channels)
                 out = [m.station_dof(_station(n), n[-1]) for n in names]
                 data = np.array([rec.channels[n] for n in names])
-                sig = rec.noise_std if rec.noise_std else _sigma_frf(data.ravel())
+                sig = rec.noise_std if rec.noise_std else sigma_frf(data.ravel())
                 self.items.append(dict(kind="frf", id=rec.id, speed=rec.speed_rad_s, f=np.asarray(rec.frequency_hz),
                                        in_dof=in_dof, out=out, data=data, sigma=float(sig), names=names))
                 dofs.update([in_dof, *out])
