@@ -424,57 +424,49 @@ def unbalance_time_figure(time, traces: dict, steady_time, steady: dict, *, titl
     return fig
 
 
+def _residual_panels(frequency_hz, curves: dict, *, floor: float, ylabel: str, title: str, height: float,
+                     decorate=None, title_pad: float = 4.0):
+    """One log-scale panel per channel of residual curves in noise units. ``curves``: label -> {channel ->
+    array}; ``decorate(ax, f)`` adds marks to each panel."""
+    labels = list(curves)
+    chans = list(next(iter(curves.values())))
+    n = max(len(chans), 1)
+    fig = _figure((3.2 * n + 0.8, height), left=0.07, right=0.98, top=0.82, bottom=0.16, wspace=0.3)
+    f = np.asarray(frequency_hz)
+    for j, ch in enumerate(chans):
+        ax = fig.add_subplot(1, n, j + 1)
+        for lab, c in zip(labels, ("tab:blue", "tab:red", "tab:green")):
+            ax.semilogy(f, np.maximum(np.asarray(curves[lab][ch]), floor), color=c, lw=0.8, label=lab)
+        if decorate is not None:
+            decorate(ax, f)
+        ax.set_xlabel("frequency [Hz]", fontsize=8)
+        ax.set_title(ch, fontsize=9, pad=title_pad)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3, which="both")
+        if j == 0:
+            ax.set_ylabel(ylabel, fontsize=8)
+            ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
 def residual_spectrum_figure(frequency_hz, spectra: dict, rotation_hz: float, *, n_harmonics: int = 6,
                              title: str = "Residual spectrum"):
     """Amplitude spectra of residuals (measured - model) in noise units, one panel per channel, with the
     harmonics 1X..nX of the rotation frequency marked. ``spectra``: label -> {channel -> amplitude array}."""
-    labels = list(spectra)
-    chans = list(next(iter(spectra.values())))
-    n = max(len(chans), 1)
-    fig = _figure((3.2 * n + 0.8, 3.4), left=0.07, right=0.98, top=0.82, bottom=0.15, wspace=0.3)
-    f = np.asarray(frequency_hz)
-    colours = ("tab:blue", "tab:red", "tab:green")
-    for j, ch in enumerate(chans):
-        ax = fig.add_subplot(1, n, j + 1)
-        for lab, c in zip(labels, colours):
-            ax.semilogy(f, np.maximum(np.asarray(spectra[lab][ch]), 1e-6), color=c, lw=0.8, label=lab)
+    def marks(ax, f):
         for k in range(1, n_harmonics + 1):
             if k * rotation_hz <= f[-1]:
                 ax.axvline(k * rotation_hz, color="0.6", lw=0.6, ls=":")
                 ax.text(k * rotation_hz, 1.0, f"{k}X", fontsize=6, transform=ax.get_xaxis_transform(),
                         ha="center", va="bottom")
         ax.set_xlim(0, min(f[-1], (n_harmonics + 1) * rotation_hz))
-        ax.set_xlabel("frequency [Hz]", fontsize=8)
-        ax.set_title(ch, fontsize=9, pad=12)
-        ax.tick_params(labelsize=7)
-        ax.grid(alpha=0.3, which="both")
-        if j == 0:
-            ax.set_ylabel("residual amplitude [noise sigma]", fontsize=8)
-            ax.legend(fontsize=7)
-    fig.suptitle(title, fontsize=10)
-    return fig
+    return _residual_panels(frequency_hz, spectra, floor=1e-6, ylabel="residual amplitude [noise sigma]",
+                            title=title, height=3.4, decorate=marks, title_pad=12.0)
 
 
 def frf_residual_figure(frequency_hz, residuals: dict, *, title: str = "FRF residual"):
     """|measured - model| / sigma per frequency line, one panel per channel, with the noise level (1) marked.
     ``residuals``: label -> {channel -> array}."""
-    labels = list(residuals)
-    chans = list(next(iter(residuals.values())))
-    n = max(len(chans), 1)
-    fig = _figure((3.2 * n + 0.8, 3.2), left=0.07, right=0.98, top=0.84, bottom=0.16, wspace=0.3)
-    f = np.asarray(frequency_hz)
-    colours = ("tab:blue", "tab:red", "tab:green")
-    for j, ch in enumerate(chans):
-        ax = fig.add_subplot(1, n, j + 1)
-        for lab, c in zip(labels, colours):
-            ax.semilogy(f, np.maximum(np.asarray(residuals[lab][ch]), 1e-3), color=c, lw=0.8, label=lab)
-        ax.axhline(1.0, color="0.3", lw=0.8, ls="--")
-        ax.set_xlabel("frequency [Hz]", fontsize=8)
-        ax.set_title(ch, fontsize=9)
-        ax.tick_params(labelsize=7)
-        ax.grid(alpha=0.3, which="both")
-        if j == 0:
-            ax.set_ylabel("|residual| [noise sigma]", fontsize=8)
-            ax.legend(fontsize=7)
-    fig.suptitle(title, fontsize=10)
-    return fig
+    return _residual_panels(frequency_hz, residuals, floor=1e-3, ylabel="|residual| [noise sigma]", title=title,
+                            height=3.2, decorate=lambda ax, f: ax.axhline(1.0, color="0.3", lw=0.8, ls="--"))
