@@ -134,12 +134,34 @@ def test_fmpy_simulate_default_experiment_with_validation():
 
 
 @pytest.mark.slow
-def test_fmpy_cli_simulate_validate():
+def test_fmpy_cli_simulate_validate(tmp_path):
     """Reference: the `fmpy simulate --validate` command line, which must exit 0 for the default
-    experiment (exit status only)."""
-    p = subprocess.run([sys.executable, "-m", "fmpy", "simulate", "--validate", str(fmu_path())],
-                       capture_output=True, text=True, timeout=900)
+    experiment and write every result row (to the experiment's stop time, finite values).
+
+    One retry, only when the process was killed by a signal after it had written the complete result: the
+    native exit-time crash of FMU binaries in Python hosts (docs/fmu.md; seen once in ~15 CI runs as glibc's
+    "corrupted double-linked list" at exit, 0 of 12 reruns). A crash during the simulation, or twice, fails."""
+    out = tmp_path / "cli.csv"
+
+    def run():
+        if out.exists():
+            out.unlink()
+        return subprocess.run([sys.executable, "-m", "fmpy", "simulate", "--validate", "--output-file", str(out),
+                               str(fmu_path())], capture_output=True, text=True, timeout=900)
+
+    def complete():
+        if not out.exists():
+            return False
+        data = np.genfromtxt(out, delimiter=",", names=True)
+        return data.size > 100 and abs(data["time"][-1] - 10.0) < 1e-9 and all(
+            np.all(np.isfinite(data[n])) for n in data.dtype.names)
+
+    p = run()
+    if p.returncode < 0 and complete():
+        print(f"fmpy CLI killed by signal {-p.returncode} after a complete result ({p.stderr.strip()!r}); rerun")
+        p = run()
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    assert complete()
 
 
 @pytest.mark.slow
