@@ -152,10 +152,7 @@ class Problem:
         pred = dict(p.frf)
         coef = {}
         runs = [it for it in self.runs if it.id in p.runs]
-        names = ()
-        for it in runs:
-            names = p.runs[it.id].names
-            break
+        names = p.runs[runs[0].id].names if runs else ()     # the same linear columns for every run
         if names:
             rows, rhs = [], []
             for it in runs:

@@ -7,7 +7,6 @@ noise level; scale = sqrt(sigma^2 + (model_tolerance |measured|)^2), see ``data`
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,7 @@ import numpy as np
 from .. import io_results as io
 from ..report import JobOutput
 from ..rig import save_rig
-from .engine import EFFECTS, diagnose, effect_parameters, extended_rig, significant, unbalance_values
+from .engine import EFFECTS, diagnose, effect_parameters, extended_rig, unbalance_values
 
 FORMAT = "rotor-diagnosis/1"
 GAIN_METRIC = ("mean over the held-out records of J, the mean square of (model - measured)/scale over the record's "
