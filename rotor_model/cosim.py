@@ -1,5 +1,6 @@
-"""Co-simulation adapter (pipeline: solvers -> results -> **FMU / scenarios**): the one interface table and the
-object the FMU slave drives. No FMI here and no physics in the slave: the slave only forwards calls.
+"""Co-simulation adapter (pipeline: solvers -> results -> **FMU / scenarios**): the object the FMU slave drives,
+checked against the interface table (:mod:`rotor_model.interface`). No FMI here and no physics in the slave: the
+slave only forwards calls.
 
 Semantics (documented in docs/fmu.md and the FMU's documentation/index.html):
 
@@ -19,124 +20,18 @@ from __future__ import annotations
 import copy
 import math
 import pickle
-from dataclasses import dataclass
 
 import numpy as np
 
 from .assembly import build_model
-from .base_motion import INPUT_NAMES, INPUT_UNITS, attitude_matrix
-from .errors import RigError
+from .base_motion import INPUT_NAMES, attitude_matrix
+from .errors import CosimError, RigError, check_real
+from .interface import interface_table, output_names
 from .rig import Rig, load_rig
 from .solvers.stepper import Stepper
-from .units import rpm_to_rad_s
 
-#: Table 3 bounds of the study for the identified parameters, (min, max); also the FMU parameter ranges
-TABLE3_BOUNDS = {
-    "ud.E_l": (70e9, 150e9), "ud.E_t": (70e9, 150e9), "woven.E": (20e9, 80e9),
-    "ud.G_lt": (1e8, 10e9), "woven.G_lt": (1e8, 10e9), "ud.nu_lt": (0.05, 0.5), "woven.nu_lt": (0.05, 0.5),
-    "damping.eta1": (1e-8, 1e-5), "damping.eta2": (1e-8, 1e-5), "damping.eta3": (1e-8, 1e-5),
-    "bearing1.kxx": (1e3, 1e7), "bearing1.kzz": (1e3, 1e7), "bearing1.dxx": (1e2, 1e6), "bearing1.dzz": (1e2, 1e6),
-    "bearing2.kxx": (1e3, 1e7), "bearing2.kzz": (1e3, 1e7), "bearing2.dxx": (1e2, 1e6), "bearing2.dzz": (1e2, 1e6),
-    "disk1.unbalance": (1e-6, 1e-2), "disk1.unbalance_phase_deg": (0.0, 360.0),
-    "disk2.unbalance": (1e-6, 1e-2), "disk2.unbalance_phase_deg": (0.0, 360.0),
-}
-_UNITS = {"E_l": "Pa", "E_t": "Pa", "E": "Pa", "G_lt": "Pa", "nu_lt": "1", "eta1": "s", "eta2": "s", "eta3": "s",
-          "kxx": "N/m", "kzz": "N/m", "kxz": "N/m", "kzx": "N/m", "dxx": "N.s/m", "dzz": "N.s/m", "dxz": "N.s/m",
-          "dzx": "N.s/m", "unbalance": "kg.m", "unbalance_phase_deg": "deg"}
-_DESC = {"E_l": "ply Young's modulus along the fibres", "E_t": "ply Young's modulus across the fibres",
-         "E": "woven ply Young's modulus (E_l = E_t)", "G_lt": "ply in-plane shear modulus",
-         "nu_lt": "ply major Poisson ratio", "eta1": "Kelvin-Voigt retardation time, fibre direction",
-         "eta2": "Kelvin-Voigt retardation time, transverse", "eta3": "Kelvin-Voigt retardation time, shear",
-         "kxx": "bearing stiffness x-x", "kzz": "bearing stiffness z-z", "kxz": "bearing cross stiffness x-z",
-         "kzx": "bearing cross stiffness z-x", "dxx": "bearing damping x-x", "dzz": "bearing damping z-z",
-         "dxz": "bearing cross damping x-z", "dzx": "bearing cross damping z-x",
-         "unbalance": "disk unbalance m_u d", "unbalance_phase_deg": "disk unbalance phase from +z_s toward +x_s"}
-#: parameters that may change during a run (they only scale a load vector)
-TUNABLE = ("unbalance", "unbalance_phase_deg")
 #: validity limits of the linear model, checked after every step (warnings, not errors)
 TILT_LIMIT = 0.05  # rad: physics.md 8.3, tilts of 0.02 rad already cost ~0.2 % through the rotor's own kinematics
-
-
-class CosimError(ValueError):
-    """Bad input, parameter or step; the message names the variable, the expected range and the value."""
-
-
-@dataclass(frozen=True)
-class Variable:
-    name: str
-    causality: str      #: 'input' | 'output' | 'parameter'
-    variability: str    #: 'continuous' | 'fixed' | 'tunable'
-    type: str           #: 'Real' | 'Boolean'
-    start: float
-    unit: str
-    description: str    #: ends with the unit in brackets
-    min: float | None = None
-    max: float | None = None
-
-
-def _input_descriptions():
-    axis = {"x": "translation of the base origin along X", "y": "translation of the base origin along Y",
-            "z": "translation of the base origin along Z (vertical)",
-            "rx": "base attitude angle theta_s (about x_s, pitch)", "ry": "base attitude angle phi_s (about y_s, "
-            "roll about the shaft axis)", "rz": "base attitude angle psi_s (about the vertical, yaw)"}
-    out = []
-    for name, unit in zip(INPUT_NAMES, INPUT_UNITS):
-        a = name[5:].replace("_ddot", "").replace("_dot", "")
-        kind = "second derivative of " if name.endswith("_ddot") else "first derivative of " \
-            if name.endswith("_dot") else ""
-        out.append((name, unit, f"{kind}{axis[a]} [{unit}]"))
-    return out
-
-
-def _output_variables(rig: Rig):
-    v = [Variable(s.name, "output", "continuous", "Real", 0.0, "m",
-                  f"displacement of station {s.station} along {s.direction}_s relative to the base (probe) [m]")
-         for s in rig.sensors]
-    for b in rig.bearings:
-        for d in ("x", "z"):
-            v.append(Variable(f"{b.station}_F{d}", "output", "continuous", "Real", 0.0, "N",
-                              f"force of the rotor on the base at bearing {b.station} along {d}_s [N]"))
-    for d in rig.disks:
-        for a in ("X", "Y", "Z"):
-            v.append(Variable(f"{d.station}_{a}", "output", "continuous", "Real", 0.0, "m",
-                              f"absolute position of the centre of disk {d.station} along inertial {a} [m]"))
-    return v
-
-
-def interface_table(rig: Rig | None = None) -> tuple:
-    """All FMU variables: 18 inputs, outputs, parameters (names, causality, variability, units, ranges)."""
-    rig = load_rig(None) if rig is None else rig
-    out = [Variable(n, "input", "continuous", "Real", 0.0, u, d) for n, u, d in _input_descriptions()]
-    out += _output_variables(rig)
-    out.append(Variable("rotor_speed", "parameter", "fixed", "Real", rpm_to_rad_s(rig.speed_rpm), "rad/s",
-                        "spin speed of the rotor relative to the base, held by the drive [rad/s]", 0.0, 5000.0))
-    out.append(Variable("gravity_on", "parameter", "fixed", "Boolean", bool(rig.gravity_enabled), "",
-                        "include gravity (re-projected into the moving base frame) [-]"))
-    out.append(Variable("dt_internal", "parameter", "fixed", "Real", 1e-3, "s",
-                        "largest internal integration step; communication steps are split into equal substeps "
-                        "not longer than this [s]", 1e-6, 1e-2))
-    out.append(Variable("reduction_f_max", "parameter", "fixed", "Real", 1000.0, "Hz",
-                        "modal reduction: keep undamped modes below this frequency plus static corrections; 0 = "
-                        "full order [Hz]", 0.0, 1e6))
-    names = set(rig.parameter_names())
-    for p in TABLE3_BOUNDS:
-        if p in names:
-            attr = p.rpartition(".")[2]
-            lo, hi = TABLE3_BOUNDS[p]
-            var = "tunable" if attr in TUNABLE else "fixed"
-            out.append(Variable(p, "parameter", var, "Real", float(rig.get(p)), _UNITS[attr],
-                                f"{_DESC[attr]} ({p.split('.')[0]}) [{_UNITS[attr]}]", lo, hi))
-    from .effects import effect_fields
-    for e in rig.effects:     # model extensions selected in the rig file (rotor_model.effects)
-        for attr in effect_fields(e):
-            out.append(Variable(f"{e.key}.{attr}", "parameter", "fixed", "Real", float(getattr(e, attr)), "",
-                                f"{e.type} effect '{e.key}': {attr} (SI; see rotor_model.effects) [-]"))
-    for b in rig.bearings:
-        for attr in ("kxz", "kzx", "dxz", "dzx"):
-            lim = 1e7 if attr[0] == "k" else 1e6
-            out.append(Variable(f"{b.key}.{attr}", "parameter", "fixed", "Real", float(getattr(b, attr)),
-                                _UNITS[attr], f"{_DESC[attr]} ({b.key}) [{_UNITS[attr]}]", -lim, lim))
-    return tuple(out)
 
 
 _DEFAULT = {}
@@ -172,24 +67,17 @@ class CosimRotor:
     def set_parameter(self, name: str, value) -> None:
         v = self.vars.get(name)
         if v is None or v.causality != "parameter":
-            raise CosimError(f"parameter {name!r}: unknown; expected one of "
-                             f"{sorted(k for k, x in self.vars.items() if x.causality == 'parameter')}")
+            raise CosimError(f"parameter name: expected one of "
+                             f"{sorted(k for k, x in self.vars.items() if x.causality == 'parameter')}, got {name!r}")
         if v.type == "Boolean":
             value = bool(value)
         else:
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise CosimError(f"parameter {name}: expected a number [{v.unit}], got {value!r}") from None
-            if not math.isfinite(value):
-                raise CosimError(f"parameter {name}: expected a finite number [{v.unit}], got {value!r}")
-            if (v.min is not None and value < v.min) or (v.max is not None and value > v.max):
-                raise CosimError(f"parameter {name}: expected a value in [{v.min:g}, {v.max:g}] {v.unit}, "
-                                 f"got {value!r}")
+            value = check_real(f"parameter {name}", value, -math.inf if v.min is None else v.min,
+                               math.inf if v.max is None else v.max, v.unit, error=CosimError)
         if self.stepper is not None:
             if v.variability != "tunable":
-                raise CosimError(f"parameter {name} is fixed (variability 'fixed'): it can only be set before "
-                                 f"initialization; got {value!r} after it (current value {self.params[name]!r})")
+                raise CosimError(f"parameter {name}: expected before initialization (variability 'fixed'), got "
+                                 f"{value!r} after it (current value {self.params[name]!r})")
             self.params[name] = value
             self._rebuild_loads()
             return
@@ -526,11 +414,6 @@ class CosimRotor:
     @staticmethod
     def state_from_bytes(data: bytes) -> dict:
         return pickle.loads(data)
-
-
-def output_names(rig: Rig | None = None) -> tuple:
-    """Names of the outputs for ``rig`` (default rig): sensors first (D1x, D1z, D2x, D2z), then the extras."""
-    return tuple(v.name for v in interface_table(rig) if v.causality == "output")
 
 
 def __getattr__(name):

@@ -1,8 +1,11 @@
-"""Exception types of the package.
+"""Exception types of the package and its one validation helper.
 
-All derive from built-ins so callers can catch ``ValueError``; messages name the quantity, the expected range and
-the value received (style.md habit 6).
+All exceptions derive from ``ValueError`` so callers can catch that. Every message has one form,
+``"<name>: expected <what> [<unit>], got <value>"``: the quantity, the expected range with its unit, and the value
+received. :func:`check_real` writes it for real numbers; code with other checks (choices, types) writes the same
+form by hand.
 """
+import math
 
 
 class RigError(ValueError):
@@ -11,6 +14,10 @@ class RigError(ValueError):
 
 class AnalysisError(ValueError):
     """An analysis was asked for something it cannot compute (bad station, speed, frequency...)."""
+
+
+class CosimError(ValueError):
+    """Bad input, parameter or step of the co-simulation slave."""
 
 
 def show(value, limit: int = 200) -> str:
@@ -34,29 +41,42 @@ def _as_float(value):
         return None
 
 
-def check_positive(name: str, value: float, unit: str = "", *, hi: float | None = None) -> float:
-    """Return ``float(value)`` or raise :class:`RigError` unless it is finite and > 0 (and <= ``hi`` if given)."""
-    rng = f"> 0 {unit}" if hi is None else f"in (0, {hi:g}] {unit}"
-    v = _as_float(value)
-    if v is None:
-        raise RigError(f"{name}: expected a number {rng}, got {show(value)}")
-    if not (v > 0.0) or v == float("inf") or (hi is not None and not v <= hi):
-        raise RigError(f"{name}: expected a finite value {rng}, got {show(value)}")
-    return v
-
-
-def check_range(name: str, value: float, lo: float, hi: float, unit: str = "", *,
-                lo_open: bool = False, hi_open: bool = False) -> float:
-    """Return ``float(value)`` or raise :class:`RigError` unless lo <= value <= hi (open ends optional)."""
-    v = _as_float(value)
-    if v is None:
-        raise RigError(f"{name}: expected a number in {_fmt_range(lo, hi, lo_open, hi_open)} {unit}, "
-                       f"got {show(value)}")
-    ok = v == v and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-    if not ok:
-        raise RigError(f"{name}: expected a value in {_fmt_range(lo, hi, lo_open, hi_open)} {unit}, got {show(value)}")
-    return v
-
-
-def _fmt_range(lo, hi, lo_open, hi_open):
+def describe_range(lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False,
+                   hi_open: bool = False) -> str:
+    """The expected range as it appears in messages: ``[0, 1]``, ``(0, 10]``, ``> 0``, ``>= 0``, ``<= 5``."""
+    if hi == math.inf and lo == -math.inf:
+        return ""
+    if hi == math.inf:
+        return f"{'>' if lo_open else '>='} {lo:g}"
+    if lo == -math.inf:
+        return f"{'<' if hi_open else '<='} {hi:g}"
     return f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+
+
+def check_real(name: str, value, lo: float = -math.inf, hi: float = math.inf, unit: str = "", *,
+               lo_open: bool = False, hi_open: bool = False, error: type = RigError) -> float:
+    """Return ``float(value)`` or raise ``error`` (default :class:`RigError`) unless ``value`` is a finite real
+    number (not a bool, not a string) with lo <= value <= hi (open ends optional; no bounds: any finite number).
+
+    The message is ``"<name>: expected a finite number in <range> <unit>, got <value>"`` (the range is left out
+    when there is none).
+    """
+    rng = describe_range(lo, hi, lo_open=lo_open, hi_open=hi_open)
+    what = "a finite number" + (f" in {rng}" if rng and rng[0] in "[(" else f" {rng}" if rng else "")
+    expected = f"{what} {unit}".rstrip()
+    v = _as_float(value)
+    ok = v is not None and math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+    if not ok:
+        raise error(f"{name}: expected {expected}, got {show(value)}")
+    return v
+
+
+def check_range(name: str, value, lo: float, hi: float, unit: str = "", *, lo_open: bool = False,
+                hi_open: bool = False) -> float:
+    """:func:`check_real` with both bounds given (raises :class:`RigError`)."""
+    return check_real(name, value, lo, hi, unit, lo_open=lo_open, hi_open=hi_open)
+
+
+def check_positive(name: str, value, unit: str = "", *, hi: float = math.inf) -> float:
+    """:func:`check_real` for a value > 0 (and <= ``hi`` if given; raises :class:`RigError`)."""
+    return check_real(name, value, 0.0, hi, unit, lo_open=True)

@@ -8,37 +8,29 @@ fields whose name says so (``unbalance_phase_deg``, ``speed_rpm``).
 Loading rejects bad input with :class:`~rotor_model.errors.RigError` naming the field, the expected range and the
 value received. Besides the physical conditions (inner < outer diameter, positive thicknesses, stiffnesses, masses
 and densities, components on mesh nodes, plies filling the wall, a positive-definite ply compliance...), numbers
-are held to generous plausibility limits (``MAX_*``/``MIN_*`` below) so that every accepted rig assembles into
+are held to generous plausibility limits (:mod:`rotor_model.registry`, with the units and bounds of every parameter) so that every accepted rig assembles into
 finite matrices; :meth:`Rig.with_params` applies the same checks and accepts real numbers only (no str, no bool).
 """
 from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
-from .errors import RigError, check_positive, check_range, show
-from .effects import effect_fields, effect_to_dict, parse_effects
+from .errors import RigError, check_real, show
+from .effects import effect_to_dict, parse_effects
 from .laminate import LaminateSection, Ply, homogenize, plies_from_sequence
 from .materials import PlyMaterial
+from . import registry
 from .sections import BeamSection, tube_section
 
 FORMAT = "rotor-rig/1"
 DIRECTIONS = ("x", "z")
 
-# Plausibility limits (SI). They are far outside any real rig; their job is to keep every number that reaches
-# the element matrices finite (a 1e300 m shaft or a 1e300 Pa modulus overflows to inf/NaN in K and M).
-MAX_LENGTH = 1e3            #: shaft length [m]
-MIN_LENGTH = 1e-3           #: shaft length [m]: shorter elements make EI/L^3 overflow
-MAX_DIAMETER = 10.0         #: shaft and disk diameters, disk thickness [m]
-MIN_DIAMETER = 1e-4         #: shaft outer diameter [m]: below this I ~ d^4 underflows towards 0
+# Plausibility limits (SI) of the parameters live in the registry (rotor_model.registry); those of the mesh here.
 MIN_WALL = 1e-6             #: (outer - inner) / outer of the shaft [-]
-MAX_DENSITY = 1e5           #: [kg/m^3] (osmium: 2.26e4)
-MIN_DENSITY = 1e-3          #: [kg/m^3]: M must stay positive definite
-MAX_MODULUS = 1e13          #: E_l, E_t, G_lt [Pa] (diamond: 1.2e12)
-MAX_BEARING = 1e15          #: |k..| [N/m] and |d..| [N s/m]
 MIN_ELEMENT = 1e-6          #: shortest element, relative to the shaft length [-]
 REL_TOL_NODE = 1e-9         #: relative tolerance of node_positions[-1] = shaft.length
 
@@ -46,19 +38,6 @@ REL_TOL_NODE = 1e-9         #: relative tolerance of node_positions[-1] = shaft.
 def _set_float(obj, attr: str, value: float):
     """Store the validated float back into a frozen dataclass (so an int or numpy scalar becomes a float)."""
     object.__setattr__(obj, attr, value)
-
-
-def _real(name: str, value, unit: str = "") -> float:
-    """``float(value)`` for a finite real number (not bool, not str), else :class:`RigError` naming ``name``."""
-    if isinstance(value, (bool, str, bytes)):
-        raise RigError(f"{name}: expected a finite number {unit}, got {show(value)}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise RigError(f"{name}: expected a finite number {unit}, got {show(value)}") from None
-    if not math.isfinite(v):
-        raise RigError(f"{name}: expected a finite number {unit}, got {show(value)}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -69,15 +48,14 @@ class Shaft:
     density: float           #: homogeneous density of the laminate [kg/m^3]
 
     def __post_init__(self):
-        _set_float(self, "length", check_range("shaft.length", self.length, MIN_LENGTH, MAX_LENGTH, "m"))
-        od = check_range("shaft.outer_diameter", self.outer_diameter, MIN_DIAMETER, MAX_DIAMETER, "m")
-        _set_float(self, "outer_diameter", od)
-        idia = check_range("shaft.inner_diameter", self.inner_diameter, 0.0, od, "m", hi_open=True)
+        for k in ("length", "outer_diameter", "density"):
+            _set_float(self, k, registry.check("shaft", k, getattr(self, k), f"shaft.{k}"))
+        od = self.outer_diameter
+        idia = check_real("shaft.inner_diameter", self.inner_diameter, 0.0, od, "m", hi_open=True)
         if idia > od * (1.0 - MIN_WALL):
-            raise RigError(f"shaft.inner_diameter: expected a value in [0, {od * (1.0 - MIN_WALL):.9g}] m "
+            raise RigError(f"shaft.inner_diameter: expected a finite number in [0, {od * (1.0 - MIN_WALL):.9g}] m "
                            f"(a wall of at least {MIN_WALL:g} of the outer diameter {od:g} m), got {show(self.inner_diameter)}")
         _set_float(self, "inner_diameter", idia)
-        _set_float(self, "density", check_range("shaft.density", self.density, MIN_DENSITY, MAX_DENSITY, "kg/m^3"))
 
 
 @dataclass(frozen=True)
@@ -97,7 +75,7 @@ class Damping:
 
     def __post_init__(self):
         for k in ("eta1", "eta2", "eta3"):
-            _set_float(self, k, check_range(f"damping.{k}", getattr(self, k), 0.0, 1e-2, "s"))
+            _set_float(self, k, registry.check("damping", k, getattr(self, k), f"damping.{k}"))
         if not isinstance(self.model, str) or self.model not in ("directional", "family"):
             raise RigError(f"damping.model: expected 'directional' or 'family', got {show(self.model)}")
 
@@ -134,15 +112,10 @@ class Disk:
 
     def __post_init__(self):
         p = f"disks.{self.key}"
-        _set_float(self, "thickness", check_positive(f"{p}.thickness", self.thickness, "m", hi=MAX_DIAMETER))
-        od = check_positive(f"{p}.outer_diameter", self.outer_diameter, "m", hi=MAX_DIAMETER)
-        _set_float(self, "outer_diameter", od)
-        _set_float(self, "inner_diameter", check_range(f"{p}.inner_diameter", self.inner_diameter, 0.0, od, "m",
-                                                       hi_open=True))
-        _set_float(self, "density", check_range(f"{p}.density", self.density, MIN_DENSITY, MAX_DENSITY, "kg/m^3"))
-        _set_float(self, "unbalance", check_range(f"{p}.unbalance", self.unbalance, 0.0, 1.0, "kg m"))
-        _set_float(self, "unbalance_phase_deg", check_range(f"{p}.unbalance_phase_deg", self.unbalance_phase_deg,
-                                                            -360.0, 360.0, "deg"))
+        for k in ("thickness", "outer_diameter", "density", "unbalance", "unbalance_phase_deg"):
+            _set_float(self, k, registry.check("disk", k, getattr(self, k), f"{p}.{k}"))
+        _set_float(self, "inner_diameter", check_real(f"{p}.inner_diameter", self.inner_diameter, 0.0,
+                                                      self.outer_diameter, "m", hi_open=True))
 
     @property
     def inertia(self):
@@ -167,12 +140,8 @@ class Bearing:
 
     def __post_init__(self):
         p = f"bearings.{self.key}"
-        for k in ("kxx", "kzz"):
-            _set_float(self, k, check_positive(f"{p}.{k}", getattr(self, k), "N/m", hi=MAX_BEARING))
-        for k in ("dxx", "dzz"):
-            _set_float(self, k, check_range(f"{p}.{k}", getattr(self, k), 0.0, MAX_BEARING, "N s/m"))
-        for k, unit in (("kxz", "N/m"), ("kzx", "N/m"), ("dxz", "N s/m"), ("dzx", "N s/m")):
-            _set_float(self, k, check_range(f"{p}.{k}", getattr(self, k), -MAX_BEARING, MAX_BEARING, unit))
+        for k in registry.attrs("bearing"):
+            _set_float(self, k, registry.check("bearing", k, getattr(self, k), f"{p}.{k}"))
 
 
 @dataclass(frozen=True)
@@ -244,53 +213,19 @@ class Rig:
 
     # ----- parameter vocabulary ---------------------------------------------------------------------------
     def parameter_names(self) -> tuple:
-        """Every scalar parameter addressable by name (FMU, updating, scenarios)."""
-        names = []
-        for mk, m in self.materials.items():
-            names += [f"{mk}.{f}" for f in ("E_l", "E_t", "G_lt", "nu_lt")]
-            if m.E_l == m.E_t:
-                names.append(f"{mk}.E")
-        names += [f"damping.{k}" for k in ("eta1", "eta2", "eta3")]
-        names += [f"shaft.{k}" for k in ("length", "outer_diameter", "inner_diameter", "density")]
-        for b in self.bearings:
-            names += [f"{b.key}.{k}" for k in ("kxx", "kzz", "dxx", "dzz", "kxz", "kzx", "dxz", "dzx")]
-        for d in self.disks:
-            names += [f"{d.key}.{k}" for k in ("unbalance", "unbalance_phase_deg", "thickness", "outer_diameter",
-                                                 "inner_diameter", "density")]
-        for e in self.effects:
-            names += [f"{e.key}.{k}" for k in effect_fields(e)]
-        names += ["gravity.g", "base.origin_y", "operation.speed_rpm"]
-        return tuple(names)
+        """Every scalar parameter addressable by name (FMU, updating, scenarios); see :mod:`rotor_model.registry`."""
+        return registry.parameter_names(self)
 
     def get(self, name: str) -> float:
         """Value of the parameter ``name`` (SI, or the unit its name says)."""
         if not isinstance(name, str):
             raise RigError(f"parameter name: expected a string such as 'bearing1.kzz', got {show(name)}")
         head, _, attr = name.rpartition(".")
-        if head in self.materials:
-            m = self.materials[head]
-            if attr == "E":
-                return m.E_l
-            if attr in ("E_l", "E_t", "G_lt", "nu_lt"):
-                return getattr(m, attr)
-        elif head == "damping" and attr in ("eta1", "eta2", "eta3"):
-            return getattr(self.damping, attr)
-        elif head == "shaft" and attr in ("length", "outer_diameter", "inner_diameter", "density"):
-            return getattr(self.shaft, attr)
-        elif head == "gravity" and attr == "g":
-            return self.g
-        elif head == "base" and attr == "origin_y":
-            return self.base_origin_y
-        elif head == "operation" and attr == "speed_rpm":
-            return self.speed_rpm
-        else:
-            for c in self.bearings + self.disks:
-                if c.key == head and attr in {f.name for f in fields(c)} - {"key", "station", "node"}:
-                    return getattr(c, attr)
-            for e in self.effects:
-                if e.key == head and attr in effect_fields(e):
-                    return getattr(e, attr)
-        raise RigError(f"parameter name: expected one of {list(self.parameter_names())}, got {show(name)}")
+        kind, comp = registry.locate(self, head, attr)
+        if comp is not None:
+            return comp.E_l if attr == "E" else getattr(comp, attr)
+        return getattr({"damping": self.damping, "shaft": self.shaft}[head], attr) if head in ("damping", "shaft") \
+            else {"gravity": self.g, "base": self.base_origin_y, "operation": self.speed_rpm}[head]
 
     def with_params(self, values: dict) -> "Rig":
         """A new rig with the named parameters replaced (validated as on loading)."""
@@ -298,8 +233,7 @@ class Rig:
             raise RigError(f"parameters: expected a dict {{name: value}}, got {type(values).__name__} {show(values)}")
         rig = self
         for name, v in values.items():
-            rig.get(name)  # raises on unknown names
-            v = _real(name, v)
+            v = registry.parameter(rig, name).check(v)   # raises on unknown names and out-of-range values
             head, _, attr = name.rpartition(".")
             if head in rig.materials:
                 m = rig.materials[head]
@@ -318,11 +252,11 @@ class Rig:
                     nodes = tuple(y * f for y in nodes[:-1]) + (shaft.length,)
                 rig = replace(rig, shaft=shaft, laminate=lam, node_positions=nodes)
             elif head == "gravity":
-                rig = replace(rig, g=check_range("gravity.g", v, 0.0, 100.0, "m/s^2"))
+                rig = replace(rig, g=registry.check("gravity", "g", v, name))
             elif head == "base":
-                rig = replace(rig, base_origin_y=check_range("base.origin_y", v, -1e3, 1e3, "m"))
+                rig = replace(rig, base_origin_y=registry.check("base", "origin_y", v, name))
             elif head == "operation":
-                rig = replace(rig, speed_rpm=check_range("operation.speed_rpm", v, 0.0, 1e6, "rpm"))
+                rig = replace(rig, speed_rpm=registry.check("operation", "speed_rpm", v, name))
             elif head in {e.key for e in rig.effects}:
                 rig = replace(rig, effects=tuple(replace(e, **{attr: v}) if e.key == head else e
                                                  for e in rig.effects))
@@ -344,7 +278,7 @@ _TOP_KEYS = {"format", "name", "assumptions", "operation", "shaft", "materials",
              "mesh", "base", "gravity", "bearings", "disks", "sensors", "effects"}
 
 
-_RESERVED = ("damping", "shaft", "gravity", "base", "operation")
+_RESERVED = registry.RESERVED
 
 
 def _check_material(m: PlyMaterial, poisson_form: str | None = None):
@@ -357,13 +291,13 @@ def _check_material(m: PlyMaterial, poisson_form: str | None = None):
     """
     p = f"materials.{m.name}"
     for k in ("E_l", "E_t", "G_lt"):
-        check_positive(f"{p}.{k}", getattr(m, k), "Pa", hi=MAX_MODULUS)
+        registry.check("material", k, getattr(m, k), f"{p}.{k}")
     if poisson_form is None:
         return  # the switch is not parsed yet; _validate_rig checks again with it
     E_x = m.E_t if poisson_form == "seed" else m.E_l
     nu_max = 0.5 * E_x * (1.0 / m.G_lt + 2.0 / math.sqrt(m.E_l * m.E_t))
     if not m.nu_lt < nu_max * (1.0 - 1e-9):
-        raise RigError(f"{p}.nu_lt: expected a value in [0, {min(nu_max, 1.0):.6g}) (positive-definite ply "
+        raise RigError(f"{p}.nu_lt: expected a finite number in [0, {min(nu_max, 1.0):.6g}) (positive-definite ply "
                        f"compliance for E_l = {m.E_l:g} Pa, E_t = {m.E_t:g} Pa, G_lt = {m.G_lt:g} Pa and "
                        f"model.poisson_form = {show(poisson_form)}), got {show(m.nu_lt)}")
 
@@ -440,7 +374,7 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
         if "E" in md:
             if "E_l" in md or "E_t" in md:
                 raise RigError(f"{w}E: give either E (woven, E_l = E_t) or E_l and E_t, not both")
-            E_l = E_t = check_positive(w + "E", _num(md, "E", w), "Pa", hi=MAX_MODULUS)
+            E_l = E_t = registry.check("material", "E", _num(md, "E", w), w + "E")
         else:
             E_l, E_t = _num(md, "E_l", w), _num(md, "E_t", w)
         if mk in _RESERVED:
@@ -467,9 +401,9 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
             if isinstance(e, bool) or not isinstance(e, (int, float, str)):
                 raise RigError(f"laminate.sequence[{i}]: expected an angle in [-180, 180] deg or '0/90', got {show(e)}")
             if not isinstance(e, str):
-                check_range(f"laminate.sequence[{i}]", _num({"": e}, "", f"laminate.sequence[{i}]"), -180.0,
+                check_real(f"laminate.sequence[{i}]", _num({"": e}, "", f"laminate.sequence[{i}]"), -180.0,
                             180.0, "deg")
-        wtf = check_range("laminate.woven_thickness_factor", _num(lt, "woven_thickness_factor", "laminate.", 2.0),
+        wtf = check_real("laminate.woven_thickness_factor", _num(lt, "woven_thickness_factor", "laminate.", 2.0),
                           0.0, 100.0, "", lo_open=True)
         ud_m = _str(lt, "ud_material", "laminate.", "ud")
         wo_m = _str(lt, "woven_material", "laminate.", "woven")
@@ -493,8 +427,8 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
             if not isinstance(p, dict):
                 raise RigError(f"laminate.plies[{i}]: expected a table, got {show(p)}")
             _check_keys(p, {"angle_deg", "thickness", "material"}, w)
-            plies.append(Ply(check_range(w + "angle_deg", _num(p, "angle_deg", w), -180.0, 180.0, "deg"),
-                             check_positive(w + "thickness", _num(p, "thickness", w), "m"),
+            plies.append(Ply(check_real(w + "angle_deg", _num(p, "angle_deg", w), -180.0, 180.0, "deg"),
+                             check_real(w + "thickness", _num(p, "thickness", w), 0.0, unit="m", lo_open=True),
                              _str(p, "material", w)))
         if order == "outer_first":
             plies.reverse()
@@ -597,7 +531,7 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
     _check_keys(gr, {"enabled", "g"}, "gravity.")
     ba = _table(data, "base", "", required=False)
     _check_keys(ba, {"origin_y"}, "base.")
-    origin_y = check_range("base.origin_y", _num(ba, "origin_y", "base.", 0.0), -1e3, 1e3, "m")
+    origin_y = registry.check("base", "origin_y", _num(ba, "origin_y", "base.", 0.0), "base.origin_y")
     op = _table(data, "operation", "", required=False)
     _check_keys(op, {"speed_rpm"}, "operation.")
     assumptions = data.get("assumptions", [])
@@ -609,10 +543,10 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
     rig = Rig(name=name, shaft=shaft, materials=mats, laminate=lam, damping=damping, model=switches,
               node_positions=nodes, disks=tuple(disks), bearings=tuple(bearings), sensors=tuple(sensors),
               gravity_enabled=_bool(gr, "enabled", "gravity.", True),
-              g=check_range("gravity.g", _num(gr, "g", "gravity.", 9.81), 0.0, 100.0, "m/s^2"),
+              g=registry.check("gravity", "g", _num(gr, "g", "gravity.", 9.81), "gravity.g"),
               base_origin_y=origin_y,
-              speed_rpm=check_range("operation.speed_rpm", _num(op, "speed_rpm", "operation.", 0.0), 0.0, 1e6,
-                                    "rpm"),
+              speed_rpm=registry.check("operation", "speed_rpm", _num(op, "speed_rpm", "operation.", 0.0),
+                                       "operation.speed_rpm"),
               assumptions=tuple(assumptions), source=source)
     eff = _table(data, "effects", "", required=False)
     if eff:

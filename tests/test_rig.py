@@ -327,7 +327,7 @@ def test_named_rejection(mutate, fragments):
     d = mutate(doc())
     if fragments is None:   # range computed from the other constants: check its shape
         msg = rejected(d, "materials.ud.nu_lt", "positive-definite", "got 0.305", "'seed'")
-        assert "expected a value in [0, 0.1005)" in msg, msg
+        assert "expected a finite number in [0, 0.1005)" in msg, msg
         return
     msg = rejected(d, *fragments)
     assert names_field(msg), msg
@@ -364,7 +364,7 @@ def test_load_rig_file_errors(tmp_path):
     ({"shaft.colour": 1.0}, ["parameter name", "shaft.length", "'shaft.colour'"]),
     ({"bearing1.station": "B9"}, ["parameter name", "'bearing1.station'"]),
     ({3: 1.0}, ["parameter name", "expected a string", "3"]),
-    ({"bearing1.kxx": -5.0}, ["bearings.bearing1.kxx", "(0, 1e+15]", "-5.0"]),
+    ({"bearing1.kxx": -5.0}, ["bearing1.kxx: ", "(0, 1e+15] N/m", "-5.0"]),
     ({"bearing1.kxx": math.nan}, ["bearing1.kxx", "finite", "nan"]),
     ({"bearing1.kxz": math.inf}, ["bearing1.kxz", "finite", "inf"]),
     ({"disk1.unbalance": "0.1"}, ["disk1.unbalance", "finite number", "'0.1'"]),
@@ -374,9 +374,9 @@ def test_load_rig_file_errors(tmp_path):
     ({"damping.eta1": [1e-7]}, ["damping.eta1", "finite number", "[1e-07]"]),
     ({"shaft.inner_diameter": 0.018}, ["shaft.inner_diameter", "[0, 0.018)", "0.018"]),
     ({"shaft.length": 0.0}, ["shaft.length", "[0.001, 1000]", "0.0"]),
-    ({"disk2.unbalance_phase_deg": 720.0}, ["disks.disk2.unbalance_phase_deg", "[-360, 360]", "720.0"]),
-    ({"ud.nu_lt": 1.0}, ["materials.ud.nu_lt", "[0, 1)", "1.0"]),
-    ({"ud.E_l": 1e300}, ["materials.ud.E_l", "(0, 1e+13]", "1e+300"]),
+    ({"disk2.unbalance_phase_deg": 720.0}, ["disk2.unbalance_phase_deg: ", "[-360, 360] deg", "720.0"]),
+    ({"ud.nu_lt": 1.0}, ["ud.nu_lt: ", "[0, 1)", "1.0"]),
+    ({"ud.E_l": 1e300}, ["ud.E_l: ", "(0, 1e+13] Pa", "1e+300"]),
     ({"gravity.g": -9.81}, ["gravity.g", "[0, 100]", "-9.81"]),
     ({"base.origin_y": 5e3}, ["base.origin_y", "[-1000, 1000]", "5000.0"]),
     ({"operation.speed_rpm": -1}, ["operation.speed_rpm", "[0, 1e+06]", "-1"]),

@@ -163,7 +163,7 @@ def update(rig, mset, names, *, bounds=None, seed: int = 0, workers: int = 1, da
     names : sequence of str
         Parameters to identify, e.g. :data:`~rotor_model.updating.parameters.TABLE3`.
     bounds : dict, optional
-        ``name -> (lo, hi)`` overriding Table 3's limits (SI, or the unit the name says).
+        ``name -> (lo, hi)`` overriding the registry's (Table 3) limits (SI, or the unit the name says).
     seed, workers, dask, maxiter, popsize, tol
         Differential evolution settings (scipy's meaning; ``popsize`` is a multiplier of ``len(names)``).
     polish : bool
@@ -171,7 +171,7 @@ def update(rig, mset, names, *, bounds=None, seed: int = 0, workers: int = 1, da
     progress : callable, optional
         Called with one line per generation (``generation k/maxiter: best J = ...``).
     """
-    params = ParameterSet.from_names(names, bounds)
+    params = ParameterSet.from_names(names, bounds, rig)
     obj = UpdateObjective(rig, mset, params, moving_base=moving_base)
     z0, notes = _initial_unit(params, rig)
     J0 = obj.value_of(rig)

@@ -22,7 +22,7 @@ from ..measurements import read_measurement_set
 from ..report import JobOutput
 from ..rig import load_rig, save_rig
 from ..units import RPM
-from .parameters import TABLE3
+from ..registry import TABLE3
 
 __all__ = ["parse_assignments", "parse_bounds", "parse_params", "load_set", "run_synth", "run_update"]
 
@@ -222,7 +222,7 @@ def run_update(set_dir, out, *, params=None, bounds=None, seed: int = 0, workers
     files = [save_rig(res.rig, out / "updated_rig.toml")]
     from .objective import UpdateObjective
     from .parameters import ParameterSet
-    obj = UpdateObjective(rig, mset, ParameterSet.from_names(names, bnd), moving_base=moving_base)
+    obj = UpdateObjective(rig, mset, ParameterSet.from_names(names, bnd, rig), moving_base=moving_base)
     figs = _overlay_figures(obj, rig, res.rig, mset, out) if figures else []
     doc = res.to_dict()
     doc["objective"]["definition"] = OBJECTIVE_DEFINITION

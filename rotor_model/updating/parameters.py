@@ -1,8 +1,10 @@
 """Parameter specifications for updating: names of the rig vocabulary, bounds, scaling.
 
-Default bounds are the study's Table 3 limits (:data:`rotor_model.cosim.TABLE3_BOUNDS`); parameters whose bounds
-span two decades or more are searched in log10 space (bearing coefficients, shear moduli, retardation times,
-unbalances); the others linearly. The optimiser works in the unit cube.
+Default bounds and scaling come from the parameter registry (:mod:`rotor_model.registry`): the study's Table 3
+limits, searched in log10 space where the registry says so (bearing coefficients, shear moduli, retardation
+times, unbalances: the parameters whose Table 3 bounds span two decades or more) and linearly otherwise. Bounds
+given explicitly are searched in log10 space when they are positive and span two decades or more. The optimiser
+works in the unit cube.
 """
 from __future__ import annotations
 
@@ -11,11 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..cosim import TABLE3_BOUNDS
-from ..errors import AnalysisError
-
-#: the 22 parameters the study identified (Table 3), in its order
-TABLE3 = tuple(TABLE3_BOUNDS)
+from .. import registry
+from ..errors import AnalysisError, RigError
+from ..registry import TABLE3  # noqa: F401  (the 22 parameters the study identified, in its order)
 
 
 @dataclass(frozen=True)
@@ -49,15 +49,24 @@ class ParameterSpec:
         return (self.hi - self.lo) * z_std / max(abs(value), 1e-300)
 
 
-def default_spec(name: str, bounds: tuple | None = None) -> ParameterSpec:
-    """Spec for a rig parameter: Table 3 bounds unless given; log scaling when hi/lo >= 100."""
-    if bounds is None:
-        if name not in TABLE3_BOUNDS:
-            raise AnalysisError(f"parameter {name!r}: no default bounds (Table 3 covers {list(TABLE3)}); give "
-                                f"bounds explicitly")
-        bounds = TABLE3_BOUNDS[name]
-    lo, hi = (float(b) for b in bounds)
-    return ParameterSpec(name, lo, hi, lo > 0 and hi / lo >= 100)
+def default_spec(name: str, bounds: tuple | None = None, rig=None) -> ParameterSpec:
+    """Spec for parameter ``name`` of ``rig`` (default: the packaged rig): the registry's bounds and scaling
+    unless ``bounds`` are given; then log scaling when lo > 0 and hi/lo >= 100."""
+    if bounds is not None:
+        lo, hi = (float(b) for b in bounds)
+        return ParameterSpec(name, lo, hi, lo > 0 and hi / lo >= 100)
+    if rig is None:
+        from ..rig import default_rig
+        rig = default_rig()
+    try:
+        p = registry.parameter(rig, name)
+    except RigError:
+        p = None
+    if p is None or p.bounds is None:
+        raise AnalysisError(f"bounds of {name}: expected a parameter with default bounds (Table 3 covers "
+                            f"{list(TABLE3)}), got {name!r}; give bounds explicitly")
+    lo, hi = (float(b) for b in p.bounds)
+    return ParameterSpec(name, lo, hi, p.log)
 
 
 class ParameterSet:
@@ -71,9 +80,10 @@ class ParameterSet:
         self.names = tuple(names)
 
     @classmethod
-    def from_names(cls, names, bounds: dict | None = None):
+    def from_names(cls, names, bounds: dict | None = None, rig=None):
+        """Specs of ``names`` on ``rig`` (default: the packaged rig), with ``bounds`` overriding the registry's."""
         bounds = bounds or {}
-        return cls([default_spec(n, bounds.get(n)) for n in names])
+        return cls([default_spec(n, bounds.get(n), rig) for n in names])
 
     def values(self, z) -> dict:
         return {s.name: s.from_unit(zi) for s, zi in zip(self.specs, z)}

@@ -123,7 +123,7 @@ def synth(baseline, out_dir, *, values: dict | None = None, records=DEFAULT_RECO
     save_rig(baseline, rig_file)
     write_measurement_set(MeasurementSet(description=f"synthetic set: noise {noise:g}, seed {seed}, truth in "
                                          f"truth.json", records=tuple(recs)), out, rig=rig_file, overwrite=True)
-    from .parameters import TABLE3
+    from ..registry import TABLE3
     names = set(truth.parameter_names())
     (out / "truth.json").write_text(json.dumps({"values": {k: truth.get(k) for k in (values or {})},
                                                 "table3": {k: truth.get(k) for k in TABLE3 if k in names},
