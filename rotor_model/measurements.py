@@ -72,6 +72,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import check_real
 from .units import rpm_to_rad_s
 
 __all__ = [
@@ -272,18 +273,12 @@ def _check_axis(arr: np.ndarray, name: str, *, min_value: float | None = None) -
 
 
 def _check_real(value: Any, name: str, *, min_value: float | None = None,
-                allow_none: bool = False, strict_min: bool = False) -> float | None:
+                allow_none: bool = False, strict_min: bool = False, unit: str = "") -> float | None:
+    """:func:`~rotor_model.errors.check_real` raising ``ValueError`` (``None`` passes if ``allow_none``)."""
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}: expected a finite real number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name}: expected a finite real number, got {value!r}")
-    if min_value is not None and (v < min_value or (strict_min and v == min_value)):
-        rel = ">" if strict_min else ">="
-        raise ValueError(f"{name}: expected a value {rel} {min_value}, got {value!r}")
-    return v
+    return check_real(name, value, -math.inf if min_value is None else min_value, unit=unit, lo_open=strict_min,
+                      error=ValueError)
 
 
 def _frozen_channels(channels: Mapping[str, Any], n: int, dtype: type, what: str
@@ -364,7 +359,7 @@ class FrfRecord(_RecordCommon):
             raise ValueError(f"FrfRecord id: expected a non-empty string, got {self.id!r}")
         what = f"FrfRecord {self.id!r}"
         s = object.__setattr__
-        s(self, "speed_rpm", _check_real(self.speed_rpm, f"{what} speed_rpm"))
+        s(self, "speed_rpm", _check_real(self.speed_rpm, f"{what} speed_rpm", unit="rpm"))
         if isinstance(self.station, (int, str)):
             s(self, "station", normalise_station(self.station))
         if not isinstance(self.station, str) or not self.station:
@@ -587,7 +582,7 @@ class TimeRecord(_RecordCommon):
             raise ValueError(f"TimeRecord id: expected a non-empty string, got {self.id!r}")
         what = f"TimeRecord {self.id!r}"
         s = object.__setattr__
-        s(self, "speed_rpm", _check_real(self.speed_rpm, f"{what} speed_rpm"))
+        s(self, "speed_rpm", _check_real(self.speed_rpm, f"{what} speed_rpm", unit="rpm"))
         t = _frozen_array(self.time_s, f"{what} time_s")
         _check_axis(t, f"{what} time_s")
         s(self, "time_s", t)

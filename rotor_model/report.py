@@ -23,7 +23,7 @@ import numpy as np
 from . import io_results as io
 from .assembly import build_model
 from .base_motion import AXES, INPUT_NAMES
-from .errors import AnalysisError
+from .errors import AnalysisError, check_real
 from .solvers.frequency import campbell, frf, modal, stability_threshold, static, unbalance_response
 from .solvers.time_response import simulate
 from .units import RPM, rpm_to_rad_s
@@ -43,14 +43,6 @@ class JobOutput:
 
 def _nop(msg: str) -> None:
     pass
-
-
-def _check_rpm(name: str, rpm: float, allow_zero: bool = True) -> float:
-    v = float(rpm)
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        rng = "[0, inf)" if allow_zero else "(0, inf)"
-        raise AnalysisError(f"{name}: expected a finite speed in {rng} rpm, got {rpm!r}")
-    return v
 
 
 def _tag(rpm: float) -> str:
@@ -113,7 +105,7 @@ def run_static(rig, model, out, *, speed_rpm: float = 0.0, stem: str = "static",
     """Static deflection under gravity (physics.md 5.4) at every named station and sensor [m]."""
     from . import plotting
     out = Path(out)
-    rpm = _check_rpm("speed", speed_rpm)
+    rpm = check_real("speed", speed_rpm, 0.0, unit="rpm", error=AnalysisError)
     r = static(model, rpm_to_rad_s(rpm))
     st = named_stations(rig)
     stations = {s: {"x_m": float(r.displacement[model.station_dof(s, "x")]),
@@ -145,7 +137,7 @@ def run_modal(rig, model, out, *, speed_rpm: float, n_modes: int = 8, undamped: 
     """Complex modes at ``speed_rpm``: damped frequency [Hz], damping ratio, whirl (physics.md 1, 4)."""
     from . import plotting
     out = Path(out)
-    rpm = _check_rpm("speed", speed_rpm)
+    rpm = check_real("speed", speed_rpm, 0.0, unit="rpm", error=AnalysisError)
     if not (isinstance(n_modes, int) and n_modes >= 1):
         raise AnalysisError(f"n_modes: expected an integer >= 1, got {n_modes!r}")
     m = build_model(undamped_rig(rig)) if undamped else model
@@ -164,7 +156,7 @@ def run_campbell(rig, model, out, *, max_speed_rpm: float = 3000.0, n_speeds: in
     """Campbell diagram 0..``max_speed_rpm`` and the 1X critical speeds."""
     from . import plotting
     out = Path(out)
-    top = _check_rpm("max_speed", max_speed_rpm, allow_zero=False)
+    top = check_real("max_speed", max_speed_rpm, 0.0, unit="rpm", lo_open=True, error=AnalysisError)
     if not (isinstance(n_speeds, int) and n_speeds >= 2):
         raise AnalysisError(f"n_speeds: expected an integer >= 2, got {n_speeds!r}")
     r = campbell(model, np.linspace(0.0, top, n_speeds) * RPM, n_modes=n_modes)
@@ -193,7 +185,7 @@ def run_stability(rig, model, out, *, max_speed_rpm: float = 30000.0, n_grid: in
     """Internal-damping stability threshold (physics.md 4.3) searched up to ``max_speed_rpm``."""
     from . import plotting
     out = Path(out)
-    top = _check_rpm("max_speed", max_speed_rpm, allow_zero=False)
+    top = check_real("max_speed", max_speed_rpm, 0.0, unit="rpm", lo_open=True, error=AnalysisError)
     if not (isinstance(n_grid, int) and n_grid >= 2):
         raise AnalysisError(f"n_grid: expected an integer >= 2, got {n_grid!r}")
     r = stability_threshold(model, max_speed=top * RPM, n_grid=n_grid)
@@ -215,7 +207,7 @@ def run_frf(rig, model, out, *, station: str = "D2", direction: str = "x", speed
     """Receptance [m/N] from a force at ``station``/``direction`` to every sensor (and the driving point)."""
     from . import plotting
     out = Path(out)
-    rpm = _check_rpm("speed", speed_rpm)
+    rpm = check_real("speed", speed_rpm, 0.0, unit="rpm", error=AnalysisError)
     if direction not in ("x", "z"):
         raise AnalysisError(f"direction: expected 'x' or 'z', got {direction!r}")
     if not (math.isfinite(fmax_hz) and fmax_hz > 0):
@@ -247,7 +239,7 @@ def run_unbalance(rig, model, out, *, speed_rpm: float, stem: str = "unbalance",
     """Steady 1X unbalance response (physics.md 5.3) at ``speed_rpm``: amplitudes [m], phases, orbits."""
     from . import plotting
     out = Path(out)
-    rpm = _check_rpm("speed", speed_rpm)
+    rpm = check_real("speed", speed_rpm, 0.0, unit="rpm", error=AnalysisError)
     r = unbalance_response(model, rpm_to_rad_s(rpm))
     pairs = orbit_pairs(rig)
     orbits = {st: io.orbit_ellipse(r.complex_amplitude[cx], r.complex_amplitude[cz])
@@ -293,7 +285,7 @@ def run_simulate(rig, model, out, *, speed_rpm: float, t_end: float = 1.0, dt: f
     """Time response from static equilibrium, fixed base or sinusoidal base motion (physics.md 6, 7.3)."""
     from . import plotting
     out = Path(out)
-    rpm = _check_rpm("speed", speed_rpm)
+    rpm = check_real("speed", speed_rpm, 0.0, unit="rpm", error=AnalysisError)
     if not (math.isfinite(dt) and dt > 0):
         raise AnalysisError(f"dt: expected a finite time step > 0 s, got {dt!r}")
     if reduction_hz is not None and not (math.isfinite(reduction_hz) and reduction_hz > 0):

@@ -233,7 +233,7 @@ def test_constructors_validate():
         parse_channel("D1y")
     with pytest.raises(ValueError, match=r"frequency_hz: expected strictly increasing"):
         FrfRecord("a", 0.0, "D1", "x", [1.0, 1.0], {"D1x": [0j, 0j]})
-    with pytest.raises(ValueError, match=r"noise_std: expected a value >= 0.0, got -1"):
+    with pytest.raises(ValueError, match=r"noise_std: expected a finite number >= 0, got -1"):
         TimeRecord("a", 0.0, [0.0, 1.0], {"D1x": [0.0, 0.0]}, noise_std=-1)
     with pytest.raises(ValueError, match=r"expected 2 samples"):
         TimeRecord("a", 0.0, [0.0, 1.0], {"D1x": [0.0, 0.0, 1.0]})
