@@ -102,10 +102,18 @@ def test_campbell_small_grid(capsys, tmp_path):
     assert all(1500 < c["speed_rpm"] < 2400 for c in crit)
 
 
-def test_unbalance_orbits(capsys, tmp_path):
+def test_unbalance_orbits(capsys, tmp_path, model):
+    """The CLI reports the library's steady unbalance response at the rig's 992 rpm (reference:
+    ``unbalance_response``, itself checked against a time integration in test_default_rig): equal to 1e-12
+    (the JSON round trip keeps every digit of a float)."""
+    from rotor_model.solvers.frequency import unbalance_response
+    from rotor_model.units import rpm_to_rad_s
+
     doc, _ = run_json(capsys, ["unbalance", "--out", str(tmp_path), "--no-figures"])
+    ref = unbalance_response(model, rpm_to_rad_s(992.0)).amplitude
     assert set(doc["amplitude_m"]) == {"D1x", "D1z", "D2x", "D2z"}
-    assert all(1e-5 < a < 1e-2 for a in doc["amplitude_m"].values())        # sane: tens of um .. mm
+    for k, v in doc["amplitude_m"].items():
+        assert v == pytest.approx(ref[k], rel=1e-12), k
     assert set(doc["orbits"]) == {"D1", "D2"}
     for o in doc["orbits"].values():
         assert o["semi_major_m"] >= o["semi_minor_m"] >= 0

@@ -58,10 +58,24 @@ def test_internal_damping_threshold(model):
 def test_unbalance_response_with_start_up(model):
     """physics.md 8.6: 'unbalance + gravity response at 992 rpm ~1.6 mm (D1) and ~1.1 mm (D2)': the largest
     horizontal excursion from the static position in a 10 s run from static equilibrium (start-up transient
-    included), quoted to 2 digits: 5 %. The steady 1X amplitudes (1.093 / 0.702 mm horizontal) are this code's
-    regression values (guarding against unnoticed change: 1e-3)."""
+    included), quoted to 2 digits: 5 %.
+
+    The steady 1X amplitudes of the harmonic solve (``unbalance_response``) are checked against an independent
+    path, the same run's last second: a least-squares fit of cos, sin and a constant at the spin frequency. The
+    time stepper holds the load first-order (linear between the 1 ms samples), which scales a sinusoidal load's
+    fundamental by the closed form sinc^2(W h / 2) = 1 - 9.0e-4 here; the fit must equal the harmonic amplitude
+    times that factor to 1e-4. What remains: the start-up transient of the least-damped mode (0.56 % at 31 Hz)
+    after 9 s, exp(-9.8) ~ 6e-5 of its initial size, and the Ritz reduction at 1 kHz (< 1e-5, test_updating);
+    measured 1e-6..3e-6."""
     r = simulate(model, W, 10.0, reduction=1000.0)
     assert np.max(np.abs(r.channels["D1x"] - r.channels["D1x"][0])) == pytest.approx(1.6e-3, rel=0.05)
     assert np.max(np.abs(r.channels["D2x"] - r.channels["D2x"][0])) == pytest.approx(1.1e-3, rel=0.05)
     a = unbalance_response(model, W).amplitude
-    assert a["D1x"] == pytest.approx(1.0931e-3, rel=1e-3) and a["D2x"] == pytest.approx(0.70246e-3, rel=1e-3)
+    h = float(r.time[1] - r.time[0])
+    hold = (np.sin(W * h / 2) / (W * h / 2)) ** 2
+    tail = r.time >= r.time[-1] - 1.0
+    t = r.time[tail]
+    basis = np.column_stack([np.cos(W * t), np.sin(W * t), np.ones_like(t)])
+    for ch in ("D1x", "D1z", "D2x", "D2z"):
+        c = np.linalg.lstsq(basis, r.channels[ch][tail], rcond=None)[0]
+        assert np.hypot(c[0], c[1]) == pytest.approx(a[ch] * hold, rel=1e-4), ch
