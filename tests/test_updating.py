@@ -6,7 +6,6 @@ References: the truth values the set was made with (``synth``), and for the obje
 import numpy as np
 import pytest
 
-from rotor_model.assembly import build_model
 from rotor_model.measurements import read_measurement_set
 from rotor_model.solvers.frequency import frf, unbalance_response
 from rotor_model.updating.driver import update

@@ -14,7 +14,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 
 from .. import io_results as io
 from ..errors import AnalysisError

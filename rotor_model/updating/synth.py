@@ -10,7 +10,6 @@ truth goes to ``truth.json`` beside it for tests and demonstrations.
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
