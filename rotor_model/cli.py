@@ -9,16 +9,24 @@ diagnosis of a measurement set, :mod:`rotor_model.diagnosis.job`). Each takes ``
 them. With ``--json`` the main results are printed as one JSON document on stdout (frequencies in Hz, damping
 ratios, whirl directions, amplitudes in m, speeds in rpm, station names as in the rig file) and the "wrote ..."
 lines go to stderr. Bad input (:class:`~rotor_model.errors.RigError`, :class:`~rotor_model.errors.AnalysisError`,
-:class:`~rotor_model.measurements.MeasurementError`) ends with a one-line message on stderr and exit code 2.
+:class:`~rotor_model.measurements.MeasurementError`) and a missing optional dependency
+(:class:`~rotor_model.errors.MissingExtraError`, naming the extra to install) end with a one-line message on stderr
+and exit code 2. Progress lines (the ``rotor_model`` and ``scenarios`` loggers) go to stderr.
+
+The main job's scenario step runs the study's cases through an FMU built beforehand in the repository
+(``python build_fmu.py`` writes ``dist/OnboardRotor.fmu``; ``--fmu`` names another one), with the package
+``scenarios`` (:func:`scenarios.run_all.run_all`).
 """
 from __future__ import annotations
 
 import argparse
+import logging
+import math
 import sys
 import time
 from pathlib import Path
 
-from .errors import AnalysisError, RigError
+from .errors import AnalysisError, MissingExtraError, RigError, require
 
 EXIT_BAD_INPUT = 2
 
@@ -96,7 +104,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-speeds", type=int, default=31, help="Campbell speeds (default 31)")
     p.add_argument("--n", type=int, default=1000, help="FRF frequencies (default 1000)")
     p.add_argument("--no-scenarios", action="store_true",
-                   help="skip the scenario step (build the FMU, run the study's Figs. 7-12 into <out>/scenarios)")
+                   help="skip the scenario step (the study's Figs. 7-12 through the FMU into <out>/scenarios)")
+    p.add_argument("--fmu", metavar="PATH", default="dist/OnboardRotor.fmu",
+                   help="the FMU the scenarios run through, built by the repository's `python build_fmu.py` "
+                        "(default dist/OnboardRotor.fmu)")
     p.add_argument("--scenario-stop-time", metavar="S", type=float, default=None,
                    help="end time of the scenario runs [s] (default 10, as the study)")
 
@@ -153,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _run_diagnose(args, progress):
+def _run_diagnose(args):
     from .diagnosis.engine import EFFECTS
     from .diagnosis.job import run_diagnose
     held = None if args.held_out is None else [s.strip() for s in args.held_out.split(",") if s.strip()]
@@ -168,10 +179,11 @@ def _run_diagnose(args, progress):
     if tol is not None and not (0.0 <= tol <= 0.1):
         raise AnalysisError(f"--model-tolerance: expected a relative value in [0, 0.1], got {tol!r}")
     return run_diagnose(args.set_dir, args.out, workers=args.workers, held_out=held, effects=effects,
-                        figures_=not args.no_figures, progress=progress, model_tolerance=tol)
+                        figures_=not args.no_figures, progress=logging.getLogger("rotor_model.diagnosis").info,
+                        model_tolerance=tol)
 
 
-def _run_updating(args, progress, argv):
+def _run_updating(args, argv):
     from .updating import jobs
     if args.command == "synth":
         from .rig import load_rig
@@ -181,12 +193,12 @@ def _run_updating(args, progress, argv):
         if not records:
             raise AnalysisError(f"--records: expected a comma list of record ids, got {args.records!r}")
         return jobs.run_synth(rig, args.out_dir, values=values, records=records, noise=args.noise, seed=args.seed,
-                              fmax_hz=args.fmax, n_freq=args.n_freq, rig_path=args.rig, progress=progress)
+                              fmax_hz=args.fmax, n_freq=args.n_freq, rig_path=args.rig)
     cmd = "onboard-rotor " + " ".join(argv if argv is not None else sys.argv[1:])
     return jobs.run_update(args.set_dir, args.out, params=args.params, bounds=args.bounds, seed=args.seed,
                            workers=args.workers, dask=args.dask, maxiter=args.maxiter, popsize=args.popsize,
                            polish=not args.no_polish, moving_base=args.moving_base, figures=not args.no_figures,
-                           command=cmd, progress=progress)
+                           command=cmd)
 
 
 def _summary_lines(cmd, doc):
@@ -212,7 +224,30 @@ def _summary_lines(cmd, doc):
             yield f"  {f['effect']}: weight {f['score']:.3g}"
 
 
-def _run(args, progress):
+def _scenario_fmu(args) -> Path:
+    """The FMU of the main job's scenario step, checked before any analysis runs."""
+    require("fmpy", "fmu")
+    stop = args.scenario_stop_time
+    if stop is not None:
+        n = round(stop / 1e-3) if math.isfinite(stop) else 0
+        if not (n >= 1 and abs(n * 1e-3 - stop) <= 1e-9 * stop):
+            raise AnalysisError(f"--scenario-stop-time: expected a positive multiple of the 1 ms step [s], got "
+                                f"{stop!r}")
+    fmu = Path(args.fmu)
+    if not fmu.is_file():
+        raise AnalysisError(f"--fmu: expected a built FMU (run `python build_fmu.py` in the repository, or skip the "
+                            f"scenarios with --no-scenarios), got {str(fmu)!r}: no such file")
+    return fmu
+
+
+class _Stderr(logging.Handler):
+    """Progress lines on the current ``sys.stderr`` (looked up at each message, so a redirected stream works)."""
+
+    def emit(self, record):
+        print(self.format(record), file=sys.stderr, flush=True)
+
+
+def _run(args):
     from . import report
     from .assembly import build_model
     from .rig import load_rig
@@ -227,11 +262,13 @@ def _run(args, progress):
     if cmd == "ply-table":
         return report.run_ply_table(rig, out, figures=figs)
     if cmd == "main":
-        res = report.run_main(rig, out, progress=progress, campbell_max_rpm=args.max_speed,
-                              campbell_n=args.n_speeds, frf_n=args.n, figures=figs)
-        if not args.no_scenarios:  # scenario step: build the FMU, run every study case (scenarios/run_all.py)
-            res = report.run_scenarios(res, out, progress=progress, stop_time=args.scenario_stop_time,
-                                       figures=figs)
+        fmu = None if args.no_scenarios else _scenario_fmu(args)   # checked before the analyses run
+        res = report.run_main(rig, out, campbell_max_rpm=args.max_speed, campbell_n=args.n_speeds, frf_n=args.n,
+                              figures=figs)
+        if fmu is not None:  # scenario step: every study case through the FMU (the scenarios package)
+            from scenarios.run_all import run_all
+            res = report.add_scenarios(res, out, run_all(out / "scenarios", fmu, args.scenario_stop_time,
+                                                         figures=figs))
         return res
     model = build_model(rig)
     if cmd == "modal":
@@ -263,21 +300,28 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     msg_stream = sys.stderr if args.json else sys.stdout
 
-    def progress(msg):
-        print(msg, file=sys.stderr, flush=True)
-
     t0 = time.perf_counter()
     from .measurements import MeasurementError
+    handler = _Stderr()
+    loggers = [logging.getLogger(n) for n in ("rotor_model", "scenarios")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.addHandler(handler)
+        lg.setLevel(logging.INFO)
     try:
         if args.command in ("synth", "update"):
-            res = _run_updating(args, progress, argv)
+            res = _run_updating(args, argv)
         elif args.command == "diagnose":
-            res = _run_diagnose(args, progress)
+            res = _run_diagnose(args)
         else:
-            res = _run(args, progress)
-    except (RigError, AnalysisError, MeasurementError) as exc:
+            res = _run(args)
+    except (RigError, AnalysisError, MeasurementError, MissingExtraError) as exc:
         print(f"onboard-rotor {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    finally:
+        for lg, level in zip(loggers, levels):
+            lg.removeHandler(handler)
+            lg.setLevel(level)
     for f in res.files:
         print(f"wrote {f}", file=msg_stream)
     if args.command == "main":

@@ -80,3 +80,19 @@ def check_range(name: str, value, lo: float, hi: float, unit: str = "", *, lo_op
 def check_positive(name: str, value, unit: str = "", *, hi: float = math.inf) -> float:
     """:func:`check_real` for a value > 0 (and <= ``hi`` if given; raises :class:`RigError`)."""
     return check_real(name, value, 0.0, hi, unit, lo_open=True)
+
+
+class MissingExtraError(ImportError):
+    """An optional dependency is not installed; the message names the extra that provides it."""
+
+
+def require(module: str, extra: str):
+    """Import ``module`` of the optional extra ``extra`` (``plots``: matplotlib; ``fmu``: fmpy, pythonfmu), or
+    raise :class:`MissingExtraError` saying how to install it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise MissingExtraError(f"{module}: expected it installed for this feature (pip install "
+                                f"'onboard-rotor[{extra}]' or '.[{extra}]' in the repository), got {exc}") from None

@@ -33,7 +33,8 @@ def _figure(figsize, **adjust):
     """
     import sys
 
-    import matplotlib
+    from .errors import require
+    matplotlib = require("matplotlib", "plots")
     if "matplotlib.pyplot" not in sys.modules:
         matplotlib.use("Agg")
     from matplotlib.figure import Figure

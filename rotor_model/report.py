@@ -5,7 +5,9 @@ Each ``run_*`` function takes a :class:`~rotor_model.rig.Rig` and its assembled 
 through :mod:`rotor_model.io_results` and :mod:`rotor_model.plotting`, and returns a frozen :class:`JobOutput`
 holding the main results as a JSON-ready document (frequencies in Hz, damping ratios, whirl directions,
 amplitudes in m, speeds in rpm, station and channel names as in the rig file) and the list of files written.
-:func:`run_main` is the README's main job: every analysis of the default rig, ``summary.json`` and ``report.md``.
+:func:`run_main` is the README's main job: every analysis of the default rig, ``summary.json`` and ``report.md``;
+:func:`add_scenarios` links the scenario report (the package ``scenarios``) from it. Progress goes to the
+``rotor_model.report`` logger.
 
 Speeds enter here in rpm (the rig file's ``operation.speed_rpm``) and are converted to rad/s by
 :func:`rotor_model.units.rpm_to_rad_s` before reaching the solvers.
@@ -13,6 +15,7 @@ Speeds enter here in rpm (the rig file's ``operation.speed_rpm``) and are conver
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -28,9 +31,11 @@ from .solvers.frequency import campbell, frf, modal, stability_threshold, static
 from .solvers.time_response import simulate
 from .units import RPM, rpm_to_rad_s
 
+log = logging.getLogger(__name__)
+
 __all__ = ["JobOutput", "undamped_rig", "run_ply_table", "run_static", "run_modal", "run_campbell",
            "run_stability", "run_frf", "run_unbalance", "run_simulate", "run_main", "sinusoidal_base",
-           "orbit_pairs", "named_stations", "run_scenarios"]
+           "orbit_pairs", "named_stations", "add_scenarios"]
 
 
 @dataclass(frozen=True)
@@ -39,10 +44,6 @@ class JobOutput:
 
     doc: dict
     files: tuple = field(default_factory=tuple)
-
-
-def _nop(msg: str) -> None:
-    pass
 
 
 def _tag(rpm: float) -> str:
@@ -309,7 +310,7 @@ def run_simulate(rig, model, out, *, speed_rpm: float, t_end: float = 1.0, dt: f
 
 
 # ----- the main job -----------------------------------------------------------------------------------------------
-def run_main(rig, out, *, progress=_nop, campbell_max_rpm: float = 3000.0, campbell_n: int = 31,
+def run_main(rig, out, *, campbell_max_rpm: float = 3000.0, campbell_n: int = 31,
              stability_max_rpm: float = 30000.0, stability_n_grid: int = 40, stability_n_curve: int = 16,
              frf_n: int = 1000, figures: bool = True) -> JobOutput:
     """Every analysis of ``rig`` with tables, figures, ``summary.json`` and ``report.md`` in ``out``.
@@ -356,7 +357,7 @@ def run_main(rig, out, *, progress=_nop, campbell_max_rpm: float = 3000.0, campb
     files = []
     timings = {}
     for i, (key, label, job) in enumerate(steps, start=1):
-        progress(f"[{i}/{len(steps)}] {label} ...")
+        log.info(f"[{i}/{len(steps)}] {label} ...")
         t0 = time.perf_counter()
         res = job()
         timings[key] = time.perf_counter() - t0
@@ -365,7 +366,7 @@ def run_main(rig, out, *, progress=_nop, campbell_max_rpm: float = 3000.0, campb
         d["files"] = [p.name for p in res.files]
         summary["analyses"][key] = d
         files += list(res.files)
-        progress(f"      done in {timings[key]:.1f} s")
+        log.info(f"      done in {timings[key]:.1f} s")
     summary["runtime_s"] = time.perf_counter() - t_start
     summary["timings_s"] = timings
     files.append(io.write_json(summary, out / "summary.json"))
@@ -453,56 +454,20 @@ def write_report_md(summary: dict, path) -> Path:
     return p
 
 
-# ----- the study's scenarios (scenarios/, issue 5) ---------------------------------------------------------------
-def _scenarios_dir():
-    """The checkout's ``scenarios/`` (next to ``build_fmu.py``): beside this package, else in the working
-    directory (the README runs the main job from the repository root); None if neither has it."""
-    here = Path(__file__).resolve().parents[1]
-    for root in (here, Path.cwd()):
-        if (root / "scenarios" / "run_all.py").is_file() and (root / "build_fmu.py").is_file():
-            return root / "scenarios"
-    return None
-
-
-def run_scenarios(main_output: JobOutput, out, *, progress=_nop, stop_time: float | None = None,
-                  build: bool = True, figures: bool = True) -> JobOutput:
-    """The main job's scenario step: build the FMU (``python build_fmu.py --no-write-docs``), run every study case
-    through it (``scenarios/run_all.py``) into ``<out>/scenarios`` and link that report from ``<out>/report.md``.
-
-    Returns ``main_output`` extended with the scenario files and ``doc["scenarios"]`` (the scenario summary).
-    """
-    import importlib.util
-    import sys
-
-    sdir = _scenarios_dir()
-    if sdir is None:
-        raise AnalysisError("scenarios: no scenarios/run_all.py and build_fmu.py found beside the package or in the "
-                            f"working directory {Path.cwd()}; run the main job from the repository root")
-    if str(sdir) not in sys.path:
-        sys.path.append(str(sdir))
-    spec = importlib.util.spec_from_file_location("run_all", sdir / "run_all.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    if stop_time is not None:
-        n = round(stop_time / 1e-3) if math.isfinite(stop_time) else 0
-        if not (n >= 1 and abs(n * 1e-3 - stop_time) <= 1e-9 * stop_time):
-            raise AnalysisError(f"scenario stop time: expected a positive multiple of the 1 ms step [s], got "
-                                f"{stop_time!r}")
-    out = Path(out) / "scenarios"
-    progress("scenarios: the study's Figs. 7-12 through the FMU ...")
-    try:
-        s = mod.run_all(out, mod.common.DEFAULT_FMU, stop_time, figures=figures, progress=progress, build=build)
-    except RuntimeError as exc:  # the FMU build failed: say so in one message
-        raise AnalysisError(f"scenarios: {exc}") from None
-    files = tuple(main_output.files) + tuple(sorted(p for p in out.iterdir() if p.is_file()))
-    rep = Path(out).parent / "report.md"
+# ----- the study's scenarios ---------------------------------------------------------------------------------------
+def add_scenarios(main_output: JobOutput, out, summary: dict) -> JobOutput:
+    """Link the scenario report (``scenarios.run_all.run_all`` wrote it into ``<out>/scenarios``) from
+    ``<out>/report.md``; return ``main_output`` extended with the scenario files and ``doc["scenarios"]``."""
+    sdir = Path(out) / "scenarios"
+    files = tuple(main_output.files) + tuple(sorted(p for p in sdir.iterdir() if p.is_file()))
+    rep = Path(out) / "report.md"
     if rep.is_file():
-        held = sum(1 for f in s.get("findings", []) if f["holds"])
+        held = sum(1 for f in summary.get("findings", []) if f["holds"])
         with open(rep, "a", encoding="utf-8") as f:
             f.write(f"\n## The study's cases (Figs. 7-12)\n\nSee [scenarios/report.md](scenarios/report.md): every case "
-                    f"through the FMU ({s['runtime_s']:.1f} s); {held} of the {len(s.get('findings', []))} checks of the "
-                    "study's findings hold in this model (why the others do not is explained there).\n")
+                    f"through the FMU ({summary['runtime_s']:.1f} s); {held} of the {len(summary.get('findings', []))} "
+                    "checks of the study's findings hold in this model (why the others do not is explained there).\n")
     doc = dict(main_output.doc)
-    doc["scenarios"] = {"report": str(out / "report.md"), "runtime_s": s["runtime_s"],
-                        "findings": s.get("findings", [])}
+    doc["scenarios"] = {"report": str(sdir / "report.md"), "runtime_s": summary["runtime_s"],
+                        "findings": summary.get("findings", [])}
     return JobOutput(doc, files)

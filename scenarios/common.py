@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import logging
 import math
 import sys
 import time as _time
@@ -39,6 +40,8 @@ if str(REPO) not in sys.path:
 
 from rotor_model.base_motion import AXES, INPUT_NAMES  # noqa: E402
 from rotor_model.signals import base_motion  # noqa: E402
+
+log = logging.getLogger("scenarios")
 
 DATA = HERE / "data"
 DEFAULT_FMU = REPO / "dist" / "OnboardRotor.fmu"
@@ -171,7 +174,8 @@ def run_fmu(scenario: Scenario, fmu_path=DEFAULT_FMU, stop_time: float | None = 
     ``messages``: if a list, the FMU's log messages (status >= warning) are appended to it as text (the FMU logs
     the linear-range validity warnings there; logging is switched on only then).
     """
-    import fmpy
+    from rotor_model.errors import require
+    fmpy = require("fmpy", "fmu")
 
     step = scenario.step if step is None else float(step)
     stop_time = scenario.stop_time if stop_time is None else float(stop_time)
@@ -326,7 +330,7 @@ def fixed_base(scenario: Scenario | None = None) -> Scenario:
 
 
 def run_case(scenario: Scenario, out=DEFAULT_OUT, fmu_path=DEFAULT_FMU, stop_time: float | None = None,
-             step: float | None = None, figures: bool = True, progress=None,
+             step: float | None = None, figures: bool = True,
              baseline: np.ndarray | None = None) -> dict:
     """Write ``<out>/<name>_inputs.csv``, run the FMU, write ``<out>/<name>_results.csv`` and ``<name>.png``;
     return the key numbers (JSON-ready) with the files written and the wall time of the FMU run.
@@ -354,8 +358,7 @@ def run_case(scenario: Scenario, out=DEFAULT_OUT, fmu_path=DEFAULT_FMU, stop_tim
                                                                                scenario.axes]),
            "probes": key_numbers(res, baseline=baseline), "fmu_warnings": messages, "wall_time_s": wall, "files": [str(p) for p in files]}
     doc["ratios"] = ratios(doc["probes"])
-    if progress:
-        progress(f"    {scenario.name}: {stop_time:g} s through the FMU in {wall:.1f} s")
+    log.info(f"    {scenario.name}: {stop_time:g} s through the FMU in {wall:.1f} s")
     return doc
 
 
@@ -387,6 +390,15 @@ def read_reference(name: str, data=DATA) -> np.ndarray:
 
 
 # ---- command line ------------------------------------------------------------------------------------------------
+def log_to_stderr():
+    """Print the ``scenarios`` logger's messages on stderr (the scripts' progress lines)."""
+    if not log.handlers:
+        h = logging.StreamHandler(sys.stderr)
+        h.setFormatter(logging.Formatter("%(message)s"))
+        log.addHandler(h)
+    log.setLevel(logging.INFO)
+
+
 def cli(make_scenario, doc: str, argv=None, runner=None) -> dict:
     """``python scenarios/<name>.py [--stop-time T] [--out DIR] [--fmu PATH] [--no-figures]``; prints the key
     numbers as JSON on stdout, progress on stderr."""
@@ -399,13 +411,11 @@ def cli(make_scenario, doc: str, argv=None, runner=None) -> dict:
     ap.add_argument("--no-figures", action="store_true", help="write the CSV files only")
     a = ap.parse_args(argv)
 
-    def progress(msg):
-        print(msg, file=sys.stderr, flush=True)
+    log_to_stderr()
     scn = make_scenario()
     if runner is None:
-        res = run_case(scn, a.out, a.fmu, a.stop_time, figures=not a.no_figures, progress=progress)
+        res = run_case(scn, a.out, a.fmu, a.stop_time, figures=not a.no_figures)
     else:
-        res = runner(scn, a.out, fmu_path=a.fmu, stop_time=a.stop_time, figures=not a.no_figures,
-                     progress=progress)
+        res = runner(scn, a.out, fmu_path=a.fmu, stop_time=a.stop_time, figures=not a.no_figures)
     print(json.dumps(res, indent=1, default=str))
     return res

@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.append(str(Path(__file__).resolve().parent))
-import common  # noqa: E402
+if __package__ in (None, ""):  # run as a script (python scenarios/<name>.py): import the package beside it
+    sys.path.append(str(Path(__file__).resolve().parents[1]))
+from scenarios import common  # noqa: E402
 
 NAME = "fig07_frf"
 F_MAX = 250.0    #: [Hz]
@@ -54,7 +55,7 @@ def key_numbers(res) -> dict:
     return out
 
 
-def run(out=common.DEFAULT_OUT, figures: bool = True, progress=None, **_ignored) -> dict:
+def run(out=common.DEFAULT_OUT, figures: bool = True, **_ignored) -> dict:
     from rotor_model import io_results as io
 
     out = Path(out)
@@ -65,8 +66,7 @@ def run(out=common.DEFAULT_OUT, figures: bool = True, progress=None, **_ignored)
         for d, r in res.items():
             files.append(save(frf_figure(r, title=f"Fig. 7{'ab'[d == 'z']}: receptance, force at D2 {d}, 0 rpm"),
                               out / f"{NAME}_D2{d}.png"))
-    if progress:
-        progress(f"    {NAME}: FRFs at D2 x and z written")
+    common.log.info(f"    {NAME}: FRFs at D2 x and z written")
     return {"name": NAME, "figure": "Fig. 7", "title": "FRFs at D2 along x and z, 0-250 Hz, at rest (library)",
             "path": "library (frequency domain)", "assumptions": list(ASSUMPTIONS), "frf": key_numbers(res),
             "files": [str(p) for p in files]}
@@ -96,7 +96,8 @@ def main(argv=None):
     ap.add_argument("--stop-time", type=float, default=None, help="ignored (frequency-domain case)")
     ap.add_argument("--no-figures", action="store_true")
     a = ap.parse_args(argv)
-    res = run(a.out, figures=not a.no_figures, progress=lambda m: print(m, file=sys.stderr))
+    common.log_to_stderr()
+    res = run(a.out, figures=not a.no_figures)
     print(json.dumps(res, indent=1))
     return res
 

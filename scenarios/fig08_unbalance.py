@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.append(str(Path(__file__).resolve().parent))
-import common  # noqa: E402
+if __package__ in (None, ""):  # run as a script (python scenarios/<name>.py): import the package beside it
+    sys.path.append(str(Path(__file__).resolve().parents[1]))
+from scenarios import common  # noqa: E402
 
 NAME = "fig08_unbalance"
 
@@ -46,7 +47,7 @@ def fit_1x(t, y, speed_rad_s: float):
     return float(np.hypot(a, b)), float(c)
 
 
-def run(out=common.DEFAULT_OUT, fmu_path=common.DEFAULT_FMU, stop_time=None, figures: bool = True, progress=None,
+def run(out=common.DEFAULT_OUT, fmu_path=common.DEFAULT_FMU, stop_time=None, figures: bool = True,
         result=None) -> dict:
     """Steady amplitudes, FMU time traces (or ``result``, a fixed-base FMU run already made), CSVs and figure."""
     import time as _t
@@ -81,8 +82,7 @@ def run(out=common.DEFAULT_OUT, fmu_path=common.DEFAULT_FMU, stop_time=None, fig
                                                 title=f"Fig. 8 (reconstructed): unbalance response at "
                                                       f"{common.SPEED_RPM:g} rpm, fixed base"),
                           out / f"{NAME}.png"))
-    if progress:
-        progress(f"    {NAME}: steady 1X and {stop_time:g} s fixed-base FMU traces written")
+    common.log.info(f"    {NAME}: steady 1X and {stop_time:g} s fixed-base FMU traces written")
     return {"name": NAME, "figure": "Fig. 8", "title": scn.title, "path": "library (1X steady) + FMU (time)",
             "stop_time_s": stop_time, "step_s": scn.step, "assumptions": list(scn.assumptions), "probes": probes,
             "wall_time_s": wall if result is None else None, "files": [str(p) for p in files]}
@@ -90,8 +90,7 @@ def run(out=common.DEFAULT_OUT, fmu_path=common.DEFAULT_FMU, stop_time=None, fig
 
 def main(argv=None):
     return common.cli(scenario, __doc__, argv,
-                      runner=lambda scn, out, fmu_path, stop_time, figures, progress: run(out, fmu_path, stop_time,
-                                                                                         figures, progress))
+                      runner=lambda scn, out, fmu_path, stop_time, figures: run(out, fmu_path, stop_time, figures))
 
 
 if __name__ == "__main__":

@@ -10,8 +10,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-sys.path.append(str(Path(__file__).resolve().parent))
-import common  # noqa: E402
+if __package__ in (None, ""):  # run as a script (python scenarios/<name>.py): import the package beside it
+    sys.path.append(str(Path(__file__).resolve().parents[1]))
+from scenarios import common  # noqa: E402
 from rotor_model.signals import smooth_step, total  # noqa: E402
 
 AMPLITUDE = 0.2  #: [rad] the study's maximum base angle

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.append(str(Path(__file__).resolve().parent))
-import common  # noqa: E402
+if __package__ in (None, ""):  # run as a script (python scenarios/<name>.py): import the package beside it
+    sys.path.append(str(Path(__file__).resolve().parents[1]))
+from scenarios import common  # noqa: E402
 from rotor_model.signals import cosine_pulse, sine, total  # noqa: E402
 
 IMPACTS = tuple(float(a) for a in np.linspace(0.01, 0.1, 5))  #: [m] amplitudes, 0.01 .. 0.1 m

@@ -21,14 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.append(str(Path(__file__).resolve().parent))
-import common  # noqa: E402
-import fig07_frf  # noqa: E402
-import fig08_unbalance  # noqa: E402
-import fig09_translations  # noqa: E402
-import fig10_rotations  # noqa: E402
-import fig11_impact_x_rot_z  # noqa: E402
-import fig12_rot_x_impacts_z  # noqa: E402
+if __package__ in (None, ""):  # run as a script (python scenarios/<name>.py): import the package beside it
+    sys.path.append(str(Path(__file__).resolve().parents[1]))
+from scenarios import common  # noqa: E402
+from scenarios import fig07_frf  # noqa: E402
+from scenarios import fig08_unbalance  # noqa: E402
+from scenarios import fig09_translations  # noqa: E402
+from scenarios import fig10_rotations  # noqa: E402
+from scenarios import fig11_impact_x_rot_z  # noqa: E402
+from scenarios import fig12_rot_x_impacts_z  # noqa: E402
 from rotor_model.signals import smooth_step  # noqa: E402
 from rotor_model.units import rpm_to_rad_s  # noqa: E402
 
@@ -37,19 +38,20 @@ TIME_CASES = (fig09_translations, fig10_rotations, fig11_impact_x_rot_z, fig12_r
 CHECK_STOP_TIME = 2.0
 
 
-def _nop(msg):
-    pass
-
-
-def build_fmu(progress=_nop) -> Path:
-    """``python build_fmu.py --no-write-docs`` (builds, validates and smoke-simulates dist/OnboardRotor.fmu; leaves
-    the repository's FMU documentation alone)."""
-    progress("building the FMU (python build_fmu.py --no-write-docs) ...")
-    p = subprocess.run([sys.executable, str(common.REPO / "build_fmu.py"), "--no-write-docs"], capture_output=True,
+def build_fmu() -> Path:
+    """``python build_fmu.py --no-write-docs`` in the repository (builds, validates and smoke-simulates
+    dist/OnboardRotor.fmu; leaves the repository's FMU documentation alone). A tool of the checkout: the
+    installed package has no build_fmu.py."""
+    script = common.REPO / "build_fmu.py"
+    if not script.is_file():
+        raise RuntimeError(f"build_fmu.py: expected the repository's FMU builder at {script}, got no such file "
+                           "(build the FMU in a checkout and pass its path with --fmu)")
+    common.log.info("building the FMU (python build_fmu.py --no-write-docs) ...")
+    p = subprocess.run([sys.executable, str(script), "--no-write-docs"], capture_output=True,
                        text=True)
     if p.returncode != 0:
         raise RuntimeError(f"build_fmu.py failed with exit status {p.returncode}:\n{p.stdout}{p.stderr}")
-    progress("    " + p.stdout.strip().splitlines()[0] if p.stdout.strip() else "    built")
+    common.log.info("    " + p.stdout.strip().splitlines()[0] if p.stdout.strip() else "    built")
     return common.DEFAULT_FMU
 
 
@@ -66,21 +68,21 @@ def _induced_peaks(scn, fmu, stop):
     return {c: float(np.max(np.abs(res[c] - base[c]))) for c in common.PROBES}
 
 
-def gyroscopic_check(fmu_path, stop_time: float = CHECK_STOP_TIME, progress=_nop) -> dict:
+def gyroscopic_check(fmu_path, stop_time: float = CHECK_STOP_TIME) -> dict:
     """Base-induced peaks [m] of each probe under a pure rotation about x_s (rx) and about z_s (rz), at 0 and at
     the operating speed."""
     out = {}
     for axis in ("rx", "rz"):
         for rpm in (0.0, common.SPEED_RPM):
-            progress(f"    check: pure {axis} rotation at {rpm:g} rpm")
+            common.log.info(f"    check: pure {axis} rotation at {rpm:g} rpm")
             out[f"{axis}@{rpm:g}rpm"] = _induced_peaks(single_axis(axis, rpm), fmu_path, stop_time)
     return out
 
 
-def gravity_check(fmu_path, stop_time: float = CHECK_STOP_TIME, progress=_nop) -> dict:
+def gravity_check(fmu_path, stop_time: float = CHECK_STOP_TIME) -> dict:
     """Fig. 9's base-induced response with and without gravity (linear model: gravity only shifts the
     equilibrium, so the two agree to round-off)."""
-    progress("    check: Fig. 9 without gravity")
+    common.log.info("    check: Fig. 9 without gravity")
     s = fig09_translations.scenario()
     on = _induced_peaks(s, fmu_path, stop_time)
     off = _induced_peaks(s.with_parameters(gravity_on=False), fmu_path, stop_time)
@@ -169,42 +171,40 @@ def findings(cases: dict, gyro: dict, grav: dict) -> list[dict]:
 
 
 def run_all(out=common.DEFAULT_OUT, fmu_path=common.DEFAULT_FMU, stop_time=None, figures: bool = True,
-            progress=_nop, build: bool = False, checks: bool = True) -> dict:
+            checks: bool = True) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    if build:
-        fmu_path = build_fmu(progress)
     steps = 2 + len(TIME_CASES) + (1 if checks else 0)
     cases = {}
-    progress(f"[1/{steps}] Fig. 7: FRFs at D2 (library)")
-    cases["fig07_frf"] = fig07_frf.run(out, figures=figures, progress=progress)
-    progress(f"[2/{steps}] Fig. 8: unbalance response (library + FMU, fixed base)")
+    common.log.info(f"[1/{steps}] Fig. 7: FRFs at D2 (library)")
+    cases["fig07_frf"] = fig07_frf.run(out, figures=figures)
+    common.log.info(f"[2/{steps}] Fig. 8: unbalance response (library + FMU, fixed base)")
     t0 = time.perf_counter()
     scn8 = fig08_unbalance.scenario()
     baseline = common.run_fmu(scn8, fmu_path, stop_time)
     wall8 = time.perf_counter() - t0
-    cases["fig08_unbalance"] = fig08_unbalance.run(out, fmu_path, stop_time, figures=figures, progress=progress,
+    cases["fig08_unbalance"] = fig08_unbalance.run(out, fmu_path, stop_time, figures=figures,
                                                    result=baseline)
     cases["fig08_unbalance"]["wall_time_s"] = wall8
     for i, mod in enumerate(TIME_CASES, start=3):
         scn = mod.scenario()
-        progress(f"[{i}/{steps}] {scn.figure}: {scn.title}")
-        cases[scn.name] = common.run_case(scn, out, fmu_path, stop_time, figures=figures, progress=progress,
+        common.log.info(f"[{i}/{steps}] {scn.figure}: {scn.title}")
+        cases[scn.name] = common.run_case(scn, out, fmu_path, stop_time, figures=figures,
                                           baseline=baseline)
     summary = {"speed_rpm": common.SPEED_RPM, "step_s": common.STEP,
                "stop_time_s": common.STOP_TIME if stop_time is None else float(stop_time),
                "fmu": str(fmu_path), "cases": cases}
     if checks:
-        progress(f"[{steps}/{steps}] checks of the study's findings ({CHECK_STOP_TIME:g} s FMU runs)")
-        gyro = gyroscopic_check(fmu_path, progress=progress)
-        grav = gravity_check(fmu_path, progress=progress)
+        common.log.info(f"[{steps}/{steps}] checks of the study's findings ({CHECK_STOP_TIME:g} s FMU runs)")
+        gyro = gyroscopic_check(fmu_path)
+        grav = gravity_check(fmu_path)
         summary.update({"gyroscopic_check_m": gyro, "gravity_check": grav,
                         "findings": findings(cases, gyro, grav)})
     summary["runtime_s"] = time.perf_counter() - t_start
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
     write_report(summary, out / "report.md")
-    progress(f"scenarios done in {summary['runtime_s']:.1f} s: {out / 'report.md'}")
+    common.log.info(f"scenarios done in {summary['runtime_s']:.1f} s: {out / 'report.md'}")
     return summary
 
 
@@ -292,15 +292,15 @@ def write_report(summary: dict, path) -> Path:
     return p
 
 
-def regenerate_references(fmu_path=common.DEFAULT_FMU, progress=_nop) -> list[Path]:
+def regenerate_references(fmu_path=common.DEFAULT_FMU) -> list[Path]:
     """Rewrite every ``scenarios/data/*_reference.csv`` (and the decimated input files) from fresh runs."""
     files = fig07_frf.regenerate_reference()
     for mod in (fig08_unbalance,) + TIME_CASES:
         scn = mod.scenario()
-        progress(f"reference: {scn.name}")
+        common.log.info(f"reference: {scn.name}")
         files += common.regenerate_reference(scn, fmu_path)
     for f in files:
-        progress(f"wrote {f}")
+        common.log.info(f"wrote {f}")
     return files
 
 
@@ -316,14 +316,12 @@ def main(argv=None) -> int:
                     help="rewrite scenarios/data/*_reference.csv from full runs, then exit")
     a = ap.parse_args(argv)
 
-    def progress(msg):
-        print(msg, file=sys.stderr, flush=True)
+    common.log_to_stderr()
+    fmu = build_fmu() if a.build else a.fmu
     if a.regenerate_references:
-        fmu = build_fmu(progress) if a.build else a.fmu
-        regenerate_references(fmu, progress)
+        regenerate_references(fmu)
         return 0
-    run_all(a.out, a.fmu, a.stop_time, figures=not a.no_figures, progress=progress, build=a.build,
-            checks=not a.no_checks)
+    run_all(a.out, fmu, a.stop_time, figures=not a.no_figures, checks=not a.no_checks)
     return 0
 
 

@@ -211,3 +211,59 @@ def test_import_is_light():
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
     assert r.stdout.strip() == "False", r.stderr
+
+
+_BLOCK_EXTRAS = """
+import sys
+class _Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('matplotlib', 'fmpy', 'pythonfmu'):
+            raise ImportError(f'blocked for the test: {name}')
+        return None
+sys.meta_path.insert(0, _Block())
+"""
+
+
+def test_library_works_without_the_extras(tmp_path):
+    """matplotlib, fmpy and pythonfmu are extras ([plots], [fmu]): with all three blocked the library imports and
+    analyses run (EI and the static sag of physics.md 8.4/8.6 to their printed digits); a figure, or the main
+    job's scenario step, ends with a one-line error naming the extra."""
+    code = _BLOCK_EXTRAS + (
+        "import rotor_model, rotor_model.solvers, rotor_model.solvers.frequency, rotor_model.cosim, "
+        "rotor_model.report, rotor_model.updating.driver, rotor_model.diagnosis.engine, scenarios.run_all\n"
+        "from rotor_model import default_rig, static, build_model\n"
+        "print(round(default_rig().laminate_section().EI, 2), round(static(build_model(default_rig())).at_sensors['D2z'] * 1e3, 2))\n"
+        "from rotor_model.cli import main\n"
+        f"assert main(['static', '--out', {str(tmp_path)!r}, '--no-figures']) == 0\n"
+        f"assert main(['static', '--out', {str(tmp_path)!r}]) == 2\n"
+        f"assert main(['main', '--out', {str(tmp_path / 'm')!r}]) == 2\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[0] == "309.67 -1.67"   # physics.md 8.4 (EI) and 8.6 (D2 sag), printed digits
+    errors = [line for line in r.stderr.splitlines() if ": error: " in line]
+    assert len(errors) == 2, r.stderr
+    assert "matplotlib" in errors[0] and "onboard-rotor[plots]" in errors[0]
+    assert "fmpy" in errors[1] and "onboard-rotor[fmu]" in errors[1]
+    assert not (tmp_path / "m" / "summary.json").exists()   # the check runs before the analyses
+
+
+def test_main_job_checks_the_fmu_first(capsys, tmp_path):
+    """The scenario step needs a built FMU (python build_fmu.py); a missing one is reported before any
+    analysis runs, naming the option and the path."""
+    missing = tmp_path / "none.fmu"
+    assert main(["main", "--out", str(tmp_path / "out"), "--fmu", str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert "--fmu: expected a built FMU" in err and str(missing) in err and "build_fmu.py" in err
+    assert not (tmp_path / "out" / "summary.json").exists()
+
+
+def test_ci_runs_the_readme_test_command():
+    """The README's second line is, character for character, the command .ci/run runs (under set -euo pipefail,
+    so any failure, or a tier that collects no test, fails CI); it runs ruff and both test tiers."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8").splitlines()
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert readme[1] in ci and "set -euo pipefail" in ci
+    assert "pip install '.[all,test]'" in readme[1] and "ruff check ." in readme[1]
+    assert readme[1].endswith("python -m pytest -q && .venv/bin/python -m pytest -q -m slow")
+    assert "pip install '.[all]'" in readme[0] and "build_fmu.py" in readme[0] and "onboard-rotor main" in readme[0]

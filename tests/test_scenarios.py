@@ -25,17 +25,17 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.append(str(REPO / "scenarios"))
+sys.path.append(str(REPO))
 sys.path.append(str(REPO / "tests"))
 
-import common  # noqa: E402
-import fig07_frf  # noqa: E402
-import fig08_unbalance  # noqa: E402
-import fig09_translations  # noqa: E402
-import fig10_rotations  # noqa: E402
-import fig11_impact_x_rot_z  # noqa: E402
-import fig12_rot_x_impacts_z  # noqa: E402
-import run_all  # noqa: E402
+from scenarios import common  # noqa: E402
+from scenarios import fig07_frf  # noqa: E402
+from scenarios import fig08_unbalance  # noqa: E402
+from scenarios import fig09_translations  # noqa: E402
+from scenarios import fig10_rotations  # noqa: E402
+from scenarios import fig11_impact_x_rot_z  # noqa: E402
+from scenarios import fig12_rot_x_impacts_z  # noqa: E402
+from scenarios import run_all  # noqa: E402
 
 TIME_CASES = (fig09_translations, fig10_rotations, fig11_impact_x_rot_z, fig12_rot_x_impacts_z)
 SHORT = 0.5          #: [s] stop time of the CI runs

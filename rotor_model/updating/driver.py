@@ -27,6 +27,7 @@ parameters it leaves uncertain are those the identifiability analysis flags, whi
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
@@ -35,6 +36,8 @@ from scipy.optimize import differential_evolution, least_squares
 
 from .objective import UpdateObjective
 from .parameters import ParameterSet
+
+log = logging.getLogger(__name__)
 
 #: default DE settings (see the module docstring and bench/bench_updating.py)
 DEFAULT_MAXITER = 60
@@ -151,7 +154,7 @@ def _initial_unit(params: ParameterSet, rig) -> tuple[np.ndarray, list]:
 
 def update(rig, mset, names, *, bounds=None, seed: int = 0, workers: int = 1, dask: str | None = None,
            maxiter: int = DEFAULT_MAXITER, popsize: int = DEFAULT_POPSIZE, tol: float = DEFAULT_TOL,
-           polish: bool = True, moving_base=False, progress=None, rel_std_limit: float = 0.25) -> UpdateResult:
+           polish: bool = True, moving_base=False, rel_std_limit: float = 0.25) -> UpdateResult:
     """Identify ``names`` (rig vocabulary) from ``mset`` starting at ``rig``; see the module docstring.
 
     Parameters
@@ -168,8 +171,8 @@ def update(rig, mset, names, *, bounds=None, seed: int = 0, workers: int = 1, da
         Differential evolution settings (scipy's meaning; ``popsize`` is a multiplier of ``len(names)``).
     polish : bool
         Finish with a bounded least-squares polish of the residual vector.
-    progress : callable, optional
-        Called with one line per generation (``generation k/maxiter: best J = ...``).
+
+    Progress (one line per generation, ``generation k/maxiter: best J = ...``) goes to this module's logger.
     """
     params = ParameterSet.from_names(names, bounds, rig)
     obj = UpdateObjective(rig, mset, params, moving_base=moving_base)
@@ -181,8 +184,7 @@ def update(rig, mset, names, *, bounds=None, seed: int = 0, workers: int = 1, da
 
     def cb(intermediate_result):
         gen[0] += 1
-        if progress:
-            progress(f"generation {gen[0]}/{maxiter}: best J = {intermediate_result.fun:.6g} "
+        log.info(f"generation {gen[0]}/{maxiter}: best J = {intermediate_result.fun:.6g} "
                      f"({time.perf_counter() - t0:.1f} s)")
         return False
 
@@ -198,8 +200,7 @@ def update(rig, mset, names, *, bounds=None, seed: int = 0, workers: int = 1, da
     nfev_polish = 0
     polish_msg = None
     if polish:
-        if progress:
-            progress(f"polish: least squares from J = {de.fun:.6g}")
+        log.info(f"polish: least squares from J = {de.fun:.6g}")
         try:
             ls = least_squares(obj.residual_vector, z, bounds=(0.0, 1.0), x_scale=0.01, diff_step=1e-6,
                                max_nfev=50 * len(names))
@@ -212,8 +213,7 @@ def update(rig, mset, names, *, bounds=None, seed: int = 0, workers: int = 1, da
             polish_msg = f"polish stopped: {exc}"
     wall = time.perf_counter() - t0
     updated_rig = obj.rig_for(z)
-    if progress:
-        progress(f"identifiability: sensitivities by central differences ({2 * len(names)} evaluations)")
+    log.info(f"identifiability: sensitivities by central differences ({2 * len(names)} evaluations)")
     ident, sv = identifiability(obj, z, rel_std_limit, return_singular_values=True)
     values = params.values(z)
     return UpdateResult(names=tuple(names), initial={n: rig.get(n) for n in names}, updated=values,

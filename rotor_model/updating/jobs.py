@@ -11,6 +11,7 @@ and writes the updated rig, a JSON and a Markdown report and the overlay figures
 from __future__ import annotations
 
 import json
+import logging
 import math
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from ..registry import TABLE3
 
 __all__ = ["parse_assignments", "parse_bounds", "parse_params", "load_set", "run_synth", "run_update"]
 
-_NOP = lambda msg: None  # noqa: E731
+log = logging.getLogger(__name__)
 
 
 def _number(item: str, text: str, what: str) -> float:
@@ -119,7 +120,7 @@ def load_set(set_dir):
 
 
 def run_synth(rig, out, *, values: dict, records, noise: float = 0.01, seed: int = 0, fmax_hz: float = 250.0,
-              n_freq: int = 500, rig_path=None, progress=_NOP) -> JobOutput:
+              n_freq: int = 500, rig_path=None) -> JobOutput:
     """Write a synthetic measurement set made from ``rig.with_params(values)`` to ``out`` (see
     :func:`~rotor_model.updating.synth.synth`); the document lists the set, its records and the truth values."""
     from ..errors import RigError
@@ -129,7 +130,7 @@ def run_synth(rig, out, *, values: dict, records, noise: float = 0.01, seed: int
             rig.with_params({k: v})
         except RigError as exc:
             raise RigError(f"--set {k}={v:g}: {exc}") from None
-    progress(f"synth: simulating {', '.join(records)} (noise {noise:g}, seed {seed})")
+    log.info(f"synth: simulating {', '.join(records)} (noise {noise:g}, seed {seed})")
     folder = synth(rig, out, values=values, records=tuple(records), noise=noise, seed=seed, f_max_hz=fmax_hz,
                    n_freq=n_freq)
     files = [folder / "measurement.json", folder / "baseline_rig.toml", folder / "truth.json"]
@@ -190,8 +191,7 @@ def _overlay_figures(obj, rig0, rig1, mset, out: Path, n_rev: float = 4.0) -> li
 
 def run_update(set_dir, out, *, params=None, bounds=None, seed: int = 0, workers: int = 1, dask=None,
                maxiter: int | None = None, popsize: int | None = None, polish: bool = True,
-               moving_base: bool = False, figures: bool = True, command: str | None = None,
-               progress=_NOP) -> JobOutput:
+               moving_base: bool = False, figures: bool = True, command: str | None = None) -> JobOutput:
     """Update the set's baseline rig against the set; write ``updated_rig.toml``, ``update_report.json``,
     ``update_report.md`` and the overlay figures into ``out``.
 
@@ -212,10 +212,10 @@ def run_update(set_dir, out, *, params=None, bounds=None, seed: int = 0, workers
     for k, v, lo in (("--maxiter", maxiter, 1), ("--popsize", popsize, 2), ("--workers", workers, 1)):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise AnalysisError(f"{k}: expected an integer >= {lo}, got {v!r}")
-    progress(f"update: {len(names)} parameters from {set_dir} ({len(mset.records)} records), baseline "
+    log.info(f"update: {len(names)} parameters from {set_dir} ({len(mset.records)} records), baseline "
              f"{rig_path or 'default rig'}")
     res = driver.update(rig, mset, names, bounds=bnd, seed=seed, workers=workers, dask=dask, maxiter=maxiter,
-                        popsize=popsize, polish=polish, moving_base=moving_base, progress=progress)
+                        popsize=popsize, polish=polish, moving_base=moving_base)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = [save_rig(res.rig, out / "updated_rig.toml")]
