@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .units import RPM
+from .units import rad_s_to_rpm
 
 __all__ = ["jsonable", "dumps", "write_json", "write_table", "write_modal", "write_campbell", "write_frf",
            "write_unbalance", "write_static", "write_time_response", "write_stability", "write_ply_table",
@@ -99,7 +99,7 @@ def write_campbell(result, path, critical_path=None) -> list[Path]:
     n = result.frequency_hz.shape[1]
     header = ["speed_rpm"] + [f"f{k + 1}_hz" for k in range(n)] + [f"zeta{k + 1}" for k in range(n)] + \
         [f"whirl_ratio{k + 1}" for k in range(n)]
-    rows = [[s / RPM, *result.frequency_hz[i], *result.damping_ratio[i], *result.whirl_ratio[i]]
+    rows = [[rad_s_to_rpm(s), *result.frequency_hz[i], *result.damping_ratio[i], *result.whirl_ratio[i]]
             for i, s in enumerate(result.speeds)]
     out = [write_table(path, header, rows)]
     if critical_path is not None:
@@ -178,10 +178,10 @@ def write_time_response(result, path) -> Path:
 def write_stability(result, path, curve=None) -> Path:
     """Threshold speed [rpm] (and, if given, the least damping ratio over speed: ``(speeds_rad_s, zeta)``)."""
     if curve is None:
-        rows = [(result.threshold_speed / RPM, result.frequency_hz, result.whirl)]
+        rows = [(rad_s_to_rpm(result.threshold_speed), result.frequency_hz, result.whirl)]
         return write_table(path, ["threshold_speed_rpm", "frequency_hz", "whirl"], rows)
     sp, z = curve
-    return write_table(path, ["speed_rpm", "least_damping_ratio"], [(s / RPM, zz) for s, zz in zip(sp, z)])
+    return write_table(path, ["speed_rpm", "least_damping_ratio"], [(rad_s_to_rpm(s), zz) for s, zz in zip(sp, z)])
 
 
 def write_ply_table(section, path) -> Path:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .units import RPM
+from .units import rad_s_to_rpm
 
 __all__ = ["campbell_figure", "modal_figure", "frf_figure", "orbit_figure", "time_figure", "static_figure",
            "ply_table_figure", "stability_figure", "scenario_figure", "unbalance_time_figure",
@@ -68,7 +68,7 @@ def campbell_figure(result, *, title: str = "Campbell diagram"):
     """Damped frequencies [Hz] vs speed [rpm], markers coloured by whirl, the 1X line and critical speeds."""
     fig = _figure((7.5, 5.0))
     ax = fig.add_subplot()
-    rpm = result.speeds / RPM
+    rpm = rad_s_to_rpm(result.speeds)
     F, W = result.frequency_hz, result.whirl_ratio
     for m in range(F.shape[1]):
         ax.plot(rpm, F[:, m], color="0.55", lw=0.8)
@@ -120,7 +120,7 @@ def modal_figure(result, model, *, n_modes: int = 6, stations: dict | None = Non
         ax.tick_params(labelsize=7)
         if k == 0:
             ax.legend(fontsize=6)
-    fig.suptitle(title or f"Mode shapes at {result.speed / RPM:.0f} rpm", fontsize=10)
+    fig.suptitle(title or f"Mode shapes at {rad_s_to_rpm(result.speed):.0f} rpm", fontsize=10)
     return fig
 
 
@@ -140,7 +140,7 @@ def frf_figure(result, *, channels=None, title: str | None = None):
     st, d = result.excitation
     a1.tick_params(labelbottom=False)
     a1.set_ylabel("|H| [m/N]")
-    a1.set_title(title or f"Receptance, force at {st} {d}, {result.speed / RPM:.0f} rpm")
+    a1.set_title(title or f"Receptance, force at {st} {d}, {rad_s_to_rpm(result.speed):.0f} rpm")
     a1.grid(alpha=0.3, which="both")
     a1.legend(fontsize=8)
     a2.set_ylabel("phase [deg]")
@@ -173,7 +173,7 @@ def orbit_figure(result, pairs: dict, *, title: str | None = None):
         ax.set_ylabel("z [mm]")
         ax.set_title(f"{station}: |x| {1e3 * abs(X):.3f} mm, |z| {1e3 * abs(Z):.3f} mm", fontsize=8)
         ax.grid(alpha=0.3)
-    fig.suptitle(title or f"1X unbalance orbits at {result.speed / RPM:.0f} rpm (+ static sag)", fontsize=10)
+    fig.suptitle(title or f"1X unbalance orbits at {rad_s_to_rpm(result.speed):.0f} rpm (+ static sag)", fontsize=10)
     return fig
 
 
@@ -191,7 +191,7 @@ def time_figure(result, *, title: str | None = None):
         ax.grid(alpha=0.3)
     if ax0 is not None:
         fig.axes[-1].set_xlabel("time [s]")
-    fig.suptitle(title or f"Time response at {result.speed / RPM:.0f} rpm (relative to the base)", fontsize=10)
+    fig.suptitle(title or f"Time response at {rad_s_to_rpm(result.speed):.0f} rpm (relative to the base)", fontsize=10)
     return fig
 
 
@@ -238,12 +238,12 @@ def stability_figure(result, speeds, least_damping, *, title: str = "Internal-da
     """Least modal damping ratio vs speed [rpm] with the threshold speed marked."""
     fig = _figure((7.0, 4.0), left=0.12)
     ax = fig.add_subplot()
-    rpm = np.asarray(speeds) / RPM
+    rpm = rad_s_to_rpm(np.asarray(speeds))
     ax.plot(rpm, 100 * np.asarray(least_damping), "o-", ms=3)
     ax.axhline(0, color="k", lw=0.6)
     if np.isfinite(result.threshold_speed):
-        ax.axvline(result.threshold_speed / RPM, color="tab:red", ls="--",
-                   label=f"threshold {result.threshold_speed / RPM:.0f} rpm ({result.frequency_hz:.1f} Hz, "
+        ax.axvline(rad_s_to_rpm(result.threshold_speed), color="tab:red", ls="--",
+                   label=f"threshold {rad_s_to_rpm(result.threshold_speed):.0f} rpm ({result.frequency_hz:.1f} Hz, "
                          f"{result.whirl})")
         ax.legend(fontsize=8)
     ax.set_xlabel("rotor speed [rpm]")

@@ -29,7 +29,7 @@ from .base_motion import AXES, INPUT_NAMES
 from .errors import AnalysisError, check_real
 from .solvers.frequency import campbell, frf, modal, stability_threshold, static, unbalance_response
 from .solvers.time_response import simulate
-from .units import RPM, rpm_to_rad_s
+from .units import rad_s_to_rpm, rpm_to_rad_s
 
 log = logging.getLogger(__name__)
 
@@ -124,7 +124,7 @@ def run_static(rig, model, out, *, speed_rpm: float = 0.0, stem: str = "static",
 
 def _modal_doc(r, n):
     k = slice(0, n)
-    return {"speed_rpm": r.speed / RPM,
+    return {"speed_rpm": rad_s_to_rpm(r.speed),
             "frequencies_hz": r.damped_frequency_hz[k].tolist(),
             "natural_frequencies_hz": r.natural_frequency_hz[k].tolist(),
             "damping_ratios": r.damping_ratio[k].tolist(),
@@ -160,11 +160,11 @@ def run_campbell(rig, model, out, *, max_speed_rpm: float = 3000.0, n_speeds: in
     top = check_real("max_speed", max_speed_rpm, 0.0, unit="rpm", lo_open=True, error=AnalysisError)
     if not (isinstance(n_speeds, int) and n_speeds >= 2):
         raise AnalysisError(f"n_speeds: expected an integer >= 2, got {n_speeds!r}")
-    r = campbell(model, np.linspace(0.0, top, n_speeds) * RPM, n_modes=n_modes)
+    r = campbell(model, rpm_to_rad_s(np.linspace(0.0, top, n_speeds)), n_modes=n_modes)
     files = io.write_campbell(r, out / f"{stem}.csv", out / f"{stem}_critical.csv")
     if figures:
         files.append(_save(plotting.campbell_figure(r), out / f"{stem}.png"))
-    doc = {"analysis": "campbell", "rig": _rig_info(rig), "speeds_rpm": (r.speeds / RPM).tolist(),
+    doc = {"analysis": "campbell", "rig": _rig_info(rig), "speeds_rpm": rad_s_to_rpm(r.speeds).tolist(),
            "frequencies_hz": r.frequency_hz.tolist(), "damping_ratios": r.damping_ratio.tolist(),
            "whirl_ratio": r.whirl_ratio.tolist(),
            "critical_speeds": [{"speed_rpm": c["speed_rpm"], "mode": c["mode"] + 1,
@@ -189,16 +189,16 @@ def run_stability(rig, model, out, *, max_speed_rpm: float = 30000.0, n_grid: in
     top = check_real("max_speed", max_speed_rpm, 0.0, unit="rpm", lo_open=True, error=AnalysisError)
     if not (isinstance(n_grid, int) and n_grid >= 2):
         raise AnalysisError(f"n_grid: expected an integer >= 2, got {n_grid!r}")
-    r = stability_threshold(model, max_speed=top * RPM, n_grid=n_grid)
-    sp = np.linspace(0.0, top, max(n_curve, 2)) * RPM
+    r = stability_threshold(model, max_speed=rpm_to_rad_s(top), n_grid=n_grid)
+    sp = rpm_to_rad_s(np.linspace(0.0, top, max(n_curve, 2)))
     z = _least_damping(model, sp)
     files = [io.write_stability(r, out / f"{stem}.csv"),
              io.write_stability(r, out / f"{stem}_curve.csv", curve=(sp, z))]
     if figures:
         files.append(_save(plotting.stability_figure(r, sp, z), out / f"{stem}.png"))
     doc = {"analysis": "stability", "rig": _rig_info(rig),
-           "threshold_speed_rpm": r.threshold_speed / RPM, "frequency_hz": r.frequency_hz, "whirl": r.whirl,
-           "searched_up_to_rpm": r.searched_up_to / RPM, "stable_in_searched_range": not math.isfinite(
+           "threshold_speed_rpm": rad_s_to_rpm(r.threshold_speed), "frequency_hz": r.frequency_hz, "whirl": r.whirl,
+           "searched_up_to_rpm": rad_s_to_rpm(r.searched_up_to), "stable_in_searched_range": not math.isfinite(
                r.threshold_speed)}
     return JobOutput(doc, tuple(files))
 

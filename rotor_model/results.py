@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .units import rad_s_to_rpm
+
 
 @dataclass(frozen=True, eq=False)
 class StaticResult:
@@ -78,7 +80,7 @@ class StabilityResult:
         """JSON-safe: no threshold found up to ``searched_up_to`` gives nulls (JSON has no infinity)."""
         found = bool(np.isfinite(self.threshold_speed))
         return {"threshold_speed_rad_s": self.threshold_speed if found else None,
-                "threshold_speed_rpm": self.threshold_speed * 60 / (2 * np.pi) if found else None,
+                "threshold_speed_rpm": rad_s_to_rpm(self.threshold_speed) if found else None,
                 "frequency_hz": self.frequency_hz if found else None, "whirl": self.whirl,
                 "searched_up_to_rad_s": self.searched_up_to}
 

@@ -1,24 +1,15 @@
-"""Unit conversions at the edges (style.md habit 5). Everything inside the package is SI."""
+"""Unit conversions at the edges. Everything inside the package is SI; speeds in rpm appear only in fields whose
+name says so, and every rpm <-> rad/s conversion goes through the two helpers below."""
 import math
 
 RPM = 2.0 * math.pi / 60.0  #: 1 rpm in rad/s
 
 
-def rpm_to_rad_s(rpm: float) -> float:
-    """Rotation speed [rpm] -> [rad/s]."""
-    return float(rpm) * RPM
+def rpm_to_rad_s(rpm):
+    """Rotation speed [rpm] -> [rad/s]; a number gives a float, a numpy array an array."""
+    return rpm * RPM if hasattr(rpm, "shape") else float(rpm) * RPM
 
 
-def rad_s_to_rpm(omega: float) -> float:
-    """Rotation speed [rad/s] -> [rpm]."""
-    return float(omega) / RPM
-
-
-def rad_s_to_hz(omega: float) -> float:
-    """Angular frequency [rad/s] -> [Hz]."""
-    return float(omega) / (2.0 * math.pi)
-
-
-def deg_to_rad(deg: float) -> float:
-    """Angle [deg] -> [rad]."""
-    return math.radians(float(deg))
+def rad_s_to_rpm(omega):
+    """Rotation speed [rad/s] -> [rpm]; a number gives a float, a numpy array an array."""
+    return omega / RPM if hasattr(omega, "shape") else float(omega) / RPM

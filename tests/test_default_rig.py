@@ -7,7 +7,7 @@ import pytest
 
 from rotor_model.solvers.frequency import modal, stability_threshold, static, unbalance_response
 from rotor_model.solvers.time_response import simulate
-from rotor_model.units import rpm_to_rad_s
+from rotor_model.units import rad_s_to_rpm, rpm_to_rad_s
 
 W = rpm_to_rad_s(992)
 
@@ -51,7 +51,7 @@ def test_static_sag(model):
 def test_internal_damping_threshold(model):
     """physics.md 4.3 / 8.6: threshold ~16 700 rpm, unstable mode ~37 Hz forward (quoted to 3 digits: 0.5 %)."""
     r = stability_threshold(model, max_speed=rpm_to_rad_s(20000), n_grid=20)
-    assert r.threshold_speed * 60 / (2 * np.pi) == pytest.approx(16700, rel=5e-3)
+    assert rad_s_to_rpm(r.threshold_speed) == pytest.approx(16700, rel=5e-3)
     assert r.frequency_hz == pytest.approx(37.0, abs=0.5) and r.whirl == "forward"
 
 

@@ -16,6 +16,7 @@ from scipy.optimize import brentq
 
 from ..errors import AnalysisError
 from ..results import CampbellResult, FRFResult, ModalResult, StabilityResult, StaticResult, UnbalanceResult
+from ..units import rad_s_to_rpm
 
 
 def _check_speed(speed):
@@ -109,7 +110,7 @@ def campbell(model, speeds, *, n_modes: int = 8, orders=(1.0,)) -> CampbellResul
                 except ValueError:
                     s0 = sp[i] - g[i] * (sp[i + 1] - sp[i]) / (g[i + 1] - g[i])
                 r = modal(model, s0, n_modes=m + 1)
-                crit.append({"speed_rad_s": float(s0), "speed_rpm": float(s0 * 30 / np.pi), "mode": m,
+                crit.append({"speed_rad_s": float(s0), "speed_rpm": rad_s_to_rpm(s0), "mode": m,
                              "frequency_hz": float(r.damped_frequency_hz[m]), "whirl": r.whirl[m],
                              "order": float(order)})
     crit.sort(key=lambda c: c["speed_rad_s"])

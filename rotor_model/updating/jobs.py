@@ -21,7 +21,7 @@ from ..errors import AnalysisError
 from ..measurements import read_measurement_set
 from ..report import JobOutput
 from ..rig import load_rig, save_rig
-from ..units import RPM
+from ..units import rad_s_to_rpm
 from ..registry import TABLE3
 
 __all__ = ["parse_assignments", "parse_bounds", "parse_params", "load_set", "run_synth", "run_update"]
@@ -157,14 +157,14 @@ def _overlay_figures(obj, rig0, rig1, mset, out: Path, n_rev: float = 4.0) -> li
             upd = {n: m1[rid][k] for k, n in enumerate(names)}
             fig = plotting.update_frf_figure(it["f"], meas, ini, upd,
                                              title=f"{rid}: receptance, force at {rec.station} {rec.direction}, "
-                                                   f"{it['speed'] / RPM:.0f} rpm")
+                                                   f"{rad_s_to_rpm(it['speed']):.0f} rpm")
             files.append(plotting.save(fig, out / f"{rid}_frf.png"))
             continue
         meas = {n: it["data"][k] for k, n in enumerate(names)}
         ini = {n: m0[rid][k] for k, n in enumerate(names)}
         upd = {n: m1[rid][k] for k, n in enumerate(names)}
         t = it["t"]
-        rpm = it["speed"] / RPM
+        rpm = rad_s_to_rpm(it["speed"])
         if rpm > 0:
             span = n_rev * 60.0 / rpm
             sel = t <= t[0] + span
