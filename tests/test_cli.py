@@ -267,3 +267,19 @@ def test_ci_runs_the_readme_test_command():
     assert "pip install '.[all,test]'" in readme[1] and "ruff check ." in readme[1]
     assert readme[1].endswith("python -m pytest -q && .venv/bin/python -m pytest -q -m slow")
     assert "pip install '.[all]'" in readme[0] and "build_fmu.py" in readme[0] and "onboard-rotor main" in readme[0]
+
+
+@pytest.mark.slow
+def test_main_job_runs_the_scenarios_through_the_package(capsys, tmp_path):
+    """The main job's scenario step: the package ``scenarios`` (its API, no script of the checkout) runs every
+    study case through a built FMU and report.md links the scenario report (shortened runs, no figures)."""
+    sys.path.append(str(ROOT / "tests"))
+    import test_fmu_common  # builds the FMU once per session (shared with the FMU tests)
+
+    doc, err = run_json(capsys, ["main", "--out", str(tmp_path), "--fmu", str(test_fmu_common.fmu_path()),
+                                 "--scenario-stop-time", "0.05", "--no-figures", "--n", "11", "--n-speeds", "4"])
+    assert "[1/10] ply table (SHBT) ..." in err            # progress lines (logging) on stderr
+    assert doc["scenarios"]["report"] == str(tmp_path / "scenarios" / "report.md")
+    assert "(scenarios/report.md)" in (tmp_path / "report.md").read_text(encoding="utf-8")
+    s = json.loads((tmp_path / "scenarios" / "summary.json").read_text())
+    assert s["stop_time_s"] == 0.05 and set(s["cases"]) >= {"fig09_translations", "fig12_rot_x_impacts_z"}
