@@ -7,11 +7,12 @@ check is exact (the registry's values are copied, never recomputed).
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from rotor_model import registry
-from rotor_model.errors import RigError
+from rotor_model.errors import RigError, describe_range
 from rotor_model.interface import interface_table
 from rotor_model.rig import rig_from_dict, rig_to_dict
 from rotor_model.updating.parameters import ParameterSet
@@ -79,3 +80,29 @@ def test_updating_does_not_import_the_fmu_adapter():
     code = ("import sys, rotor_model.updating.parameters, rotor_model.updating.driver; "
             "sys.exit(int('rotor_model.cosim' in sys.modules))")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def registry_rows() -> list:
+    """The parameter tables of docs/rig_file.md, rendered from the registry."""
+    out = ["| parameter | unit | accepted on loading | scale | variability | drift | default bounds |",
+           "|---|---|---|---|---|---|---|"]
+    for (g, a), k in registry.KINDS.items():
+        head = {"material": "<material>", "bearing": "<bearing>", "disk": "<disk>"}.get(g, g)
+        v = k.valid
+        b = f"[{k.bounds[0]:g}, {k.bounds[1]:g}]" if k.bounds else ""
+        out.append(f"| `{head}.{a}` | {k.unit} | {describe_range(v.lo, v.hi, lo_open=v.lo_open, hi_open=v.hi_open)} "
+                   f"| {'log' if k.log else 'linear'} | {k.variability} | {'yes' if k.drift else ''} | {b} |")
+    out += ["", "| Table 3 parameter | bounds |", "|---|---|"]
+    out += [f"| `{n}` | [{lo:g}, {hi:g}] |" for n, (lo, hi) in registry.TABLE3_BOUNDS.items()]
+    return out
+
+
+def test_rig_file_doc_lists_the_registry():
+    """docs/rig_file.md's parameter tables are the registry's, row for row (regenerate them with
+    ``python tests/test_registry.py``)."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "rig_file.md").read_text(encoding="utf-8")
+    assert "\n".join(registry_rows()) in doc, "\n".join(registry_rows())
+
+
+if __name__ == "__main__":
+    print("\n".join(registry_rows()))
