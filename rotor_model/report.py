@@ -211,8 +211,7 @@ def run_frf(rig, model, out, *, station: str = "D2", direction: str = "x", speed
     rpm = check_real("speed", speed_rpm, 0.0, unit="rpm", error=AnalysisError)
     if direction not in ("x", "z"):
         raise AnalysisError(f"direction: expected 'x' or 'z', got {direction!r}")
-    if not (math.isfinite(fmax_hz) and fmax_hz > 0):
-        raise AnalysisError(f"fmax: expected a finite frequency > 0 Hz, got {fmax_hz!r}")
+    fmax_hz = check_real("fmax", fmax_hz, 0.0, unit="Hz", lo_open=True, error=AnalysisError)
     if not (isinstance(n, int) and n >= 2):
         raise AnalysisError(f"n: expected an integer number of frequencies >= 2, got {n!r}")
     j = model.station_dof(station, direction)      # raises AnalysisError naming the station
@@ -266,10 +265,8 @@ def sinusoidal_base(amplitudes: dict, frequency_hz: float) -> dict | None:
     for k, v in amps.items():
         if k not in AXES:
             raise AnalysisError(f"base axis: expected one of {AXES}, got {k!r}")
-        if not math.isfinite(v):
-            raise AnalysisError(f"base_{k} amplitude: expected a finite number, got {v!r}")
-    if not (math.isfinite(frequency_hz) and frequency_hz > 0):
-        raise AnalysisError(f"base frequency: expected a finite frequency > 0 Hz, got {frequency_hz!r}")
+        check_real(f"base_{k} amplitude", v, error=AnalysisError)
+    frequency_hz = check_real("base frequency", frequency_hz, 0.0, unit="Hz", lo_open=True, error=AnalysisError)
     w = 2 * math.pi * float(frequency_hz)
     base = {}
     for k, a in amps.items():
@@ -287,10 +284,9 @@ def run_simulate(rig, model, out, *, speed_rpm: float, t_end: float = 1.0, dt: f
     from . import plotting
     out = Path(out)
     rpm = check_real("speed", speed_rpm, 0.0, unit="rpm", error=AnalysisError)
-    if not (math.isfinite(dt) and dt > 0):
-        raise AnalysisError(f"dt: expected a finite time step > 0 s, got {dt!r}")
-    if reduction_hz is not None and not (math.isfinite(reduction_hz) and reduction_hz > 0):
-        raise AnalysisError(f"reduction: expected a finite frequency > 0 Hz, got {reduction_hz!r}")
+    dt = check_real("dt", dt, 0.0, unit="s", lo_open=True, error=AnalysisError)
+    if reduction_hz is not None:
+        reduction_hz = check_real("reduction", reduction_hz, 0.0, unit="Hz", lo_open=True, error=AnalysisError)
     base = sinusoidal_base(base_amplitudes or {}, base_frequency_hz)
     t0 = time.perf_counter()
     r = simulate(model, rpm_to_rad_s(rpm), float(t_end), dt=float(dt), base=base, reduction=reduction_hz)

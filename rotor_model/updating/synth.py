@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..assembly import build_model
-from ..errors import AnalysisError
+from ..errors import AnalysisError, check_real
 from ..measurements import FrfRecord, MeasurementSet, TimeRecord, write_measurement_set
 from ..rig import save_rig
 from ..solvers.frequency import frf
@@ -53,12 +53,10 @@ def synth_records(truth, *, records=DEFAULT_RECORDS, noise: float = 0.01, seed: 
     """Records of the study's kind for the rig ``truth``: ``frf_<station><dir>`` impact FRFs at rest on
     ``n_freq`` lines up to ``f_max_hz`` [Hz], and ``run_<rpm>`` unbalance runs at the speed the id names (fixed
     base, or with ``base``: an 18-input callable), sampled every ``dt`` [s] over ``window`` [s]."""
-    if not (0 <= noise < 1):
-        raise AnalysisError(f"noise: expected a fraction in [0, 1), got {noise!r}")
+    noise = check_real("noise", noise, 0.0, 1.0, hi_open=True, error=AnalysisError)
     if not (isinstance(n_freq, int) and 3 <= n_freq <= 100000):
         raise AnalysisError(f"n_freq: expected an integer in [3, 100000], got {n_freq!r}")
-    if not (0 < f_max_hz <= 1e5):
-        raise AnalysisError(f"f_max_hz: expected a frequency in (0, 1e5] Hz, got {f_max_hz!r}")
+    f_max_hz = check_real("f_max_hz", f_max_hz, 0.0, 1e5, "Hz", lo_open=True, error=AnalysisError)
     for rid in records:   # check every id before the (slow) simulations
         if rid.startswith("run_"):
             run_speed_rpm(rid)
