@@ -2,7 +2,7 @@
 
 A :class:`Rig` is the single source of every physical value and modelling switch (rig.md). The same dotted names
 (``bearing1.kzz``, ``ud.E_l``, ``damping.eta2``, ``disk1.unbalance``...) address parameters in the rig file, the
-FMU, model updating and the scenarios (style.md habit 8). Everything is SI inside; degrees and rpm appear only in
+FMU, model updating and the scenarios (:mod:`rotor_model.registry`). Everything is SI inside; degrees and rpm appear only in
 fields whose name says so (``unbalance_phase_deg``, ``speed_rpm``).
 
 Loading rejects bad input with :class:`~rotor_model.errors.RigError` naming the field, the expected range and the

@@ -7,7 +7,7 @@ References and tolerances:
   threshold about 16 700 rpm. The values are printed to 4 significant digits, so the tolerance is 0.1 % for
   frequencies (half a unit in the last printed digit is 0.04 % at 13.24 Hz) and 1 % (sag, last digit of 0.80 mm)
   or 1 % (threshold, "about") for the rest.
-* The CLI contract of issue 2: one JSON document on stdout with --json, "wrote ..." lines on stderr then, CSV +
+* The CLI contract: one JSON document on stdout with --json, "wrote ..." lines on stderr then, CSV +
   PNG files written, bad input -> one-line message naming the field on stderr and exit code 2, no traceback.
 Every run uses small grids (--n, --n-speeds) to keep the file fast.
 """
@@ -206,7 +206,7 @@ def test_main_job_small(tmp_path):
 
 
 def test_import_is_light():
-    """Importing the package computes nothing and does not import matplotlib (style.md habit 4)."""
+    """Importing the package computes nothing and does not import matplotlib."""
     code = "import sys, rotor_model; print('matplotlib' in sys.modules)"
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)

@@ -215,7 +215,7 @@ def test_optional_keys_and_node_stations(tmp_path):
 
 
 def test_records_are_immutable():
-    """Reference: style.md habit 1 (frozen specifications). No tolerance: a behavioural check."""
+    """Reference: frozen specifications (the records are immutable). No tolerance: a behavioural check."""
     rec = example_set().records[1]
     with pytest.raises(dataclasses.FrozenInstanceError):
         rec.speed_rpm = 1.0
@@ -228,7 +228,7 @@ def test_records_are_immutable():
 
 
 def test_constructors_validate():
-    """Reference: style.md habit 6 -- messages name the quantity, the range and the value."""
+    """Reference: the package's error form -- messages name the quantity, the range and the value."""
     with pytest.raises(ValueError, match=r"direction 'y' is not x or z"):
         parse_channel("D1y")
     with pytest.raises(ValueError, match=r"frequency_hz: expected strictly increasing"):
@@ -552,7 +552,7 @@ def test_reject_missing_rig_file(tmp_path):
                                         ("noise_std", -1.0), ("dc_valid", "yes"),
                                         ("sample_rate_hz", 0), ("id", "")])
 def test_reject_bad_json_values(tmp_path, key, value):
-    """Reference: format doc's types (numbers, booleans, non-empty ids); style.md habit 6."""
+    """Reference: format doc's types (numbers, booleans, non-empty ids); the package's error form."""
     f = _good(tmp_path)
     _edit_json(f, lambda d: d["records"][1].update({key: value}))
     e = _reject(f)

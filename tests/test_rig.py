@@ -1,8 +1,8 @@
 """Rig-file loading (rotor_model.rig): the default rig, round trips, every named rejection, and fuzzing.
 
 Reference for the values: shared/design/rig.md (the default rig, given + ASSUMED tables). Reference for the
-rejections: issue 2, section "The rig file" -- loading rejects bad input with a :class:`RigError` whose message
-names the field, the expected range and the value received (style.md habit 6). The message *is* the user
+rejections: loading rejects bad input with a :class:`RigError` whose message
+names the field, the expected range and the value received. The message *is* the user
 interface of a rejection, so every rejection test checks its text, not only the exception type.
 
 The property-based tests (hypothesis) start from the packaged default rig's TOML document, break it at random and
@@ -319,10 +319,10 @@ REJECTIONS = [
 
 @pytest.mark.parametrize("mutate, fragments", [r[1:] for r in REJECTIONS], ids=[r[0] for r in REJECTIONS])
 def test_named_rejection(mutate, fragments):
-    """Each rejection named by issue 2 ("inner diameter >= outer, negative or zero thickness, stiffness, mass or
+    """Each rejection the rig file format names ("inner diameter >= outer, negative or zero thickness, stiffness, mass or
     density, a component outside the shaft, two components that need a node where the mesh has none, unknown keys,
     a stacking sequence whose thicknesses do not fill the wall") plus bad switches, wrong types and non-finite
-    values: the message must name the field, the expected range and the value received (style.md habit 6); the
+    values: the message must name the field, the expected range and the value received; the
     fragments listed beside each case are exactly those three."""
     d = mutate(doc())
     if fragments is None:   # range computed from the other constants: check its shape
@@ -556,7 +556,7 @@ def test_fuzz_mutated_document(case):
     scaled by 1e-300..1e300; node positions permuted, jittered, squeezed or dropped; keys renamed; lists emptied
     or grown) either load into a rig whose model is finite (and round-trips), or end in a RigError naming a field
     -- never in a TypeError, KeyError, IndexError, ZeroDivisionError, OverflowError, LinAlgError... from deep inside
-    the code (issue 2: "every one ends in such a named error, never in a traceback")."""
+    the code ("every one ends in such a named error, never in a traceback")."""
     d, log = case
     _check_outcome(d, log)
 

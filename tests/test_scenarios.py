@@ -1,7 +1,7 @@
 """The study's scenarios (scenarios/): shortened runs through the FMU against the in-process stepper, the stored
 references, and the study's qualitative findings where the physics makes them hold.
 
-References and tolerances (style.md habit 11):
+References and tolerances:
 
 * FMU (fmpy) vs :class:`~rotor_model.cosim.CosimRotor` in process: the same stepper code, the same communication
   points t_k = k h and the same input samples (fmpy interpolates linearly and applies the samples themselves at

@@ -1,4 +1,4 @@
-"""``onboard-rotor synth`` and ``onboard-rotor update`` end to end (issue 4), through :func:`rotor_model.cli.main`.
+"""``onboard-rotor synth`` and ``onboard-rotor update`` end to end, through :func:`rotor_model.cli.main`.
 
 References: the truth values the set was made with (``--set``), the rig loader (:func:`rotor_model.rig.load_rig`)
 for the written rig, JSON (RFC 8259) for the report, and the error rules of the CLI (one line naming the item,
@@ -101,7 +101,7 @@ def test_update_works_without_truth_and_with_the_default_rig(synth_set, tmp_path
 ])
 def test_synth_bad_input_exits_2_naming_the_item(argv, named, tmp_path, capsys):
     """Bad --set NAME/VALUE and bad record ids: exit code 2, one line on stderr naming the item, nothing
-    written (reference: the CLI's error rule, style.md habit 6)."""
+    written (reference: the CLI's error rule)."""
     out = tmp_path / "never"
     rc = main(["synth", str(out), *argv])
     assert rc == EXIT_BAD_INPUT

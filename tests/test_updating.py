@@ -1,4 +1,4 @@
-"""Model updating (issue 4): recovery from synthetic sets with a known truth and 1 % noise.
+"""Model updating: recovery from synthetic sets with a known truth and 1 % noise.
 
 References: the truth values the set was made with (``synth``), and for the objective the full-order solvers
 (direct FRF solve, harmonic unbalance response) as an independent path to the same model quantities.
