@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -98,4 +97,38 @@ def test_regenerate_one_set_equals_committed(tmp_path):
             assert np.max(np.abs(new[col] - old[col])) <= 1e-5 * scale + 1e-300, (rid, col)
     assert json.loads((tmp_path / "sets" / name / "measurement.json").read_text()) == \
         json.loads((ROOT / "sets" / name / "measurement.json").read_text())
-    assert math.isfinite(index)
+
+
+def test_crack_step_equals_dense_solve():
+    """Reference: numpy.linalg.solve of the open-crack step matrix S - c T^T Kp T (dense). The Woodbury update
+    is exact algebra, so the tolerance is round-off: 1e-8 of the solution (cond(S) ~ 1e6 here)."""
+    import scipy.linalg as sla
+    tmod, integ, cases = _tool("truth_model"), _tool("integrate"), _tool("cases")
+    rig = default_rig()
+    index = next(i for i, p in enumerate(cases.PLAN) if p == ("crack",))
+    tm = tmod.TruthModel(rig, cases.draw_case(index, 1, rig)["case"])
+    tm.static()
+    h, rho = 2e-4, 0.9
+    am, af, ga, be = integ.alpha_parameters(rho)
+    _, _, _, S = integ.step_matrices(tm, 100.0, h, rho)
+    lu = sla.lu_factor(S)
+    step = integ.CrackStep(tm, lambda r: sla.lu_solve(lu, r), (1 - af) * be * h * h)
+    rng = np.random.default_rng(3)
+    cd = tm.crack["dofs"]
+    checked = 0
+    for phi in np.linspace(0.0, 2 * np.pi, 12, endpoint=False):
+        T = tm._crack_plane(phi)
+        xpm = 1e-4 * rng.standard_normal(tm.n)
+        if not tm.crack_open(xpm, phi):
+            continue
+        r = 1e-3 * rng.standard_normal(tm.n)
+        a = step(r, xpm, phi)
+        Sd = S.copy()
+        Sd[np.ix_(cd, cd)] -= step.c * T.T @ tm.crack["Kp"] @ T
+        rr = r.copy()
+        rr[cd] += T.T @ tm.crack["Kp"] @ T @ xpm[cd]
+        ref = np.linalg.solve(Sd, rr)
+        if tm.crack_open(xpm + step.c * ref, phi):       # the step keeps the open state: compare
+            assert np.max(np.abs(a - ref)) <= 1e-8 * np.max(np.abs(ref))
+            checked += 1
+    assert checked >= 3

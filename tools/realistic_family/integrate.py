@@ -62,18 +62,74 @@ def steady_initial_state(tm, sp: SpeedProfile):
     return x, v
 
 
+def alpha_parameters(rho_inf):
+    """(alpha_m, alpha_f, gamma, beta) of generalised-alpha for the spectral radius rho_inf at infinity."""
+    am = (2 * rho_inf - 1) / (rho_inf + 1)
+    af = rho_inf / (rho_inf + 1)
+    return am, af, 0.5 - am + af, 0.25 * (1 - am + af) ** 2
+
+
+def step_matrices(tm, om, h, rho_inf):
+    """(M, K, C, S) at the mean speed ``om``: S = (1 - am) M + (1 - af) gamma h C + (1 - af) beta h^2 K."""
+    am, af, ga, be = alpha_parameters(rho_inf)
+    M, K = tm.M, tm.K_lin() + om * tm.Ki
+    C = tm.Dl + om * tm.G
+    return M, K, C, (1 - am) * M + (1 - af) * ga * h * C + (1 - af) * be * h * h * K
+
+
+class CrackStep:
+    """Solve of one generalised-alpha step with the crack: S a = r when closed, (S + U cK V) a = r + T^T Kp T x_pm
+    when open (U = E T^T, V = T E^T, cK = -c Kp, c = (1 - alpha_f) beta h^2), by the Woodbury identity
+    (S + U cK V)^-1 = S^-1 - S^-1 U cK (I + V S^-1 U cK)^-1 V S^-1 with S^-1 U = nx Zx + nz Zz precomputed.
+    The open/closed state is decided at the predicted mid-step curvature and re-decided once from the solution."""
+
+    def __init__(self, tm, solve, c):
+        cr = tm.crack
+        self.cd, self.Kp, self.gamma, self.solve, self.c = cr["dofs"], cr["Kp"], cr["gamma"], solve, c
+        Tx, Tz = np.zeros((4, 8)), np.zeros((4, 8))
+        for j, o in ((0, 0), (2, 4)):
+            Tx[j, o], Tx[j + 1, o + 3] = 1.0, -1.0
+            Tz[j, o + 1], Tz[j + 1, o + 2] = 1.0, 1.0
+        E = np.zeros((tm.n, 8))
+        E[self.cd, np.arange(8)] = 1.0
+        self.Tx, self.Tz = Tx, Tz
+        self.Zx, self.Zz = solve(E @ Tx.T), solve(E @ Tz.T)
+        self.cK = -c * self.Kp
+
+    def __call__(self, r, xpm, phi):
+        cd, Kp, solve = self.cd, self.Kp, self.solve
+        gam = phi + self.gamma
+        nx, nz = math.sin(gam), math.cos(gam)
+        T = nx * self.Tx + nz * self.Tz
+
+        def curv(xx):
+            v = T @ xx[cd]
+            return v[3] - v[1]
+        s_open = curv(xpm) < 0.0
+        for _ in range(2):
+            if s_open:
+                rr = r.copy()
+                rr[cd] += T.T @ (Kp @ (T @ xpm[cd]))
+                y = solve(rr)
+                Z = nx * self.Zx + nz * self.Zz
+                VZ = T @ Z[cd]
+                a1 = y - Z @ (self.cK @ np.linalg.solve(np.eye(4) + VZ @ self.cK, T @ y[cd]))
+            else:
+                a1 = solve(r)
+            now = curv(xpm + self.c * a1) < 0.0
+            if now == s_open:
+                break
+            s_open = now
+        return a1
+
+
 def integrate(tm, sp: SpeedProfile, t_end, *, h=1.0 / 8000, out_every=8, t_out=0.0, rho_inf=0.9,
               iterations=2):
     """Integrate from the steady initial state to ``t_end`` [s]; return (t, Y) of the probe DOFs sampled every
     ``out_every`` steps from ``t_out`` on (Y: dict name -> array)."""
-    am = (2 * rho_inf - 1) / (rho_inf + 1)
-    af = rho_inf / (rho_inf + 1)
-    ga = 0.5 - am + af
-    be = 0.25 * (1 - am + af) ** 2
+    am, af, ga, be = alpha_parameters(rho_inf)
     om = sp.om
-    M, K = tm.M, tm.K_lin() + om * tm.Ki
-    C = tm.Dl + om * tm.G
-    S = (1 - am) * M + (1 - af) * ga * h * C + (1 - af) * be * h * h * K
+    M, K, C, S = step_matrices(tm, om, h, rho_inf)
     lu = sla.lu_factor(S, check_finite=False)
 
     def solve(r):
@@ -103,43 +159,9 @@ def integrate(tm, sp: SpeedProfile, t_end, *, h=1.0 / 8000, out_every=8, t_out=0
             g[i] += val
         return g
 
-    # crack: implicit through a rank-4 update of S (Woodbury), T(phi) = nx Tx + nz Tz
     cr = tm.crack
     if cr is not None:
-        cd, Kp = cr["dofs"], cr["Kp"]
-        Tx, Tz = np.zeros((4, 8)), np.zeros((4, 8))
-        for j, o in ((0, 0), (2, 4)):
-            Tx[j, o], Tx[j + 1, o + 3] = 1.0, -1.0
-            Tz[j, o + 1], Tz[j + 1, o + 2] = 1.0, 1.0
-        E = np.zeros((tm.n, 8))
-        E[cd, np.arange(8)] = 1.0
-        Zx, Zz = solve(E @ Tx.T), solve(E @ Tz.T)
-        cK = -(1 - af) * be * h * h * Kp               # S_open = S + U cK V, U = E T^T, V = T E^T
-
-        def crack_solve(r, xpm, phi):
-            gam = phi + cr["gamma"]
-            nx, nz = math.sin(gam), math.cos(gam)
-            T = nx * Tx + nz * Tz
-            def curv(xx):
-                v = T @ xx[cd]
-                return v[3] - v[1]
-            s_open = curv(xpm) < 0.0
-            for _ in range(2):
-                if s_open:
-                    rr = r.copy()
-                    rr[cd] += T.T @ (Kp @ (T @ xpm[cd]))
-                    y = solve(rr)
-                    Z = nx * Zx + nz * Zz
-                    VZ = T @ Z[cd]
-                    a1 = y - Z @ (cK @ np.linalg.solve(np.eye(4) + VZ @ cK, T @ y[cd]))
-                else:
-                    a1 = solve(r)
-                now = curv(xpm + (1 - af) * be * h * h * a1) < 0.0
-                if now == s_open:
-                    break
-                s_open = now
-            return a1
-
+        crack_solve = CrackStep(tm, solve, (1 - af) * be * h * h)
     f0, phi0 = force(0.0, x, v)
     g0 = nl(x) if tm.cubic else 0.0
     if cr is not None:
