@@ -109,7 +109,7 @@ def test_crack_step_equals_dense_solve():
     tm = tmod.TruthModel(rig, cases.draw_case(index, 1, rig)["case"])
     tm.static()
     h, rho = 2e-4, 0.9
-    am, af, ga, be = integ.alpha_parameters(rho)
+    _, af, _, be = integ.alpha_parameters(rho)
     _, _, _, S = integ.step_matrices(tm, 100.0, h, rho)
     lu = sla.lu_factor(S)
     step = integ.CrackStep(tm, lambda r: sla.lu_solve(lu, r), (1 - af) * be * h * h)
