@@ -6,9 +6,13 @@ copy of the package (source ``.py`` and ``data/*.toml`` only) -> pythonfmu's ``F
 slave ``fmu_src/onboard_rotor_fmu.py`` -> ``fmpy.validation.validate_fmu`` -> a short ``fmpy``
 simulation in a separate Python process (so the FMU must run from its own ``resources/``).
 
+The FMU's binary is not pythonfmu's (which crashes hosts, see docs/fmu.md) but the project's FMI layer
+``fmu_src/export/pyslave_fmi2.c``, compiled here with the system C compiler; the modelDescription gets units.
+
 Usage::
 
     python build_fmu.py                      # dist/OnboardRotor.fmu, validated and smoke-simulated
+    python build_fmu.py --rig FILE --out X.fmu   # an FMU for another rig file
     python build_fmu.py --dest /tmp/x        # elsewhere
     python build_fmu.py --package DIR        # bundle the rotor_model package found in DIR/rotor_model
 
@@ -175,14 +179,16 @@ def docs_are_current(table) -> bool:
     return FMU_MD.read_text() == f"{before}{TABLE_BEGIN}\n{markdown_table(table)}\n{TABLE_END}{after}"
 
 
-def render_docs(table, doc_dir: Path = DOC_DIR, update_md: bool = True) -> Path:
-    """Render ``doc_dir``/index.html from docs/fmu.md and ``table``; with update_md, also write the
-    table into docs/fmu.md (the repository copies; tests render into a temporary directory only)."""
+def render_docs(table, doc_dir: Path = DOC_DIR, update_md: bool = True, extra: str = "") -> Path:
+    """Render ``doc_dir``/index.html from docs/fmu.md, ``table`` and the Markdown ``extra`` (the rig section);
+    with update_md, also write the table into docs/fmu.md (the repository copies; tests render into a
+    temporary directory only)."""
     before, after = _md_sections()
     md = f"{before}{TABLE_BEGIN}\n{markdown_table(table)}\n{TABLE_END}{after}"
     if update_md and FMU_MD.is_file() and FMU_MD.read_text() != md:
         FMU_MD.write_text(md)
-    body = _md_to_html(before) + "\n" + html_table(table) + "\n" + _md_to_html(after)
+    body = (_md_to_html(before) + "\n" + html_table(table) + "\n" + _md_to_html(after)
+            + ("\n" + _md_to_html(extra) if extra else ""))
     doc_dir.mkdir(parents=True, exist_ok=True)
     page = (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{MODEL_NAME} FMU</title>\n"
             "<style>body{font-family:sans-serif;max-width:70em;margin:auto}table{border-collapse:collapse}"
@@ -194,38 +200,149 @@ def render_docs(table, doc_dir: Path = DOC_DIR, update_md: bool = True) -> Path:
 
 
 # ---------------------------------------------------------------------------------------------- build
-def drop_platforms(fmu: Path, keep: tuple[str, ...] = ("linux64",)) -> list[str]:
-    """Rewrite ``fmu`` without the ``binaries/<platform>`` folders not in ``keep``; returns what went."""
+EXPORT_SOURCE = HERE / "fmu_src" / "export" / "pyslave_fmi2.c"
+
+#: SI decomposition of the units the interface table uses: unit -> (exponents of kg, m, s, rad; factor).
+BASE_UNITS = {
+    "m": ({"m": 1}, 1.0), "m/s": ({"m": 1, "s": -1}, 1.0), "m/s2": ({"m": 1, "s": -2}, 1.0),
+    "rad": ({"rad": 1}, 1.0), "rad/s": ({"rad": 1, "s": -1}, 1.0), "rad/s2": ({"rad": 1, "s": -2}, 1.0),
+    "deg": ({"rad": 1}, 0.017453292519943295), "N": ({"kg": 1, "m": 1, "s": -2}, 1.0),
+    "Pa": ({"kg": 1, "m": -1, "s": -2}, 1.0), "s": ({"s": 1}, 1.0), "Hz": ({"s": -1}, 1.0),
+    "1": ({}, 1.0), "kg.m": ({"kg": 1, "m": 1}, 1.0), "N/m": ({"kg": 1, "s": -2}, 1.0),
+    "N.s/m": ({"kg": 1, "s": -1}, 1.0), "kg": ({"kg": 1}, 1.0), "kg.m2": ({"kg": 1, "m": 2}, 1.0),
+}
+
+
+def compile_export(out: Path) -> Path:
+    """Compile the FMI layer (fmu_src/export/pyslave_fmi2.c) into ``out`` with the system C compiler."""
+    import sysconfig
+
+    cc = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    if not cc:
+        raise BuildError("no C compiler (gcc/cc, or $CC) to build the FMU's binary from fmu_src/export/")
+    include = sysconfig.get_paths()["include"]
+    cmd = [cc, "-O2", "-std=c99", "-D_GNU_SOURCE", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC",
+           "-fvisibility=hidden", f"-I{include}", str(EXPORT_SOURCE), "-o", str(out), "-lpthread"]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise BuildError(f"compiling {EXPORT_SOURCE.name} failed ({' '.join(cmd)}):\n{p.stderr[-3000:]}")
+    return out
+
+
+def add_units(xml: bytes, table) -> bytes:
+    """modelDescription.xml with UnitDefinitions and a ``unit`` on every Real variable (from ``table``)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(xml)
+    units = {v.name: v.unit for v in table}
+    used = []
+    for sv in root.find("ModelVariables").findall("ScalarVariable"):
+        real = sv.find("Real")
+        unit = units.get(sv.get("name"))
+        if real is not None:
+            if not unit:
+                raise BuildError(f"variable {sv.get('name')}: the interface table gives no unit")
+            real.set("unit", unit)
+            if unit not in used:
+                used.append(unit)
+    defs = ET.Element("UnitDefinitions")
+    for unit in used:
+        node = ET.SubElement(defs, "Unit", name=unit)
+        if unit in BASE_UNITS:
+            exps, factor = BASE_UNITS[unit]
+            attrib = {k: str(v) for k, v in exps.items()}
+            if factor != 1.0:
+                attrib["factor"] = repr(factor)
+            ET.SubElement(node, "BaseUnit", attrib)
+    children = list(root)
+    at = next(i for i, c in enumerate(children) if c.tag not in ("ModelExchange", "CoSimulation"))
+    root.insert(at, defs)
+    ET.indent(root)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True)
+
+
+def rig_documentation(rig, rig_text: str, source: str) -> str:
+    """Markdown section on the FMU's rig: where it came from, its name and its stated assumptions."""
+    lines = ["## Rig", "", f"This FMU was built from the rig file `{source}` (copied into the FMU as "
+             f"`resources/rig.toml` and `documentation/rig.toml`).", "",
+             f"Rig: **{getattr(rig, 'name', '') or '(unnamed)'}**.", ""]
+    assumptions = list(getattr(rig, "assumptions", ()) or ())
+    if assumptions:
+        lines += ["Assumptions stated in the rig file:", ""] + [f"- {a}" for a in assumptions] + [""]
+    else:
+        lines += ["The rig file states no assumptions.", ""]
+    lines += ["Sensors (FMU outputs): " + ", ".join(f"`{s.name}` ({s.station}, {s.direction})"
+                                                   for s in rig.sensors) + ".", ""]
+    return "\n".join(lines)
+
+
+def finish_fmu(fmu: Path, table, rig_text: str, export_so: Path, keep=("linux64",)) -> None:
+    """Rewrite the FMU pythonfmu made: the project's binary instead of pythonfmu's (linux64 only), units in
+    the modelDescription, the slave class and GUID in resources/, the rig file in documentation/."""
+    import xml.etree.ElementTree as ET
+
     with zipfile.ZipFile(fmu) as z:
-        items = [(i, z.read(i.filename)) for i in z.infolist()]
-    dropped = sorted({i.filename.split("/")[1] for i, _ in items
-                      if i.filename.startswith("binaries/") and i.filename.split("/")[1] not in keep})
+        items = [(i.filename, z.read(i.filename)) for i in z.infolist() if not i.is_dir()]
+    names = dict(items)
+    md = names["modelDescription.xml"]
+    root = ET.fromstring(md)
+    model_id = root.find("CoSimulation").get("modelIdentifier")
+    guid = root.get("guid")
+    out = []
+    for name, data in items:
+        parts = name.split("/")
+        if parts[0] == "binaries":
+            continue                       # pythonfmu's binaries (all platforms) are replaced
+        if name == "modelDescription.xml":
+            data = add_units(data, table)
+        out.append((name, data))
+    out.append((f"binaries/linux64/{model_id}.so", export_so.read_bytes()))
+    out.append(("resources/slaveclass.txt", f"{model_id}\n".encode()))
+    out.append(("resources/guid.txt", f"{guid}\n".encode()))
+    out.append(("documentation/rig.toml", rig_text.encode("utf-8")))
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        for info, data in items:
-            parts = info.filename.split("/")
-            if parts[0] == "binaries" and len(parts) > 2 and parts[1] not in keep:
-                continue
+        for name, data in out:
+            info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
+            info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
+            info.compress_type = zipfile.ZIP_DEFLATED
             z.writestr(info, data)
-    return dropped
 
 
-def build(dest: Path, package_root: Path, platforms: tuple[str, ...] = ("linux64",),
-          write_docs: bool = True) -> Path:
-    """Build ``dest/OnboardRotor.fmu`` from the slave script and the package in ``package_root``.
+def build(dest: Path, package_root: Path, write_docs: bool = True, rig_file: Path | None = None,
+          out: Path | None = None) -> Path:
+    """Build the FMU from the slave script, the package in ``package_root`` and a rig file.
 
-    Only the binaries for ``platforms`` are kept (pythonfmu also ships win64, which no test here runs).
-    With ``write_docs`` the repository's docs/fmu.md table and fmu_src/documentation/index.html are
-    regenerated; otherwise the documentation is rendered for the FMU only.
+    rig_file : the rig TOML (default: the packaged rig); its sensors become the outputs, its parameters the FMU
+        parameters. out : the FMU file (default ``dest/OnboardRotor.fmu``).
+    With ``write_docs`` (default rig only) the repository's docs/fmu.md table and
+    fmu_src/documentation/index.html are regenerated; otherwise the documentation is rendered for the FMU only.
     """
     from pythonfmu import FmuBuilder
 
     cosim = import_rotor_model(package_root)
-    dest = Path(dest).resolve()
-    dest.mkdir(parents=True, exist_ok=True)
+    from rotor_model.rig import load_rig
+
+    if rig_file is None:
+        from importlib import resources
+
+        rig_text = resources.files("rotor_model").joinpath("data/default_rig.toml").read_text(encoding="utf-8")
+        rig_source, rig = "rotor_model/data/default_rig.toml (the packaged default rig)", load_rig(None)
+    else:
+        rig_file = Path(rig_file).resolve()
+        try:
+            rig = load_rig(rig_file)
+        except Exception as exc:
+            raise BuildError(f"rig file {rig_file}: {exc}") from None
+        rig_text, rig_source = rig_file.read_text(encoding="utf-8"), rig_file.name
+        write_docs = False
+    table = cosim.interface_table(rig)
+    out = Path(out).resolve() if out is not None else Path(dest).resolve() / f"{MODEL_NAME}.fmu"
+    out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="onboard_rotor_build_") as tmp:
-        doc_dir = DOC_DIR if write_docs else Path(tmp) / "documentation"
-        render_docs(cosim.interface_table(), doc_dir, update_md=write_docs)
-        staged = Path(tmp) / "rotor_model"
+        tmp = Path(tmp)
+        doc_dir = DOC_DIR if write_docs else tmp / "documentation"
+        render_docs(table, doc_dir, update_md=write_docs, extra=rig_documentation(rig, rig_text, rig_source))
+        staged = tmp / "rotor_model"
         copied = copy_package(Path(cosim.__file__).resolve().parent, staged)
         if Path("cosim.py") not in copied:
             raise BuildError("the staged rotor_model has no cosim.py")
@@ -237,10 +354,22 @@ def build(dest: Path, package_root: Path, platforms: tuple[str, ...] = ("linux64
         except Exception as exc:   # noqa: BLE001 - optional acceleration, reported and skipped
             print(f"note: compiled step not built into the FMU ({exc}); it will use the numpy path",
                   file=sys.stderr)
-        fmu = FmuBuilder.build_FMU(SLAVE_SCRIPT, dest=dest / f"{MODEL_NAME}.fmu", project_files=[staged],
+        # the slave script next to the rig file: the builder instantiates the slave with resources = the
+        # script's folder, so the modelDescription is written for this rig
+        script_dir = tmp / "script"
+        script_dir.mkdir()
+        script = script_dir / SLAVE_SCRIPT.name
+        shutil.copy2(SLAVE_SCRIPT, script)
+        (script_dir / "rig.toml").write_text(rig_text, encoding="utf-8")
+        export_so = compile_export(tmp / f"{MODEL_NAME}.so")
+        for name in [m for m in sys.modules if m == script.stem]:
+            del sys.modules[name]
+        fmu = FmuBuilder.build_FMU(script, dest=tmp / f"{MODEL_NAME}.fmu",
+                                   project_files=[staged, script_dir / "rig.toml"],
                                    documentation_folder=doc_dir, **FMU_OPTIONS)
-    drop_platforms(Path(fmu), platforms)
-    return Path(fmu)
+        finish_fmu(Path(fmu), table, rig_text, export_so)
+        shutil.move(str(fmu), out)
+    return out
 
 
 SMOKE = r"""
@@ -270,22 +399,28 @@ def smoke_simulate(fmu: Path) -> list[str]:
     return problems
 
 
-def main(argv=None) -> int:
+def parse_args(argv=None) -> argparse.Namespace:
+    """The command line (one parser for every build variant)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rig", type=Path, default=None,
+                    help="rig TOML file to build the FMU for (default: the packaged default rig)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="FMU file to write (default: DEST/OnboardRotor.fmu)")
     ap.add_argument("--dest", type=Path, default=HERE / "dist", help="output directory (default dist/)")
     ap.add_argument("--package", type=Path, default=HERE,
                     help="directory containing the rotor_model package to bundle (default: this repo)")
     ap.add_argument("--no-simulate", action="store_true", help="skip the fmpy smoke simulation")
     ap.add_argument("--no-write-docs", action="store_true",
                     help="do not regenerate docs/fmu.md and fmu_src/documentation/index.html in the repository")
-    ap.add_argument("--with-win64", action="store_true",
-                    help="keep pythonfmu's win64 binary (untested here; linux64 only by default)")
-    args = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def build_python_fmu(args: argparse.Namespace) -> int:
+    """Build, validate and smoke-simulate the pythonfmu FMU; the exit status is the number of problems."""
     from fmpy.validation import validate_fmu
 
     try:
-        fmu = build(args.dest, args.package, ("linux64", "win64") if args.with_win64 else ("linux64",),
-                    write_docs=not args.no_write_docs)
+        fmu = build(args.dest, args.package, write_docs=not args.no_write_docs, rig_file=args.rig, out=args.out)
     except Exception as exc:
         print(f"build failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
@@ -302,6 +437,11 @@ def main(argv=None) -> int:
     for p in problems:
         print(f"problem: {p}", file=sys.stderr)
     return min(len(problems), 100)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    return build_python_fmu(args)
 
 
 if __name__ == "__main__":

@@ -168,11 +168,11 @@ def test_lifecycle_soak_200_cycles_memory_bounded():
 
 
 def test_pythonfmu_workarounds_hold():
-    """Reference: the process state before 50 instantiate/free cycles. pythonfmu 0.7.0 inserts the
-    resources path into sys.path and drops one reference to the slave module's __dict__ at every
-    fmi2Instantiate; the slave compensates both (fmu_src/onboard_rotor_fmu.py). Exact checks: sys.path
-    does not grow, the module dict's reference count is unchanged (a net loss crashes the host after
-    ~75 instances, a net gain would be a leak), and only one OnboardRotor class exists."""
+    """Reference: the process state before 50 instantiate/free cycles. pythonfmu 0.7.0's binary inserted the
+    resources path into sys.path, re-executed the slave script and dropped one reference to the slave
+    module's __dict__ at every fmi2Instantiate; the FMU's own binary (fmu_src/export/pyslave_fmi2.c) must do
+    none of that. Exact checks: sys.path does not grow, the module dict's reference count is unchanged (a
+    net loss crashes the host, a net gain would be a leak), and only one OnboardRotor class exists."""
     import sys
 
     cycle = lambda i: Slave(name=f"w{i}", logging_on=False).fmu.freeInstance()  # noqa: E731
