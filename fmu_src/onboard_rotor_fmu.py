@@ -35,7 +35,7 @@ import math
 import os
 import sys
 import traceback
-from typing import Any, Dict
+from typing import Any
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
@@ -113,9 +113,9 @@ class OnboardRotor(Fmi2Slave):
         self._init_fault: str | None = None   # why the last initialization failed
         self._n_warnings = 0
         # value reference -> (kind, index or name, table row); kinds: 'input', 'output', 'parameter'
-        self._real: Dict[int, tuple] = {}
-        self._bool: Dict[int, tuple] = {}
-        self._names: Dict[int, str] = {}
+        self._real: dict[int, tuple] = {}
+        self._bool: dict[int, tuple] = {}
+        self._names: dict[int, str] = {}
         for var in self._table:
             self._register(var)
         self._in_vrs = [vr for vr, (k, _, _) in self._real.items() if k == "input"]
@@ -213,7 +213,6 @@ class OnboardRotor(Fmi2Slave):
         for (kind, ref, var), value in zip(rows, values):
             self._set_parameter(var, bool(value), done)
             done.append(var.name)
-        return None
 
     def get_boolean(self, vrs):
         return [bool(self._rotor.get_parameter(ref)) for _, ref, _ in
@@ -237,7 +236,7 @@ class OnboardRotor(Fmi2Slave):
         self._no_such(vrs, "String")
 
     # ------------------------------------------------------------------ model description
-    def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
+    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:
         """pythonfmu's XML plus min/max and ModelStructure/InitialUnknowns (units: build_fmu.py)."""
         root = super().to_xml(model_options)
         by_name = {v.name: v for v in self._table}
@@ -317,12 +316,12 @@ class OnboardRotor(Fmi2Slave):
     def _interface_signature(self):
         return tuple((v.name, v.causality, v.variability, v.type) for v in self._table)
 
-    def _get_fmu_state(self) -> Dict[str, Any]:
+    def _get_fmu_state(self) -> dict[str, Any]:
         return {"signature": self._signature, "rotor": copy.deepcopy(self._rotor.get_state()),
                 "u": list(self._u), "y": list(self._y), "t0": self._t0, "initialized": self._initialized,
                 "init_fault": self._init_fault, "n_warnings": self._n_warnings}
 
-    def _check_fmu_state(self, state) -> Dict[str, Any]:
+    def _check_fmu_state(self, state) -> dict[str, Any]:
         keys = {"signature", "rotor", "u", "y", "t0", "initialized", "init_fault", "n_warnings"}
         if not isinstance(state, dict) or set(state) != keys:
             raise FmiError(f"FMU state: expected a state of this FMU (keys {sorted(keys)}), got "
@@ -336,7 +335,7 @@ class OnboardRotor(Fmi2Slave):
         self._state_codec.check_cosim_state(state["rotor"])
         return state
 
-    def _set_fmu_state(self, state: Dict[str, Any]):
+    def _set_fmu_state(self, state: dict[str, Any]):
         try:
             self._check_fmu_state(state)
         except self._state_codec.StateFormatError as exc:
@@ -355,12 +354,11 @@ class OnboardRotor(Fmi2Slave):
         self._initialized = bool(state["initialized"])
         self._init_fault = state["init_fault"]
         self._n_warnings = int(state["n_warnings"])
-        return None
 
-    def _fmu_state_to_bytes(self, state: Dict[str, Any]) -> bytes:
+    def _fmu_state_to_bytes(self, state: dict[str, Any]) -> bytes:
         return self._state_codec.encode(self._check_fmu_state(state), kind=STATE_KIND)
 
-    def _fmu_state_from_bytes(self, data: bytes) -> Dict[str, Any]:
+    def _fmu_state_from_bytes(self, data: bytes) -> dict[str, Any]:
         try:
             return self._check_fmu_state(self._state_codec.decode(data, kind=STATE_KIND))
         except self._state_codec.StateFormatError as exc:

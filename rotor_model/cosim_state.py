@@ -147,7 +147,7 @@ def _from_json(node, arrays: list, used: set, depth: int = 0):
     if "$float" in node and len(node) == 1 and node["$float"] in ("nan", "inf", "-inf"):
         return float(node["$float"])
     if "$array" in node and len(node) == 2 and "shape" in node:
-        i, shape = node["$array"], node["shape"]
+        i = node["$array"]
         if not (type(i) is int and 0 <= i < len(arrays)) or i in used:
             raise StateFormatError(f"state: array index {i!r} is not one of the {len(arrays)} stored arrays "
                                    f"(or is used twice)")

@@ -120,6 +120,56 @@ def test_model_description_capabilities():
 
 
 @pytest.mark.slow
+def test_units_on_every_real_variable():
+    """Reference: the interface table's units and their SI decomposition (BIPM SI brochure: N = kg m s-2,
+    Pa = kg m-1 s-2, deg = pi/180 rad). Every Real variable carries the table's unit, every unit used is
+    defined in UnitDefinitions with its base-unit exponents, and fmpy's validation (which checks the unit
+    references) is empty (test_build_cli_succeeds_and_validation_is_empty). Exact comparisons."""
+    import math
+
+    with zipfile.ZipFile(fmu_path()) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    defs = {u.get("name"): u.find("BaseUnit") for u in root.find("UnitDefinitions")}
+    units = {v.name: v.unit for v in cosim.interface_table()}
+    n_real = 0
+    for sv in root.find("ModelVariables"):
+        real = sv.find("Real")
+        if real is not None:
+            n_real += 1
+            assert real.get("unit") == units[sv.get("name")] and real.get("unit") in defs, sv.get("name")
+    assert n_real == sum(1 for v in cosim.interface_table() if v.type == "Real")
+    expect = {"N": {"kg": "1", "m": "1", "s": "-2"}, "Pa": {"kg": "1", "m": "-1", "s": "-2"},
+              "m/s2": {"m": "1", "s": "-2"}, "rad/s": {"rad": "1", "s": "-1"}, "N.s/m": {"kg": "1", "s": "-1"}}
+    for unit, exps in expect.items():
+        assert {k: v for k, v in defs[unit].attrib.items() if k != "factor"} == exps, unit
+    assert float(defs["deg"].get("factor")) == math.pi / 180
+    children = [c.tag for c in root]
+    assert children.index("UnitDefinitions") == children.index("CoSimulation") + 1   # FMI 2.0 schema order
+
+
+@pytest.mark.slow
+def test_fmu_carries_the_projects_binary_not_pythonfmus():
+    """The binary in the FMU is the one compiled from fmu_src/export/pyslave_fmi2.c (pythonfmu's crashes
+    hosts; docs/fmu.md): it exports the FMI 2.0 co-simulation functions and none of pythonfmu's C++ symbols;
+    no win64 binary of pythonfmu's is shipped."""
+    import ctypes
+
+    with zipfile.ZipFile(fmu_path()) as z:
+        names = z.namelist()
+        so = z.read("binaries/linux64/OnboardRotor.so")
+    assert [n for n in names if n.startswith("binaries/")] == ["binaries/linux64/OnboardRotor.so"]
+    assert b"PySlaveInstance" not in so                       # pythonfmu's C++ class
+    path = fmu_path().parent / "_binary_check.so"
+    path.write_bytes(so)
+    lib = ctypes.CDLL(str(path))
+    for fn in ("fmi2Instantiate", "fmi2DoStep", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
+               "fmi2GetRealStatus", "fmi2CancelStep", "fmi2FreeInstance", "finalizePythonInterpreter"):
+        assert hasattr(lib, fn), fn
+    lib.fmi2GetVersion.restype = ctypes.c_char_p
+    assert lib.fmi2GetVersion() == b"2.0"
+
+
+@pytest.mark.slow
 def test_fmpy_simulate_default_experiment_with_validation():
     """Reference: the default experiment (0-10 s, output every 1 ms) through fmpy.simulate_fmu with
     validate=True: 10,001 rows at t = k*1e-3 (fmpy's own time grid, checked to 1e-9 s, far below the

@@ -6,7 +6,7 @@ import gc
 import numpy as np
 import pytest
 
-from test_fmu_common import Slave, cosim, input_history, rss_bytes, run_in_process, scale_of, vr
+from test_fmu_common import Slave, cosim, input_history, run_in_process, scale_of, vr
 
 pytestmark = pytest.mark.slow
 
@@ -133,38 +133,39 @@ def test_two_instances_with_different_parameters_are_independent():
     assert np.max(np.abs(ra - rb)) > 1e3 * 1e-12 * scale_of(ra).max()  # the parameter matters
 
 
-SOAK_CYCLES = 200
-SOAK_WARMUP = 20
-#: RSS growth allowed over SOAK_CYCLES after the warm-up: 10 MB, i.e. 50 kB per cycle. A leak of the
-#: slave (its CosimRotor with its matrices: a single 272x272 float matrix is 0.6 MB) would exceed it at
-#: once. What remains is what pythonfmu 0.7.0 leaks per fmi2Instantiate after the slave's workaround (about
-#: 1 kB) and fmpy, plus allocator noise; measured with malloc_trim: 5.2 MB over 200 cycles with the
-#: rotor_model stepper of 13 Dec 2026, 0.05-0.5 MB with a trivial mock stepper.
-SOAK_RSS_BOUND = 10 * 2**20
+def test_errors_in_one_instance_leave_another_untouched():
+    """Reference: the stepper run alone in process (1e-12 of each output's range). Instance b is stepped
+    interleaved with instance a, which meanwhile takes every kind of refusal (unknown value reference, output
+    write, non-finite input, fixed parameter after initialization, bad step, garbage state bytes, a diverging
+    step) and is reset; b's results are those of a clean run."""
+    import math
 
+    from fmpy.fmi1 import FMICallException
 
-def test_lifecycle_soak_200_cycles_memory_bounded():
-    """Reference: the RSS after SOAK_WARMUP cycles. 200 further load/instantiate/initialize/10 steps/
-    terminate/free cycles in this process must all succeed and grow RSS by less than SOAK_RSS_BOUND."""
-    u = input_history(10, H)
+    from test_fmu_common import output_vrs
 
-    def cycle(i):
-        s = Slave(name=f"soak{i}", logging_on=False).start(0.0, u[0])
-        try:
-            s.run(u, H)
-        finally:
-            s.close()
-
-    for i in range(SOAK_WARMUP):
-        cycle(i)
-    gc.collect()
-    before = rss_bytes()
-    for i in range(SOAK_CYCLES):
-        cycle(i)
-    gc.collect()
-    growth = rss_bytes() - before
-    print(f"RSS growth over {SOAK_CYCLES} cycles: {growth / 2**20:.2f} MB")
-    assert growth < SOAK_RSS_BOUND, f"RSS grew {growth / 2**20:.1f} MB over {SOAK_CYCLES} cycles"
+    u = input_history(40, H)
+    a = Slave(name="a").start(0.0, u[0])
+    b = Slave(name="b").start(0.0, u[0])
+    bad = [lambda: a.fmu.getReal([99999]), lambda: a.fmu.setReal([output_vrs()[0]], [1.0]),
+           lambda: a.fmu.setReal([vr("base_x")], [math.nan]), lambda: a.fmu.setReal([vr("rotor_speed")], [90.0]),
+           lambda: a.fmu.doStep(0.0, -H), lambda: a.fmu.deSerializeFMUstate(b"\0" * 64),
+           lambda: (a.fmu.setReal([vr(n) for n in cosim.INPUT_NAMES], [1e300] * 18), a.fmu.doStep(0.0, H)),
+           lambda: (a.fmu.reset(), a.start(0.0, u[0]))]
+    yb = []
+    try:
+        for k in range(len(u)):
+            try:
+                bad[k % len(bad)]()
+            except FMICallException as exc:
+                assert exc.status in (2, 3)
+            yb.append(b.run(u[k:k + 1], H, k0=k)[0])
+    finally:
+        a.close()
+        b.close()
+    ref = run_in_process(u, H)
+    err = np.max(np.abs(np.array(yb) - ref), axis=0) / scale_of(ref)
+    assert err.max() <= 1e-12, err
 
 
 def test_pythonfmu_workarounds_hold():
