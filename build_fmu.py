@@ -128,7 +128,7 @@ def _md_to_html(md: str) -> str:
     """A deliberately small Markdown subset (headings, paragraphs, lists, code blocks, inline code)."""
     import re
 
-    out, in_code, in_list, para = [], False, False, []
+    out, in_code, in_list, para, rows = [], False, False, [], []
 
     def inline(s: str) -> str:
         s = html.escape(s)
@@ -136,7 +136,12 @@ def _md_to_html(md: str) -> str:
         return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", s)
 
     def flush():
-        nonlocal para, in_list
+        nonlocal para, in_list, rows
+        if rows:
+            out.append("<table>" + "".join(
+                "<tr>" + "".join(f"<{tag}>{inline(c.strip())}</{tag}>" for c in r.strip().strip("|").split("|"))
+                + "</tr>" for tag, r in (("th" if k == 0 else "td", r) for k, r in enumerate(rows))) + "</table>")
+            rows = []
         if para:
             out.append("<p>" + inline(" ".join(para)) + "</p>")
             para = []
@@ -151,6 +156,9 @@ def _md_to_html(md: str) -> str:
             in_code = not in_code
         elif in_code:
             out.append(html.escape(line))
+        elif line.strip().startswith("|"):
+            if not set(line.strip()) <= set("|-: "):      # the header separator row
+                rows.append(line)
         elif line.startswith("#"):
             flush()
             level = len(line) - len(line.lstrip("#"))

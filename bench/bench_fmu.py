@@ -8,13 +8,19 @@ inputs driven by a structured input array, for
 * a trivial pythonfmu slave with the same 18 inputs and 4 outputs (outputs = first four inputs), built
   in this run into a temporary directory: the FMI/pythonfmu/fmpy overhead floor,
 
-and prints the wall times and their ratio (target: at most 3). With a reference hook
+and prints the wall times and their ratio (issue 12's target: at most 2). The FMU carries the project's own FMI
+layer (fmu_src/export/pyslave_fmi2.c) instead of pythonfmu's binary, so the trivial slave is timed twice: with
+pythonfmu's binary (the floor the target was set against) and with the project's binary (same FMI layer as the
+FMU, so that ratio isolates the rotor: stepper plus the slave's Python adapter). The in-process cost of
+``CosimRotor.do_step`` + ``outputs`` is timed as well, so that the adapter's share can be read off.
+With ``--soak N`` it also runs N instantiate/step/free cycles mixed with every error path in one fresh process
+(tests/fmu_soak.py) and prints the resident memory at start and end. With a reference hook
 (``accuracy_reference``: a function ``(time, inputs) -> outputs`` on the same grid, e.g. the full-order
 0.1 ms solution), it also prints the maximum error of the FMU outputs relative to the reference range.
 
 Usage::
 
-    python bench/bench_fmu.py [--fmu PATH | --build] [--repeat 3] [--stop-time 10]
+    python bench/bench_fmu.py [--fmu PATH | --build] [--repeat 3] [--stop-time 10] [--soak 500]
 """
 from __future__ import annotations
 
@@ -83,6 +89,72 @@ def build_trivial(dest: Path) -> Path:
     return Path(FmuBuilder.build_FMU(script, dest=dest / "BenchTrivial.fmu", needsExecutionTool=False))
 
 
+def with_project_binary(fmu: Path, dest: Path) -> Path:
+    """A copy of ``fmu`` whose binary is the project's FMI layer (compiled as build_fmu.py does)."""
+    import zipfile
+
+    sys.path.insert(0, str(REPO))
+    import build_fmu
+
+    so = build_fmu.compile_export(dest.parent / "pyslave_fmi2.so")
+    with zipfile.ZipFile(fmu) as z:
+        items = [(i.filename, z.read(i.filename)) for i in z.infolist() if not i.is_dir()]
+    model_id = Path(next(n for n, _ in items if n.startswith("binaries/linux64/"))).stem
+    with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in items:
+            if not name.startswith("binaries/"):
+                z.writestr(name, data)
+        z.writestr(f"binaries/linux64/{model_id}.so", so.read_bytes())
+    return dest
+
+
+def _repo_cosim():
+    """rotor_model.cosim, re-imported if the FMU runs left one from a (now deleted) extraction directory."""
+    import importlib
+
+    stale = sys.modules.get("rotor_model.cosim")
+    if stale is not None and not os.path.exists(stale.__file__):
+        for m in [m for m in sys.modules if m == "rotor_model" or m.startswith("rotor_model.")]:
+            del sys.modules[m]
+    if str(REPO) not in sys.path:
+        sys.path.insert(0, str(REPO))
+    return importlib.import_module("rotor_model.cosim")
+
+
+def in_process_step_cost(n: int = 5000, repeat: int = 3) -> float:
+    """Best-of-``repeat`` cost [s] of CosimRotor.do_step + outputs() in this process (1 ms steps, moving base)."""
+    cosim = _repo_cosim()
+    sig = input_signal(n * 1e-3, 1e-3)
+    u = np.column_stack([sig[name] for name in INPUT_NAMES]).tolist()
+    best = float("inf")
+    for _ in range(repeat):
+        rotor = cosim.CosimRotor()
+        rotor.initialize(0.0, u[0])
+        t0 = time.perf_counter()
+        for k in range(n):
+            rotor.do_step(k * 1e-3, 1e-3, u[k])
+            rotor.outputs().tolist()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
+
+
+def soak_report(fmu: Path, cycles: int) -> dict:
+    """tests/fmu_soak.py in a fresh process: statuses and resident memory over ``cycles`` cycles."""
+    import json
+
+    p = subprocess.run([sys.executable, str(REPO / "tests" / "fmu_soak.py"), str(fmu), "--cycles", str(cycles)],
+                       capture_output=True, text=True, timeout=3600)
+    if p.returncode != 0:
+        print(f"  soak: the host process DIED (exit code {p.returncode}):\n{p.stderr[-2000:]}")
+        return {"died": p.returncode}
+    r = json.loads(p.stdout.strip().splitlines()[-1])
+    print(f"  soak: {r['cycles']} instantiate/step/free cycles with every error path in one process: alive, "
+          f"{r['n_unexpected']} unexpected statuses; RSS {r['rss_start'] / 2**20:.1f} MB at start, "
+          f"{r['rss_end'] / 2**20:.1f} MB at end (growth {r['rss_growth'] / 2**20:.2f} MB, "
+          f"{r['rss_growth'] / r['cycles'] / 1024:.1f} kB per cycle)")
+    return r
+
+
 def input_signal(stop_time: float, h: float) -> np.ndarray:
     """Structured input array (field 'time' + the 18 inputs): smooth base motion of 0.1 mm / 1 mrad."""
     t = np.arange(int(round(stop_time / h)) + 1) * h
@@ -105,17 +177,7 @@ def stepper_reference(stop_time: float, h_ref: float = 1e-4, params: Optional[di
         table has it, ``reduction_f_max = 0`` (full order). Names absent from the table are ignored.
     """
     def reference(t_out: np.ndarray, sig: np.ndarray) -> np.ndarray:
-        import importlib
-        import os
-
-        # the FMU runs put a rotor_model from a (now deleted) extraction directory into sys.modules
-        stale = sys.modules.get("rotor_model.cosim")
-        if stale is not None and not os.path.exists(stale.__file__):
-            for m in [m for m in sys.modules if m == "rotor_model" or m.startswith("rotor_model.")]:
-                del sys.modules[m]
-        if str(REPO) not in sys.path:
-            sys.path.insert(0, str(REPO))
-        cosim = importlib.import_module("rotor_model.cosim")
+        cosim = _repo_cosim()
 
         names = {v.name for v in cosim.interface_table()}
         p = {"dt_internal": h_ref, "reduction_f_max": 0.0} if params is None else dict(params)
@@ -163,7 +225,7 @@ def accuracy(result: np.ndarray, sig: np.ndarray, outputs, reference: Callable) 
 
 
 def run(fmu: Optional[Path] = None, stop_time: float = 10.0, h: float = 1e-3, repeat: int = 3,
-        accuracy_reference: Optional[Callable] = None, build: bool = False) -> dict:
+        accuracy_reference: Optional[Callable] = None, build: bool = False, soak: int = 0) -> dict:
     """Run the benchmark and print its report; returns the numbers.
 
     accuracy_reference : callable (time [s] array, structured input array) -> outputs, either a
@@ -179,31 +241,45 @@ def run(fmu: Optional[Path] = None, stop_time: float = 10.0, h: float = 1e-3, re
             fmu = tmp / "OnboardRotor.fmu"
         fmu = Path(fmu or REPO / "dist" / "OnboardRotor.fmu")
         trivial = build_trivial(tmp / "trivial")
+        trivial_own = with_project_binary(trivial, tmp / "BenchTrivialOwnBinary.fmu")
         sig = input_signal(stop_time, h)
         outputs = [v.name for v in read_model_description(str(fmu)).modelVariables if v.causality == "output"]
-        # interleaved, best of `repeat` each, so that a change of machine load hits both alike
-        t_triv = t_fmu = s_triv = s_fmu = float("inf")
+        # interleaved, best of `repeat` each, so that a change of machine load hits all alike
+        t_triv = t_own = t_fmu = s_triv = s_own = s_fmu = float("inf")
         for _ in range(repeat):
             t_triv = min(t_triv, time_simulation(trivial, sig, stop_time, h, TRIVIAL_OUTPUTS, 1)[0])
+            t_own = min(t_own, time_simulation(trivial_own, sig, stop_time, h, TRIVIAL_OUTPUTS, 1)[0])
             t, res = time_simulation(fmu, sig, stop_time, h, outputs, 1)
             t_fmu = min(t_fmu, t)
             # start-up (load, instantiate, initialize, one step) alone, to split the per-step cost off
             s_triv = min(s_triv, time_simulation(trivial, sig[:2], h, h, TRIVIAL_OUTPUTS, 1)[0])
+            s_own = min(s_own, time_simulation(trivial_own, sig[:2], h, h, TRIVIAL_OUTPUTS, 1)[0])
             s_fmu = min(s_fmu, time_simulation(fmu, sig[:2], h, h, outputs, 1)[0])
         n = int(round(stop_time / h))
-        per_triv, per_fmu = (t_triv - s_triv) / (n - 1), (t_fmu - s_fmu) / (n - 1)
-        report = {"steps": n, "trivial_s": t_triv, "fmu_s": t_fmu, "ratio": t_fmu / t_triv,
-                  "startup_trivial_s": s_triv, "startup_fmu_s": s_fmu, "per_step_trivial_s": per_triv,
-                  "per_step_fmu_s": per_fmu}
+        per_triv, per_own, per_fmu = ((t - s) / (n - 1) for t, s in ((t_triv, s_triv), (t_own, s_own),
+                                                                       (t_fmu, s_fmu)))
+        per_rotor = in_process_step_cost(repeat=repeat)
+        adapter = per_fmu - per_own - per_rotor
+        report = {"steps": n, "trivial_s": t_triv, "trivial_own_binary_s": t_own, "fmu_s": t_fmu,
+                  "ratio": t_fmu / t_triv, "ratio_own_binary": t_fmu / t_own, "startup_trivial_s": s_triv,
+                  "startup_fmu_s": s_fmu, "per_step_trivial_s": per_triv, "per_step_trivial_own_s": per_own,
+                  "per_step_fmu_s": per_fmu, "per_step_in_process_s": per_rotor, "per_step_adapter_s": adapter}
         print(f"fmpy.simulate_fmu, {stop_time:g} s at {h:g} s ({n} steps), 18 inputs driven, "
               f"best of {repeat} (interleaved), load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs:")
-        print(f"  trivial pythonfmu slave (18 in / 4 out): {t_triv:8.3f} s  ({1e6 * t_triv / n:6.1f} us/step)")
-        print(f"  OnboardRotor ({fmu.name}, {len(outputs)} outputs): {t_fmu:8.3f} s  ({1e6 * t_fmu / n:6.1f} us/step)")
-        print(f"  ratio OnboardRotor / trivial: {t_fmu / t_triv:.2f}  (target <= 3)")
+        print(f"  trivial slave, pythonfmu's binary (18 in / 4 out): {t_triv:8.3f} s  ({1e6 * t_triv / n:6.1f} us/step)")
+        print(f"  trivial slave, project's binary:                   {t_own:8.3f} s  ({1e6 * t_own / n:6.1f} us/step)")
+        print(f"  OnboardRotor ({fmu.name}, {len(outputs)} outputs):        {t_fmu:8.3f} s  "
+              f"({1e6 * t_fmu / n:6.1f} us/step)")
+        print(f"  ratio OnboardRotor / trivial (pythonfmu's binary): {t_fmu / t_triv:.2f}  (target <= 2)")
+        print(f"  ratio OnboardRotor / trivial (project's binary):   {t_fmu / t_own:.2f}")
         print(f"  start-up alone (load, instantiate, initialize, 1 step): trivial {s_triv:.3f} s, "
               f"OnboardRotor {s_fmu:.3f} s")
-        print(f"  per step after start-up: trivial {1e6 * per_triv:.1f} us, OnboardRotor {1e6 * per_fmu:.1f} us "
-              f"(ratio {per_fmu / per_triv:.2f})")
+        print(f"  per step after start-up: trivial {1e6 * per_triv:.1f} us (project's binary {1e6 * per_own:.1f} us), "
+              f"OnboardRotor {1e6 * per_fmu:.1f} us (ratio {per_fmu / per_triv:.2f})")
+        print(f"  of which CosimRotor.do_step + outputs in process: {1e6 * per_rotor:.1f} us; slave adapter "
+              f"(OnboardRotor - trivial on the same binary - in-process step): {1e6 * adapter:.1f} us")
+        if soak:
+            report["soak"] = soak_report(fmu, soak)
         if accuracy_reference is not None:
             acc = accuracy(res, sig, outputs, accuracy_reference)
             report["accuracy"] = acc
@@ -222,9 +298,12 @@ def main(argv=None) -> int:
     ap.add_argument("--stop-time", type=float, default=10.0)
     ap.add_argument("--accuracy", action="store_true",
                     help="also compare with stepper_reference() (in-process stepper at 0.1 ms, full order)")
+    ap.add_argument("--soak", type=int, default=0, metavar="N",
+                    help="also run N lifecycle cycles with every error path and report RSS (tests/fmu_soak.py)")
     args = ap.parse_args(argv)
     ref = stepper_reference(args.stop_time) if args.accuracy else None
-    run(args.fmu, stop_time=args.stop_time, repeat=args.repeat, build=args.build, accuracy_reference=ref)
+    run(args.fmu, stop_time=args.stop_time, repeat=args.repeat, build=args.build, accuracy_reference=ref,
+        soak=args.soak)
     return 0
 
 
