@@ -153,7 +153,8 @@ int main(int argc, char **argv)
     CHECK(terminate(c));
 done:
     free_instance(c);
-    /* pythonfmu's static destructor may abort at process exit when numpy is loaded; finalize first. */
+    /* Kept for FMUs with pythonfmu's binary (its destructor could abort at exit with numpy loaded); the
+       project's FMI layer exports it as a no-op and never finalizes Python. */
     if (finalize_python) finalize_python();
     fflush(stdout);
     free(vin);
