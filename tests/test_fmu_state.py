@@ -72,7 +72,7 @@ def test_tunable_parameter_is_part_of_the_state():
 def test_serialized_state_continues_identically_in_a_fresh_instance():
     """Reference: the continuation of the instance that saved the state. The serialized bytes restored
     into a fresh instance (only instantiated, setup and initialized, with different start inputs) must
-    continue bit for bit (exact equality: pickle round-trips floats and arrays exactly)."""
+    continue bit for bit (exact equality: the state format stores floats and arrays as their IEEE bits)."""
     u = input_history(300, H)
     a = Slave(name="a").start(0.0, u[0])
     try:
@@ -87,9 +87,52 @@ def test_serialized_state_continues_identically_in_a_fresh_instance():
         second = b.run(u[120:], H, k0=120)
     finally:
         b.close()
-    assert isinstance(blob, (bytes, bytearray)) and len(blob) > 0
+    assert isinstance(blob, (bytes, bytearray)) and bytes(blob[:8]) == b"ORSTATE\0"
     np.testing.assert_array_equal(second, first)
     assert not b.errors(), b.errors()
+
+
+def _bad_blobs(blob: bytes) -> dict:
+    import hashlib
+    import struct
+
+    def resign(b):
+        return b[:-32] + hashlib.sha256(b[:-32]).digest()
+
+    return {"garbage": b"garbage" * 10, "pickle": __import__("pickle").dumps({"rotor": 1}),
+            "truncated": blob[:-7], "extended": blob + b"\0" * 8,
+            "wrong version": resign(blob[:8] + struct.pack("<H", 9) + blob[10:]),
+            "wrong size": resign(blob[:24] + struct.pack("<Q", struct.unpack_from("<Q", blob, 24)[0] - 8)
+                                 + blob[32:-40] + blob[-32:]),
+            "flipped bit": blob[:200] + bytes([blob[200] ^ 4]) + blob[201:]}
+
+
+@pytest.mark.parametrize("case", ["garbage", "pickle", "truncated", "extended", "wrong version", "wrong size",
+                                  "flipped bit"])
+def test_bad_state_bytes_are_an_error_and_change_nothing(case):
+    """Reference: FMI 2.0 (fmi2Error for bad input) and the run of the same instance without the bad call.
+    fmi2DeSerializeFMUstate of bad bytes (rotor_model.cosim_state's checks: magic, version, sizes, checksum)
+    returns fmi2Error with a message saying what is wrong, never executes the bytes (a pickle is refused like
+    any garbage), and the instance continues exactly as if the call had not been made."""
+    from fmpy.fmi1 import FMICallException
+
+    u = input_history(40, H)
+    a = Slave(name="a").start(0.0, u[0])
+    ref = Slave(name="ref").start(0.0, u[0])
+    try:
+        a.run(u[:20], H)
+        ref.run(u[:20], H)
+        blob = bytes(a.fmu.serializeFMUstate(a.fmu.getFMUstate()))
+        n0 = len(a.messages)
+        with pytest.raises(FMICallException) as exc:
+            a.fmu.deSerializeFMUstate(_bad_blobs(blob)[case])
+        assert exc.value.status == 3
+        msgs = [m for st, _, m in a.messages[n0:] if st == 3]
+        assert msgs and all("fmi2DeSerializeFMUstate" in m and "Traceback" not in m for m in msgs), msgs
+        np.testing.assert_array_equal(a.run(u[20:], H, k0=20), ref.run(u[20:], H, k0=20))
+    finally:
+        a.close()
+        ref.close()
 
 
 def test_reset_gives_a_fresh_run():
