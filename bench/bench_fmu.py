@@ -142,8 +142,8 @@ def soak_report(fmu: Path, cycles: int) -> dict:
     """tests/fmu_soak.py in a fresh process: statuses and resident memory over ``cycles`` cycles."""
     import json
 
-    p = subprocess.run([sys.executable, str(REPO / "tests" / "fmu_soak.py"), str(fmu), "--cycles", str(cycles)],
-                       capture_output=True, text=True, timeout=3600)
+    p = subprocess.run([sys.executable, str(REPO / "tests" / "fmu_soak.py"), str(fmu), "--cycles", str(cycles),
+                        "--direct-blocks", "4"], capture_output=True, text=True, timeout=3600)
     if p.returncode != 0:
         print(f"  soak: the host process DIED (exit code {p.returncode}):\n{p.stderr[-2000:]}")
         return {"died": p.returncode}
@@ -151,7 +151,9 @@ def soak_report(fmu: Path, cycles: int) -> dict:
     print(f"  soak: {r['cycles']} instantiate/step/free cycles with every error path in one process: alive, "
           f"{r['n_unexpected']} unexpected statuses; RSS {r['rss_start'] / 2**20:.1f} MB at start, "
           f"{r['rss_end'] / 2**20:.1f} MB at end (growth {r['rss_growth'] / 2**20:.2f} MB, "
-          f"{r['rss_growth'] / r['cycles'] / 1024:.1f} kB per cycle)")
+          f"{r['rss_growth'] / r['cycles'] / 1024:.1f} kB per cycle, fmpy's per-load objects included)")
+    print("  soak straight through ctypes (no fmpy), RSS after 0, 250, ..., 1000 cycles [MB]: "
+          + ", ".join(f"{x / 2**20:.2f}" for x in r["direct_rss"]))
     return r
 
 

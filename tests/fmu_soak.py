@@ -5,8 +5,8 @@ Used by tests/test_fmu_soak.py (in a subprocess, so that a host crash shows as a
 bench/bench_fmu.py (RSS report). Every cycle must end with the expected status class (OK, or the refusal the
 error path asks for: Error or Discard, never Fatal), and the process must stay alive.
 
-usage: python tests/fmu_soak.py FMU [--cycles 500] [--warmup 20]
-prints one JSON line: {"cycles", "rss_start", "rss_end", "rss_growth", "statuses", "unexpected"}
+usage: python tests/fmu_soak.py FMU [--cycles 500] [--warmup 20] [--direct-blocks 4]
+prints one JSON line: {"cycles", "rss_start", "rss_end", "rss_growth", "statuses", "unexpected"[, "direct_rss"]}
 """
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ import math
 import shutil
 import sys
 import tempfile
+from pathlib import Path
 
 H = 1e-3
 
@@ -157,13 +158,67 @@ def soak(fmu: str, cycles: int = 500, warmup: int = 20) -> dict:
             "unexpected": unexpected[:20], "n_unexpected": len(unexpected)}
 
 
+def direct_soak(fmu: str, blocks: int = 4, per_block: int = 250) -> list:
+    """RSS [bytes] after each block of cycles driven straight through ctypes (one loaded library, no fmpy):
+    instantiate, initialize, 3 steps, an unknown value reference, a wrong communication point, free. Without
+    fmpy's per-load objects the series shows the FMU's own memory: it must level off."""
+    import ctypes as C
+
+    h = Host(fmu)
+    try:
+        lib = C.CDLL(str(Path(h.dir) / "binaries" / "linux64" / f"{h.md.coSimulation.modelIdentifier}.so"))
+        log = C.CFUNCTYPE(None, C.c_void_p, C.c_char_p, C.c_int, C.c_char_p, C.c_char_p)
+
+        class Callbacks(C.Structure):
+            _fields_ = [("logger", log), ("allocateMemory", C.c_void_p), ("freeMemory", C.c_void_p),
+                        ("stepFinished", C.c_void_p), ("componentEnvironment", C.c_void_p)]
+
+        cb = Callbacks(log(lambda *a: None), None, None, None, None)
+        lib.fmi2Instantiate.restype = C.c_void_p
+        lib.fmi2Instantiate.argtypes = [C.c_char_p, C.c_int, C.c_char_p, C.c_char_p, C.POINTER(Callbacks),
+                                        C.c_int, C.c_int]
+        lib.fmi2DoStep.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_int]
+        lib.fmi2SetupExperiment.argtypes = [C.c_void_p, C.c_int, C.c_double, C.c_double, C.c_int, C.c_double]
+        uri = Path(h.dir, "resources").as_uri().encode()
+        bad, y = (C.c_uint * 1)(99999), (C.c_double * 1)()
+
+        def cycle():
+            c = C.c_void_p(lib.fmi2Instantiate(b"direct", 1, h.md.guid.encode(), uri, C.byref(cb), 0, 1))
+            lib.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0)
+            lib.fmi2EnterInitializationMode(c)
+            lib.fmi2ExitInitializationMode(c)
+            for k in range(3):
+                lib.fmi2DoStep(c, k * H, H, 0)
+            lib.fmi2GetReal(c, bad, 1, y)
+            lib.fmi2DoStep(c, 9.0, H, 0)
+            lib.fmi2FreeInstance(c)
+
+        for _ in range(20):
+            cycle()
+        gc.collect()
+        series = [rss_bytes()]
+        for _ in range(blocks):
+            for _ in range(per_block):
+                cycle()
+            gc.collect()
+            series.append(rss_bytes())
+        return series
+    finally:
+        h.close()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("fmu")
     ap.add_argument("--cycles", type=int, default=500)
     ap.add_argument("--warmup", type=int, default=20)
+    ap.add_argument("--direct-blocks", type=int, default=0,
+                    help="also run this many blocks of 250 cycles straight through ctypes (RSS series)")
     args = ap.parse_args(argv)
-    print(json.dumps(soak(args.fmu, args.cycles, args.warmup)), flush=True)
+    report = soak(args.fmu, args.cycles, args.warmup)
+    if args.direct_blocks:
+        report["direct_rss"] = direct_soak(args.fmu, args.direct_blocks)
+    print(json.dumps(report), flush=True)
     return 0
 
 
