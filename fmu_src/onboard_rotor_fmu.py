@@ -82,6 +82,12 @@ def _load_cosim():
     return importlib.import_module("rotor_model.cosim")
 
 
+def _shapes(obj):
+    """Shapes of the arrays in a (dataclass or dict) solver state, by field name."""
+    fields = obj if isinstance(obj, dict) else getattr(obj, "__dict__", {})
+    return {k: getattr(v, "shape", None) for k, v in fields.items()}
+
+
 class OnboardRotor(Fmi2Slave):
     """Flexible composite-shaft rotor on a moving base (FMI 2.0 co-simulation)."""
 
@@ -341,6 +347,11 @@ class OnboardRotor(Fmi2Slave):
         except self._state_codec.StateFormatError as exc:
             raise FmiError(f"fmi2SetFMUstate: {exc}; not restored") from None
         backup = self._get_fmu_state()
+        mine, theirs = backup["rotor"], state["rotor"]
+        if mine["params"] == theirs["params"] and _shapes(mine["stepper"]) != _shapes(theirs["stepper"]) \
+                and mine["stepper"] is not None and theirs["stepper"] is not None:
+            raise FmiError("fmi2SetFMUstate: the solver state's array sizes do not match this model's "
+                           f"({_shapes(theirs['stepper'])} instead of {_shapes(mine['stepper'])}); not restored")
         try:
             self._rotor.set_state(copy.deepcopy(state["rotor"]))
         except Exception as exc:

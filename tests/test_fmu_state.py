@@ -232,3 +232,37 @@ def test_pythonfmu_workarounds_hold():
     assert len(sys.path) == n_path
     assert n_ref_after == n_ref
     assert sum(1 for o in gc.get_objects() if isinstance(o, type) and o.__name__ == "OnboardRotor") == 1
+
+
+def test_state_with_wrong_array_sizes_is_refused():
+    """Reference: the solver state's array sizes of this model. A state whose checksum is right but whose solver
+    arrays have other sizes (crafted with rotor_model.cosim_state, as anyone can) is refused with fmi2Error and
+    the run continues exactly as without the call."""
+    import numpy as np_
+
+    from fmpy.fmi1 import FMICallException
+
+    import sys
+
+    from rotor_model import cosim_state
+
+    u = input_history(30, H)
+    a = Slave(name="a").start(0.0, u[0])
+    slave_mod = sys.modules["onboard_rotor_fmu"]    # the FMU's own slave module, imported by the in-process FMU
+    ref = Slave(name="ref").start(0.0, u[0])
+    try:
+        a.run(u[:10], H)
+        ref.run(u[:10], H)
+        blob = bytes(a.fmu.serializeFMUstate(a.fmu.getFMUstate()))
+        tree = cosim_state.decode(blob, slave_mod.STATE_KIND)
+        st = tree["rotor"]["stepper"]
+        st.x = np_.zeros(st.x.size + 2)
+        crafted = cosim_state.encode(tree, slave_mod.STATE_KIND)
+        state = a.fmu.deSerializeFMUstate(crafted)
+        with pytest.raises(FMICallException) as exc:
+            a.fmu.setFMUstate(state)
+        assert exc.value.status == 3 and "array sizes" in a.errors()[-1]
+        np.testing.assert_array_equal(a.run(u[10:], H, k0=10), ref.run(u[10:], H, k0=10))
+    finally:
+        a.close()
+        ref.close()
