@@ -423,6 +423,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    return build_python_fmu(args)
+
+
 def build_python_fmu(args: argparse.Namespace) -> int:
     """Build, validate and smoke-simulate the pythonfmu FMU; the exit status is the number of problems."""
     from fmpy.validation import validate_fmu
@@ -445,11 +450,6 @@ def build_python_fmu(args: argparse.Namespace) -> int:
     for p in problems:
         print(f"problem: {p}", file=sys.stderr)
     return min(len(problems), 100)
-
-
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    return build_python_fmu(args)
 
 
 if __name__ == "__main__":
