@@ -247,7 +247,7 @@ def run(fmu: Optional[Path] = None, stop_time: float = 10.0, h: float = 1e-3, re
         sig = input_signal(stop_time, h)
         outputs = [v.name for v in read_model_description(str(fmu)).modelVariables if v.causality == "output"]
         # interleaved, best of `repeat` each, so that a change of machine load hits all alike
-        t_triv = t_own = t_fmu = s_triv = s_own = s_fmu = float("inf")
+        t_triv = t_own = t_fmu = s_triv = s_own = s_fmu = per_rotor = float("inf")
         for _ in range(repeat):
             t_triv = min(t_triv, time_simulation(trivial, sig, stop_time, h, TRIVIAL_OUTPUTS, 1)[0])
             t_own = min(t_own, time_simulation(trivial_own, sig, stop_time, h, TRIVIAL_OUTPUTS, 1)[0])
@@ -257,10 +257,10 @@ def run(fmu: Optional[Path] = None, stop_time: float = 10.0, h: float = 1e-3, re
             s_triv = min(s_triv, time_simulation(trivial, sig[:2], h, h, TRIVIAL_OUTPUTS, 1)[0])
             s_own = min(s_own, time_simulation(trivial_own, sig[:2], h, h, TRIVIAL_OUTPUTS, 1)[0])
             s_fmu = min(s_fmu, time_simulation(fmu, sig[:2], h, h, outputs, 1)[0])
+            per_rotor = min(per_rotor, in_process_step_cost(n=3000, repeat=1))
         n = int(round(stop_time / h))
         per_triv, per_own, per_fmu = ((t - s) / (n - 1) for t, s in ((t_triv, s_triv), (t_own, s_own),
                                                                        (t_fmu, s_fmu)))
-        per_rotor = in_process_step_cost(repeat=repeat)
         adapter = per_fmu - per_own - per_rotor
         report = {"steps": n, "trivial_s": t_triv, "trivial_own_binary_s": t_own, "fmu_s": t_fmu,
                   "ratio": t_fmu / t_triv, "ratio_own_binary": t_fmu / t_own, "startup_trivial_s": s_triv,
@@ -278,8 +278,9 @@ def run(fmu: Optional[Path] = None, stop_time: float = 10.0, h: float = 1e-3, re
               f"OnboardRotor {s_fmu:.3f} s")
         print(f"  per step after start-up: trivial {1e6 * per_triv:.1f} us (project's binary {1e6 * per_own:.1f} us), "
               f"OnboardRotor {1e6 * per_fmu:.1f} us (ratio {per_fmu / per_triv:.2f})")
-        print(f"  of which CosimRotor.do_step + outputs in process: {1e6 * per_rotor:.1f} us; slave adapter "
-              f"(OnboardRotor - trivial on the same binary - in-process step): {1e6 * adapter:.1f} us")
+        print(f"  of which CosimRotor.do_step + outputs in process: {1e6 * per_rotor:.1f} us; OnboardRotor - trivial "
+              f"(same binary) - in-process step: {1e6 * adapter:.1f} us (the slave adapter's cost beyond the "
+              f"trivial slave's own Python work)")
         if soak:
             report["soak"] = soak_report(fmu, soak)
         if accuracy_reference is not None:
