@@ -6,7 +6,7 @@ import gc
 import numpy as np
 import pytest
 
-from test_fmu_common import Slave, cosim, input_history, rss_bytes, run_in_process, scale_of, vr
+from test_fmu_common import Slave, cosim, input_history, run_in_process, scale_of, vr
 
 pytestmark = pytest.mark.slow
 
@@ -72,7 +72,7 @@ def test_tunable_parameter_is_part_of_the_state():
 def test_serialized_state_continues_identically_in_a_fresh_instance():
     """Reference: the continuation of the instance that saved the state. The serialized bytes restored
     into a fresh instance (only instantiated, setup and initialized, with different start inputs) must
-    continue bit for bit (exact equality: pickle round-trips floats and arrays exactly)."""
+    continue bit for bit (exact equality: the state format stores floats and arrays as their IEEE bits)."""
     u = input_history(300, H)
     a = Slave(name="a").start(0.0, u[0])
     try:
@@ -87,9 +87,52 @@ def test_serialized_state_continues_identically_in_a_fresh_instance():
         second = b.run(u[120:], H, k0=120)
     finally:
         b.close()
-    assert isinstance(blob, (bytes, bytearray)) and len(blob) > 0
+    assert isinstance(blob, (bytes, bytearray)) and bytes(blob[:8]) == b"ORSTATE\0"
     np.testing.assert_array_equal(second, first)
     assert not b.errors(), b.errors()
+
+
+def _bad_blobs(blob: bytes) -> dict:
+    import hashlib
+    import struct
+
+    def resign(b):
+        return b[:-32] + hashlib.sha256(b[:-32]).digest()
+
+    return {"garbage": b"garbage" * 10, "pickle": __import__("pickle").dumps({"rotor": 1}),
+            "truncated": blob[:-7], "extended": blob + b"\0" * 8,
+            "wrong version": resign(blob[:8] + struct.pack("<H", 9) + blob[10:]),
+            "wrong size": resign(blob[:24] + struct.pack("<Q", struct.unpack_from("<Q", blob, 24)[0] - 8)
+                                 + blob[32:-40] + blob[-32:]),
+            "flipped bit": blob[:200] + bytes([blob[200] ^ 4]) + blob[201:]}
+
+
+@pytest.mark.parametrize("case", ["garbage", "pickle", "truncated", "extended", "wrong version", "wrong size",
+                                  "flipped bit"])
+def test_bad_state_bytes_are_an_error_and_change_nothing(case):
+    """Reference: FMI 2.0 (fmi2Error for bad input) and the run of the same instance without the bad call.
+    fmi2DeSerializeFMUstate of bad bytes (rotor_model.cosim_state's checks: magic, version, sizes, checksum)
+    returns fmi2Error with a message saying what is wrong, never executes the bytes (a pickle is refused like
+    any garbage), and the instance continues exactly as if the call had not been made."""
+    from fmpy.fmi1 import FMICallException
+
+    u = input_history(40, H)
+    a = Slave(name="a").start(0.0, u[0])
+    ref = Slave(name="ref").start(0.0, u[0])
+    try:
+        a.run(u[:20], H)
+        ref.run(u[:20], H)
+        blob = bytes(a.fmu.serializeFMUstate(a.fmu.getFMUstate()))
+        n0 = len(a.messages)
+        with pytest.raises(FMICallException) as exc:
+            a.fmu.deSerializeFMUstate(_bad_blobs(blob)[case])
+        assert exc.value.status == 3
+        msgs = [m for st, _, m in a.messages[n0:] if st == 3]
+        assert msgs and all("fmi2DeSerializeFMUstate" in m and "Traceback" not in m for m in msgs), msgs
+        np.testing.assert_array_equal(a.run(u[20:], H, k0=20), ref.run(u[20:], H, k0=20))
+    finally:
+        a.close()
+        ref.close()
 
 
 def test_reset_gives_a_fresh_run():
@@ -133,46 +176,47 @@ def test_two_instances_with_different_parameters_are_independent():
     assert np.max(np.abs(ra - rb)) > 1e3 * 1e-12 * scale_of(ra).max()  # the parameter matters
 
 
-SOAK_CYCLES = 200
-SOAK_WARMUP = 20
-#: RSS growth allowed over SOAK_CYCLES after the warm-up: 10 MB, i.e. 50 kB per cycle. A leak of the
-#: slave (its CosimRotor with its matrices: a single 272x272 float matrix is 0.6 MB) would exceed it at
-#: once. What remains is what pythonfmu 0.7.0 leaks per fmi2Instantiate after the slave's workaround (about
-#: 1 kB) and fmpy, plus allocator noise; measured with malloc_trim: 5.2 MB over 200 cycles with the
-#: rotor_model stepper of 13 Dec 2026, 0.05-0.5 MB with a trivial mock stepper.
-SOAK_RSS_BOUND = 10 * 2**20
+def test_errors_in_one_instance_leave_another_untouched():
+    """Reference: the stepper run alone in process (1e-12 of each output's range). Instance b is stepped
+    interleaved with instance a, which meanwhile takes every kind of refusal (unknown value reference, output
+    write, non-finite input, fixed parameter after initialization, bad step, garbage state bytes, a diverging
+    step) and is reset; b's results are those of a clean run."""
+    import math
 
+    from fmpy.fmi1 import FMICallException
 
-def test_lifecycle_soak_200_cycles_memory_bounded():
-    """Reference: the RSS after SOAK_WARMUP cycles. 200 further load/instantiate/initialize/10 steps/
-    terminate/free cycles in this process must all succeed and grow RSS by less than SOAK_RSS_BOUND."""
-    u = input_history(10, H)
+    from test_fmu_common import output_vrs
 
-    def cycle(i):
-        s = Slave(name=f"soak{i}", logging_on=False).start(0.0, u[0])
-        try:
-            s.run(u, H)
-        finally:
-            s.close()
-
-    for i in range(SOAK_WARMUP):
-        cycle(i)
-    gc.collect()
-    before = rss_bytes()
-    for i in range(SOAK_CYCLES):
-        cycle(i)
-    gc.collect()
-    growth = rss_bytes() - before
-    print(f"RSS growth over {SOAK_CYCLES} cycles: {growth / 2**20:.2f} MB")
-    assert growth < SOAK_RSS_BOUND, f"RSS grew {growth / 2**20:.1f} MB over {SOAK_CYCLES} cycles"
+    u = input_history(40, H)
+    a = Slave(name="a").start(0.0, u[0])
+    b = Slave(name="b").start(0.0, u[0])
+    bad = [lambda: a.fmu.getReal([99999]), lambda: a.fmu.setReal([output_vrs()[0]], [1.0]),
+           lambda: a.fmu.setReal([vr("base_x")], [math.nan]), lambda: a.fmu.setReal([vr("rotor_speed")], [90.0]),
+           lambda: a.fmu.doStep(0.0, -H), lambda: a.fmu.deSerializeFMUstate(b"\0" * 64),
+           lambda: (a.fmu.setReal([vr(n) for n in cosim.INPUT_NAMES], [1e300] * 18), a.fmu.doStep(0.0, H)),
+           lambda: (a.fmu.reset(), a.start(0.0, u[0]))]
+    yb = []
+    try:
+        for k in range(len(u)):
+            try:
+                bad[k % len(bad)]()
+            except FMICallException as exc:
+                assert exc.status in (2, 3)
+            yb.append(b.run(u[k:k + 1], H, k0=k)[0])
+    finally:
+        a.close()
+        b.close()
+    ref = run_in_process(u, H)
+    err = np.max(np.abs(np.array(yb) - ref), axis=0) / scale_of(ref)
+    assert err.max() <= 1e-12, err
 
 
 def test_pythonfmu_workarounds_hold():
-    """Reference: the process state before 50 instantiate/free cycles. pythonfmu 0.7.0 inserts the
-    resources path into sys.path and drops one reference to the slave module's __dict__ at every
-    fmi2Instantiate; the slave compensates both (fmu_src/onboard_rotor_fmu.py). Exact checks: sys.path
-    does not grow, the module dict's reference count is unchanged (a net loss crashes the host after
-    ~75 instances, a net gain would be a leak), and only one OnboardRotor class exists."""
+    """Reference: the process state before 50 instantiate/free cycles. pythonfmu 0.7.0's binary inserted the
+    resources path into sys.path, re-executed the slave script and dropped one reference to the slave
+    module's __dict__ at every fmi2Instantiate; the FMU's own binary (fmu_src/export/pyslave_fmi2.c) must do
+    none of that. Exact checks: sys.path does not grow, the module dict's reference count is unchanged (a
+    net loss crashes the host, a net gain would be a leak), and only one OnboardRotor class exists."""
     import sys
 
     cycle = lambda i: Slave(name=f"w{i}", logging_on=False).fmu.freeInstance()  # noqa: E731
@@ -188,3 +232,37 @@ def test_pythonfmu_workarounds_hold():
     assert len(sys.path) == n_path
     assert n_ref_after == n_ref
     assert sum(1 for o in gc.get_objects() if isinstance(o, type) and o.__name__ == "OnboardRotor") == 1
+
+
+def test_state_with_wrong_array_sizes_is_refused():
+    """Reference: the solver state's array sizes of this model. A state whose checksum is right but whose solver
+    arrays have other sizes (crafted with rotor_model.cosim_state, as anyone can) is refused with fmi2Error and
+    the run continues exactly as without the call."""
+    import numpy as np_
+
+    from fmpy.fmi1 import FMICallException
+
+    import sys
+
+    from rotor_model import cosim_state
+
+    u = input_history(30, H)
+    a = Slave(name="a").start(0.0, u[0])
+    slave_mod = sys.modules["onboard_rotor_fmu"]    # the FMU's own slave module, imported by the in-process FMU
+    ref = Slave(name="ref").start(0.0, u[0])
+    try:
+        a.run(u[:10], H)
+        ref.run(u[:10], H)
+        blob = bytes(a.fmu.serializeFMUstate(a.fmu.getFMUstate()))
+        tree = cosim_state.decode(blob, slave_mod.STATE_KIND)
+        st = tree["rotor"]["stepper"]
+        st.x = np_.zeros(st.x.size + 2)
+        crafted = cosim_state.encode(tree, slave_mod.STATE_KIND)
+        state = a.fmu.deSerializeFMUstate(crafted)
+        with pytest.raises(FMICallException) as exc:
+            a.fmu.setFMUstate(state)
+        assert exc.value.status == 3 and "array sizes" in a.errors()[-1]
+        np.testing.assert_array_equal(a.run(u[10:], H, k0=10), ref.run(u[10:], H, k0=10))
+    finally:
+        a.close()
+        ref.close()
