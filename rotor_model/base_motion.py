@@ -43,37 +43,142 @@ class BaseKinematics:
     g_s: np.ndarray          #: gravity [m/s^2]
 
 
+# ======================================================= the one definition of the base-motion coefficients ==
+# Each entry is ``(name, expression)``, evaluated in order; an expression may use the earlier names, the base
+# inputs named in _TABLE_INPUTS, ``t`` [s], ``speed`` [rad/s], ``gg`` (gravity acceleration, 0 when gravity is
+# off), ``cos`` and ``sin``, with the operators + - * / only, so that it reads the same in Python and in C. Python
+# evaluates it (:func:`fast_coefficients`, :func:`kinematics`, :func:`attitude_matrix`) and the C kernel includes
+# the header written from it (:func:`c_header`, ``_kernel_coeffs.h``): one set of formulas, physics.md 6.1-6.3.
+_TABLE_INPUTS = (("rxdd", 2), ("rydd", 5), ("rzdd", 8), ("th", 9), ("th_d", 10), ("th_dd", 11), ("ph", 12),
+                 ("ph_d", 13), ("ph_dd", 14), ("ps", 15), ("ps_d", 16), ("ps_dd", 17))
+_TRIG = (("ct", "cos(th)"), ("st", "sin(th)"), ("cf_", "cos(ph)"), ("sf_", "sin(ph)"), ("cp", "cos(ps)"),
+         ("sp", "sin(ps)"))
+#: Lambda_s = Rz(psi_s) Rx(theta_s) Ry(phi_s) multiplied out (R_s components -> R components), row-major L0..L8
+ATTITUDE_TABLE = _TRIG + (
+    ("L0", "cp * cf_ - sp * st * sf_"), ("L1", "-sp * ct"), ("L2", "cp * sf_ + sp * st * cf_"),
+    ("L3", "sp * cf_ + cp * st * sf_"), ("L4", "cp * ct"), ("L5", "sp * sf_ - cp * st * cf_"),
+    ("L6", "-ct * sf_"), ("L7", "st"), ("L8", "ct * cf_"))
+#: base kinematics in R_s and the scalar coefficients cf0..cf9 (load basis of FastOnboard) and ck0..ck9
+#: (K* terms of STIFFNESS_TERMS, then omega_y for D* = omega_y A), at constant spin speed
+COEFFICIENT_TABLE = _TRIG + (
+    # angular velocity and acceleration of the base in R_s
+    ("wx", "th_d * cf_ - ps_d * ct * sf_"),
+    ("wy", "ph_d + ps_d * st"),
+    ("wz", "th_d * sf_ + ps_d * ct * cf_"),
+    ("wdx", "th_dd * cf_ - th_d * ph_d * sf_ - ps_dd * ct * sf_ + ps_d * th_d * st * sf_ - ps_d * ph_d * ct * cf_"),
+    ("wdy", "ph_dd + ps_dd * st + ps_d * th_d * ct"),
+    ("wdz", "th_dd * sf_ + th_d * ph_d * cf_ + ps_dd * ct * cf_ - ps_d * th_d * st * cf_ - ps_d * ph_d * ct * sf_"),
+    # gamma = Lambda^T r_ddot with Lambda = Rz Rx Ry: a = Rz^T r_ddot, b = Rx^T a, gamma = Ry^T b = (gx, by, gz)
+    ("ax", "cp * rxdd + sp * rydd"), ("ay", "-sp * rxdd + cp * rydd"), ("az", "rzdd"),
+    ("by", "ct * ay + st * az"), ("bz", "-st * ay + ct * az"),
+    ("gx", "cf_ * ax - sf_ * bz"), ("gz", "sf_ * ax + cf_ * bz"),
+    # gravity (0, 0, -gg) of R projected on R_s
+    ("gsx", "gg * sf_ * ct"), ("gsy", "-gg * st"), ("gsz", "-gg * cf_ * ct"),
+    # unbalance: sin(W t + a) = S cos a + C sin a, cos(W t + a) = C cos a - S sin a (FastOnboard's Xs, Xc, Zc, Zs)
+    ("sw", "speed + wy"), ("S", "sin(speed * t)"), ("C", "cos(speed * t)"),
+    ("A", "sw * sw"), ("B", "wdy"),
+    ("a1", "A + wz * wz"), ("b1", "B + wx * wz"), ("a2", "A + wx * wx"), ("b2", "B - wx * wz"),
+    ("cf0", "gsx - gx"), ("cf1", "gsz - gz"), ("cf2", "-(wdx + wy * wz)"), ("cf3", "-(wdz - wx * wy)"),
+    ("cf4", "-sw * wx"), ("cf5", "-sw * wz"),
+    ("cf6", "a1 * S - b1 * C"), ("cf7", "a1 * C + b1 * S"), ("cf8", "-a2 * S + b2 * C"), ("cf9", "a2 * C + b2 * S"),
+    ("ck0", "-wz * wz - wy * wy"), ("ck1", "-wx * wx - wy * wy"), ("ck2", "wx * wz"), ("ck3", "wz * wz - wy * wy"),
+    ("ck4", "wx * wx - wy * wy"), ("ck5", "-wx * wz"), ("ck6", "speed * wy"), ("ck7", "wdy"), ("ck8", "wdy"),
+    ("ck9", "wy"))
+#: the base rotates (ck is needed) unless all of these are exactly zero
+ROTATION_TERMS = ("wx", "wy", "wz", "wdx", "wdy", "wdz")
+_CF = tuple(f"cf{i}" for i in range(10))
+_CK = tuple(f"ck{i}" for i in range(10))
+_KIN = ("wx", "wy", "wz", "wdx", "wdy", "wdz", "gx", "by", "gz", "gsx", "gsy", "gsz")
+
+
+def _python_functions():
+    """The table as Python functions (compiled once from the constant strings above)."""
+    unpack = ", ".join(_input_name(i) for i in range(18))
+    coeff = "\n    ".join(f"{n} = {e}" for n, e in COEFFICIENT_TABLE)
+    att = "\n    ".join(f"{n} = {e}" for n, e in ATTITUDE_TABLE)
+    rot = " and ".join(f"{n} == 0.0" for n in ROTATION_TERMS)
+    src = (f"def coefficients(u, t, speed, g, gravity):\n    ({unpack},) = u\n    gg = g if gravity else 0.0\n"
+           f"    {coeff}\n    cf = ({', '.join(_CF)})\n    if {rot}:\n        return cf, None\n"
+           f"    return cf, ({', '.join(_CK)})\n\n"
+           f"def kinematic_values(u, t, speed, g, gravity):\n    ({unpack},) = u\n    gg = g if gravity else 0.0\n"
+           f"    {coeff}\n    return ({', '.join(_KIN)})\n\n"
+           f"def attitude(th, ph, ps):\n    {att}\n    return ({', '.join(f'L{i}' for i in range(9))})\n")
+    ns = {"cos": math.cos, "sin": math.sin}
+    exec(compile(src, "<rotor_model.base_motion tables>", "exec"), ns)   # noqa: S102 - the module's own constants
+    return ns["coefficients"], ns["kinematic_values"], ns["attitude"]
+
+
+def _input_name(i):
+    for n, j in _TABLE_INPUTS:
+        if j == i:
+            return n
+    return "_"
+
+
+def c_header() -> str:
+    """The C text of the tables (``rotor_model/_kernel_coeffs.h``): rk_coefficients and rk_attitude."""
+    need = _needed(COEFFICIENT_TABLE, _CF + _CK + ROTATION_TERMS)
+    ins = "".join(f"    const double {n} = u[{i}];\n" for n, i in _TABLE_INPUTS if n in need)
+    coeff = "".join(f"    const double {n} = {e};\n" for n, e in COEFFICIENT_TABLE if n in need)
+    att = "".join(f"    const double {n} = {e};\n" for n, e in ATTITUDE_TABLE)
+    rot = " && ".join(f"{n} == 0.0" for n in ROTATION_TERMS)
+    return ("/* GENERATED from rotor_model/base_motion.py (COEFFICIENT_TABLE, ATTITUDE_TABLE) by\n"
+            " * rotor_model.base_motion.write_c_header(); do not edit (tests/test_kernel.py checks it is current).\n"
+            " *\n"
+            " * rk_coefficients: cf[10] (load basis coefficients) and, if the base rotates (return 1), ck[10]\n"
+            " * (onboard operator coefficients) from the 18 base inputs u at time t, spin speed and gravity.\n"
+            " * rk_attitude: the attitude matrix Lambda_s (row-major, 9) from the angles in u. */\n"
+            "#ifndef RK_KERNEL_COEFFS_H\n#define RK_KERNEL_COEFFS_H\n#include <math.h>\n\n"
+            "static inline int rk_coefficients(const double *u, double t, double speed, double g, int gravity,\n"
+            "                                  double *cf, double *ck)\n{\n"
+            f"{ins}    const double gg = gravity ? g : 0.0;\n{coeff}"
+            + "".join(f"    cf[{i}] = cf{i};\n" for i in range(10))
+            + f"    if ({rot}) return 0;\n"
+            + "".join(f"    ck[{i}] = ck{i};\n" for i in range(10))
+            + "    return 1;\n}\n\n"
+            "static inline void rk_attitude(const double *u, double *L)\n{\n"
+            "    const double th = u[9], ph = u[12], ps = u[15];\n" + att
+            + "".join(f"    L[{i}] = L{i};\n" for i in range(9))
+            + "}\n\n#endif\n")
+
+
+def _needed(table, outputs):
+    """Names of ``table`` (and inputs) that the ``outputs`` depend on (so the C text has no unused values)."""
+    import re
+    expr = dict(table)
+    need, todo = set(), list(outputs)
+    while todo:
+        n = todo.pop()
+        if n in need:
+            continue
+        need.add(n)
+        todo.extend(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", expr.get(n, "")))
+    return need
+
+
+def write_c_header(path=None):
+    """Write :func:`c_header` to ``path`` (default ``_kernel_coeffs.h`` beside this module)."""
+    from pathlib import Path
+    path = Path(__file__).resolve().parent / "_kernel_coeffs.h" if path is None else Path(path)
+    path.write_text(c_header())
+    return path
+
+
+_coefficients, _kinematic_values, _attitude = _python_functions()
+
+
 def attitude_matrix(rx: float, ry: float, rz: float) -> np.ndarray:
     """Lambda_s = Rz(psi_s) Rx(theta_s) Ry(phi_s) (R_s components -> R components); rx=theta_s, ry=phi_s, rz=psi_s."""
-    cp, sp = math.cos(rz), math.sin(rz)
-    ct, st = math.cos(rx), math.sin(rx)
-    cf, sf = math.cos(ry), math.sin(ry)
-    # Rz(psi) Rx(theta) Ry(phi) multiplied out
-    return np.array([[cp * cf - sp * st * sf, -sp * ct, cp * sf + sp * st * cf],
-                     [sp * cf + cp * st * sf, cp * ct, sp * sf - cp * st * cf],
-                     [-ct * sf, st, ct * cf]])
+    return np.array(_attitude(rx, ry, rz)).reshape(3, 3)
 
 
 def kinematics(u, g: float = 9.81, gravity: bool = True) -> BaseKinematics:
-    """Exact base kinematics from the 18 inputs ``u`` (order :data:`INPUT_NAMES`); physics.md 6.1."""
-    u = np.asarray(u, dtype=float)
-    r_dd = u[[2, 5, 8]]
-    th, th_d, th_dd = u[9], u[10], u[11]      # base_rx  = theta_s
-    ph, ph_d, ph_dd = u[12], u[13], u[14]     # base_ry  = phi_s
-    ps, ps_d, ps_dd = u[15], u[16], u[17]     # base_rz  = psi_s
-    ct, st = math.cos(th), math.sin(th)
-    cf, sf = math.cos(ph), math.sin(ph)
-    wx = th_d * cf - ps_d * ct * sf
-    wy = ph_d + ps_d * st
-    wz = th_d * sf + ps_d * ct * cf
-    wdx = (th_dd * cf - th_d * ph_d * sf - ps_dd * ct * sf + ps_d * th_d * st * sf - ps_d * ph_d * ct * cf)
-    wdy = ph_dd + ps_dd * st + ps_d * th_d * ct
-    wdz = (th_dd * sf + th_d * ph_d * cf + ps_dd * ct * cf - ps_d * th_d * st * cf - ps_d * ph_d * ct * sf)
-    Lam = attitude_matrix(th, ph, ps)
-    gamma = Lam.T @ r_dd
-    gg = g if gravity else 0.0
-    g_s = -gg * np.array([-sf * ct, st, cf * ct])
-    return BaseKinematics(np.array([wx, wy, wz]), np.array([wdx, wdy, wdz]), gamma, g_s)
+    """Exact base kinematics from the 18 inputs ``u`` (order :data:`INPUT_NAMES`); physics.md 6.1.
+
+    Evaluated from :data:`COEFFICIENT_TABLE` (tests/test_onboard.py checks it against the attitude matrix and
+    finite differences of it)."""
+    v = _kinematic_values(tuple(np.asarray(u, dtype=float).tolist()), 0.0, 0.0, g, gravity)
+    return BaseKinematics(np.array(v[0:3]), np.array(v[3:6]), np.array(v[6:9]), np.array(v[9:12]))
 
 
 class OnboardOperator:
@@ -185,48 +290,9 @@ def fast_coefficients(u, t: float, speed: float, g: float, gravity: bool):
 
     Returns ``(cf, ck)``: ``cf`` (10 values) multiplies the load basis [6 base/gravity vectors, 4 unbalance
     vectors]; ``ck`` (10 values: 9 K* terms and omega_y for A) or None when the base does not rotate.
-    Same formulas as :func:`kinematics` and :class:`OnboardOperator` (checked against them in the tests).
+    ``u`` is a sequence of 18 floats. Evaluated from :data:`COEFFICIENT_TABLE` (the C kernel uses the same table).
     """
-    (_, _, rxdd, _, _, rydd, _, _, rzdd, th, th_d, th_dd, ph, ph_d, ph_dd, ps, ps_d, ps_dd) = u
-    ct, st = math.cos(th), math.sin(th)
-    cf_, sf_ = math.cos(ph), math.sin(ph)
-    cp, sp = math.cos(ps), math.sin(ps)
-    wx = th_d * cf_ - ps_d * ct * sf_
-    wy = ph_d + ps_d * st
-    wz = th_d * sf_ + ps_d * ct * cf_
-    wdx = th_dd * cf_ - th_d * ph_d * sf_ - ps_dd * ct * sf_ + ps_d * th_d * st * sf_ - ps_d * ph_d * ct * cf_
-    wdy = ph_dd + ps_dd * st + ps_d * th_d * ct
-    wdz = th_dd * sf_ + th_d * ph_d * cf_ + ps_dd * ct * cf_ - ps_d * th_d * st * cf_ - ps_d * ph_d * ct * sf_
-    # gamma = Lambda^T r_ddot with Lambda = Rz(ps) Rx(th) Ry(ph): columns of Lambda are the R_s axes in R
-    # a = Rz^T r, b = Rx^T a, gamma = Ry^T b
-    ax = cp * rxdd + sp * rydd
-    ay = -sp * rxdd + cp * rydd
-    az = rzdd
-    by = ct * ay + st * az
-    bz = -st * ay + ct * az
-    gx = cf_ * ax - sf_ * bz
-    gz = sf_ * ax + cf_ * bz
-    gg = g if gravity else 0.0
-    gsx = gg * sf_ * ct
-    gsz = -gg * cf_ * ct
-    sw = speed + wy
-    S, C = math.sin(speed * t), math.cos(speed * t)
-    A = sw * sw
-    B = wdy            # speed_dot = 0
-    a1 = A + wz * wz
-    b1 = B + wx * wz
-    a2 = A + wx * wx
-    b2 = B - wx * wz
-    cf = (gsx - gx, gsz - gz, -(wdx + wy * wz), -(wdz - wx * wy), -sw * wx, -sw * wz,
-          a1 * S - b1 * C,          # Xs
-          a1 * C + b1 * S,          # Xc
-          -a2 * S + b2 * C,         # Zc  (see FastOnboard for the vector definitions)
-          a2 * C + b2 * S)          # Zs
-    if wx == 0.0 and wy == 0.0 and wz == 0.0 and wdx == 0.0 and wdy == 0.0 and wdz == 0.0:
-        return cf, None
-    ck = (-wz * wz - wy * wy, -wx * wx - wy * wy, wx * wz, wz * wz - wy * wy, wx * wx - wy * wy, -wx * wz,
-          speed * wy, wdy, wdy, wy)
-    return cf, ck
+    return _coefficients(u, t, speed, g, gravity)
 
 
 class FastOnboard:

@@ -1,83 +1,195 @@
-"""Loader of the compiled co-simulation step (``_kernel.c``), with the numpy path as the fallback.
+"""The compiled step kernel (``_kernel.c``, ``_kernel.h``): a checked loader and the one-struct binding.
 
-Order of preference: a prebuilt ``_kernel.so`` beside this file (``build_fmu.py`` puts one into the FMU, so an
-FMU host needs no compiler), else one compiled on first use with the system C compiler into the user cache
-(``$XDG_CACHE_HOME/onboard-rotor``, keyed by the source hash), else None - the callers then use numpy, with
-the same algorithm (equal to round-off; ``tests/test_kernel.py``). ``ONBOARD_ROTOR_NO_KERNEL=1`` disables it.
+The kernel is built at install time as the extension module ``rotor_model._kernel`` (``pip install .`` runs the
+``setup.py`` build; a C compiler is a build requirement). In a source checkout, build it in place with
+``python setup.py build_ext --inplace``. It is a plain C library, called through ctypes; the library is loaded only
+from the extension module's own file and only if its ABI version and struct size match this binding.
+
+Without it (not built, or ``ONBOARD_ROTOR_NO_KERNEL=1``) the solvers use their numpy path, the same algorithm
+(equal to round-off, ``tests/test_kernel.py``) and about 3x slower; a missing or mismatched build warns once.
+
+:func:`compile_kernel` builds the same library with the system compiler for a packaging step that has no
+setuptools build (``build_fmu.py`` puts one into the FMU's resources); nothing compiles at run time.
 """
 from __future__ import annotations
 
 import ctypes
-import hashlib
+import importlib.util
 import os
 import shutil
 import subprocess
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "_kernel.c"
+ABI_VERSION = 2            #: RK_ABI_VERSION of _kernel.h
+EXACT, HOLD = 0, 1         #: RK_EXACT, RK_HOLD
 _LIB = {}
 
-_dp = ctypes.POINTER(ctypes.c_double)
+_INTS = ("abi", "r", "n_lin", "n_disk", "n_valid", "corrections", "gravity", "mode", "n_sub")
+_DOUBLES = ("t0", "hs", "speed", "g")
+_POINTERS = ("Phi", "G1mG2", "G2", "F", "KA", "O", "disk_y", "V", "hold", "x", "g_rhs", "u", "u_prev", "u_last",
+             "y", "check", "work")
+
+
+class RkStep(ctypes.Structure):
+    """``struct rk_step`` of _kernel.h (field order and types must match it; checked by size at load)."""
+
+    _fields_ = ([(n, ctypes.c_int) for n in _INTS] + [(n, ctypes.c_double) for n in _DOUBLES]
+                + [(n, ctypes.c_void_p) for n in _POINTERS])
+
+
+class KernelError(RuntimeError):
+    """The kernel refused its struct (a binding bug: the message names the check)."""
 
 
 def compile_kernel(dest: Path, source: Path = SOURCE) -> Path:
-    """Compile ``source`` into the shared library ``dest`` (raises on failure)."""
+    """Compile ``source`` (with the headers beside it, else those of this package) into the shared library
+    ``dest`` with the system C compiler (raises on failure)."""
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         raise OSError("no C compiler (cc/gcc) on PATH")
+    dest = Path(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / dest.name
-        subprocess.run([cc, "-O3", "-shared", "-fPIC", "-o", str(out), str(source), "-lm"], check=True,
-                       capture_output=True)
+        subprocess.run([cc, "-std=c99", "-O3", "-shared", "-fPIC", f"-I{Path(source).parent}", f"-I{HERE}",
+                        "-o", str(out), str(source), "-lm"], check=True, capture_output=True)
         shutil.move(str(out), dest)
     return dest
 
 
+def _library_path():
+    try:
+        spec = importlib.util.find_spec("rotor_model._kernel")
+    except (ImportError, ValueError):
+        return None
+    return None if spec is None or not spec.origin else Path(spec.origin)
+
+
 def _load():
     if os.environ.get("ONBOARD_ROTOR_NO_KERNEL"):
-        return None
-    candidates = [HERE / "_kernel.so"]
-    try:
-        digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
-        cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "onboard-rotor"
-        candidates.append(cache / f"kernel-{digest}.so")
-    except OSError:
-        digest = None
-    for path in candidates:
-        if path.is_file():
-            try:
-                return _bind(ctypes.CDLL(str(path)))
-            except OSError:
-                continue
-    if digest is None:
-        return None
-    try:
-        return _bind(ctypes.CDLL(str(compile_kernel(candidates[-1]))))
-    except (OSError, subprocess.CalledProcessError):
-        return None
+        return None          # deliberately off: no warning
+    path = _library_path()
+    why = None
+    if path is None:
+        why = "it is not built"
+    else:
+        try:
+            lib = ctypes.CDLL(str(path))
+            lib.rk_abi_version.restype = ctypes.c_int
+            lib.rk_struct_size.restype = ctypes.c_long
+            abi, size = lib.rk_abi_version(), lib.rk_struct_size()
+            if abi != ABI_VERSION or size != ctypes.sizeof(RkStep):
+                why = (f"{path.name} has ABI {abi} and struct size {size}, expected ABI {ABI_VERSION} and "
+                       f"{ctypes.sizeof(RkStep)} (a stale build)")
+            else:
+                f = lib.rk_advance
+                f.restype, f.argtypes = ctypes.c_int, [ctypes.c_void_p]
+                lib.rk_error_text.restype, lib.rk_error_text.argtypes = ctypes.c_char_p, [ctypes.c_int]
+                return lib
+        except (OSError, AttributeError) as exc:
+            why = f"{path.name} could not be loaded ({exc})"
+    warnings.warn(f"rotor_model: the compiled step kernel is not used: {why}; the solvers use the numpy path "
+                  "(same results, about 3x slower). Build it with `pip install .` or, in a source checkout, "
+                  "`python setup.py build_ext --inplace`.", RuntimeWarning, stacklevel=3)
+    return None
 
 
-def _bind(lib):
-    f = lib.cosim_advance
-    f.restype = ctypes.c_int
-    vp = ctypes.c_void_p      # raw addresses (ints): far cheaper to marshal than POINTER(c_double) objects
-    f.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double,
-                  ctypes.c_int, ctypes.c_int, vp, vp, ctypes.c_int, vp, vp, vp, vp, vp, vp, vp, vp, vp,
-                  ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, ctypes.c_int, vp, vp]
-    return f
+def library():
+    """The loaded kernel library (ctypes) or None (see the module docstring); loaded and checked once."""
+    if "lib" not in _LIB:
+        _LIB["lib"] = _load()
+    return _LIB["lib"]
+
+
+def available() -> bool:
+    return library() is not None
+
+
+def _as_data(name, a, shape):
+    a = np.ascontiguousarray(a, dtype=float)
+    if a.shape != shape:
+        raise KernelError(f"{name}: expected shape {shape}, got {a.shape}")
+    return a
+
+
+class KernelStep:
+    """One ``rk_step`` struct with its arrays (kept alive here) for a model of ``r`` coordinates.
+
+    The state buffers ``x`` (2r), ``g`` (r), ``u`` (18), ``u_prev`` (18), ``u_last`` (18), ``y`` and ``check`` (2)
+    belong to this object; the model data are set (shape-checked) by :meth:`set_discretization`,
+    :meth:`set_loads` and :meth:`set_outputs`.
+    """
+
+    def __init__(self, r: int, *, speed: float, g: float, gravity: bool, corrections: int):
+        lib = library()
+        if lib is None:
+            raise KernelError("the compiled kernel is not available (rotor_model.kernel.available() is False)")
+        self._f, self._text = lib.rk_advance, lib.rk_error_text
+        self.r = r = int(r)
+        s = self.s = RkStep()
+        s.abi, s.r, s.corrections, s.gravity = ABI_VERSION, r, int(corrections), int(bool(gravity))
+        s.speed, s.g = float(speed), float(g)
+        self.x, self.g = np.zeros(2 * r), np.zeros(r)
+        self.u, self.u_prev, self.u_last = np.zeros(18), np.zeros(18), np.zeros(18)
+        self.check, self.work = np.zeros(2), np.zeros(6 * r + 2 * r * r)
+        self.y = np.zeros(0)
+        self._keep = {}
+        for n in ("x", "g", "u", "u_prev", "u_last", "check", "work"):
+            setattr(s, "g_rhs" if n == "g" else n, getattr(self, n).ctypes.data)
+        self.h = None
+        self._addr = ctypes.addressof(s)
+
+    def _bind(self, field, a):
+        self._keep[field] = a
+        setattr(self.s, field, None if a is None else a.ctypes.data)
+
+    def set_discretization(self, h, Phi, G1mG2, G2):
+        r = self.r
+        self._bind("Phi", _as_data("Phi", Phi, (2 * r, 2 * r)))
+        self._bind("G1mG2", _as_data("G1mG2", G1mG2, (2 * r, r)))
+        self._bind("G2", _as_data("G2", G2, (2 * r, r)))
+        self.h = float(h)
+
+    def set_loads(self, F, KA):
+        r = self.r
+        self._bind("F", _as_data("F", F, (10, r)))
+        self._bind("KA", _as_data("KA", KA, (10 * r, 2 * r)))
+
+    def set_outputs(self, O, n_lin: int, disk_y, V):
+        """Output rows O ((n_lin + 2 n_disk) x 2r), disk positions (n_disk), validity rows V (n_valid x r)."""
+        r = self.r
+        disk_y = np.ascontiguousarray(disk_y, dtype=float).reshape(-1)
+        nd = disk_y.size
+        self._bind("O", _as_data("O", O, (int(n_lin) + 2 * nd, 2 * r)))
+        self._bind("disk_y", disk_y)
+        V = np.zeros((0, r)) if V is None else _as_data("V", V, (np.shape(V)[0], r))
+        self._bind("V", V)
+        self.s.n_lin, self.s.n_disk, self.s.n_valid = int(n_lin), nd, V.shape[0]
+        self.y = np.zeros(int(n_lin) + 3 * nd)
+        self.s.y = self.y.ctypes.data
+
+    def run(self, mode: int, t0: float, hs: float, n_sub: int, hold=None) -> None:
+        """One call of rk_advance on the buffers (inputs in ``self.u``, and ``self.u_prev`` for HOLD)."""
+        s = self.s
+        if hold is not None:
+            if hold.shape != (n_sub, 3, 6) or not hold.flags.c_contiguous or hold.dtype != np.float64:
+                raise KernelError(f"hold: expected a C-contiguous float array of shape ({n_sub}, 3, 6), got "
+                                  f"{hold.shape}")
+            self._keep["hold"] = hold
+            s.hold = hold.ctypes.data
+        s.mode, s.t0, s.hs, s.n_sub = mode, t0, hs, n_sub
+        rc = self._f(self._addr)
+        if rc:
+            raise KernelError(f"rk_advance refused its struct: {self._text(rc).decode()} (code {rc})")
 
 
 def advance_function():
-    """The ctypes function ``cosim_advance`` or None (see the module docstring)."""
-    if "f" not in _LIB:
-        _LIB["f"] = _load()
-    return _LIB["f"]
-
-
-def ptr(a: np.ndarray):
-    return a.ctypes.data_as(_dp)
+    """Transitional: the old 29-argument entry point is gone; callers fall back to numpy until they use
+    :class:`KernelStep`."""
+    return None

@@ -1,0 +1,71 @@
+/* onboard-rotor step kernel: the fixed-step integrator of rotor_model.solvers.stepper in plain C.
+ *
+ * No Python here: rotor_model/kernel.py calls it through ctypes, and a native FMU runtime can compile
+ * _kernel.c with this header and _kernel_coeffs.h (generated from rotor_model/base_motion.py) as they are.
+ *
+ * The method (physics.md 7.3): x = [z; z'] (2r values, reduced or physical coordinates), exact first-order-hold
+ * discretisation of the time-invariant part for the substep hs (Phi, G1mG2 = Gamma1 - Gamma2, G2 = Gamma2),
+ *     x_{k+1} = Phi x_k + G1mG2 g_k + G2 g_{k+1},   g = cf . F - B(t) x,   B(t) = sum_j ck_j KA_j,
+ * with cf, ck from rk_coefficients (the base-motion table) and the onboard term B(t) x handled by a
+ * predictor-corrector of `corrections` passes (none needed when the base does not rotate).
+ *
+ * ONE struct, rk_step, carries everything; every matrix is row-major double. Sizes first:
+ *   abi          RK_ABI_VERSION (checked: a kernel built from another header is refused)
+ *   r            >= 1: coordinates; the state x has 2r values
+ *   n_lin        >= 0: linear output rows of O (probes, bearing forces)
+ *   n_disk       >= 0: disks; each gives 2 rows of O (u, w) and 3 absolute-position outputs
+ *   n_valid      >= 0: rows of V
+ *   corrections  >= 0: predictor-corrector passes for B(t) x
+ *   gravity      0 or 1
+ *   mode         RK_EXACT: one substep to the inputs u given at t0 + hs (library simulate; n_sub must be 1)
+ *                RK_HOLD: u are the inputs at the communication point t0; g is first re-evaluated there, then
+ *                n_sub substeps with inputs from the hold weights (below)
+ *   n_sub        >= 1: substeps of this call
+ * Scalars:
+ *   t0 [s]       time at the start of the call; substep j ends at t0 + j hs
+ *   hs [s]       substep, the one Phi, G1mG2, G2 were computed for
+ *   speed [rad/s], g [m/s^2]
+ * Model data (read only):
+ *   Phi (2r x 2r), G1mG2 (2r x r), G2 (2r x r), F (10 x r), KA (10r x 2r: blocks 0..8 [K_j 0], block 9 [0 A])
+ *   O ((n_lin + 2 n_disk) x 2r) or NULL (then y is not written), disk_y (n_disk): disk positions on the shaft
+ *   V (n_valid x r) or NULL: validity rows scaled by their limits (check[1] > 1 means a limit is exceeded)
+ *   hold (n_sub x 3 x 6), RK_HOLD only: input of substep j, axis a (0..5), component c (0 value, 1 rate,
+ *                2 acceleration) is  sum_k hold[(3 j + c) 6 + k] z_k,  z = (u[3a], u[3a+1], u[3a+2],
+ *                u_prev[3a], u_prev[3a+1], u_prev[3a+2]); the weights are made in Python (one definition of
+ *                the hold: rotor_model.solvers.stepper.hold_weights)
+ * Buffers:
+ *   x (2r), g_rhs (r)  state and right-hand side at t0; on return at t0 + n_sub hs        (read/write)
+ *   u (18)         inputs (see mode)                                                        (read)
+ *   u_prev (18)    RK_HOLD: inputs at the previous communication point                      (read)
+ *   u_last (18)    inputs at the end of the call                                            (written)
+ *   y (n_lin + 3 n_disk)  outputs at the end: O x, then r_O + Lambda_s (u, y_d, w) per disk (written if O)
+ *   check (2)      [sum of x_i^2 (non-finite if any x_i is), max_i |(V z)_i|]               (written)
+ *   work (RK_WORK_SIZE(r))  scratch
+ * rk_advance returns RK_OK or a negative RK_E_* code (nothing is written then); rk_error_text names it.
+ */
+#ifndef RK_KERNEL_H
+#define RK_KERNEL_H
+
+#define RK_ABI_VERSION 2
+#define RK_EXACT 0
+#define RK_HOLD 1
+#define RK_WORK_SIZE(r) (6 * (long)(r) + 2 * (long)(r) * (long)(r))
+
+enum { RK_OK = 0, RK_E_ABI = -1, RK_E_SIZE = -2, RK_E_NULL = -3, RK_E_MODE = -4 };
+
+typedef struct rk_step {
+    int abi, r, n_lin, n_disk, n_valid, corrections, gravity, mode, n_sub;
+    double t0, hs, speed, g;
+    const double *Phi, *G1mG2, *G2, *F, *KA, *O, *disk_y, *V, *hold;
+    double *x, *g_rhs;
+    const double *u, *u_prev;
+    double *u_last, *y, *check, *work;
+} rk_step;
+
+int rk_abi_version(void);
+long rk_struct_size(void);
+int rk_check(const rk_step *s);
+int rk_advance(rk_step *s);
+const char *rk_error_text(int code);
+
+#endif
