@@ -304,9 +304,13 @@ class FastOnboard:
     ``KA`` (10 r x 2 r): [K_1 .. K_9 acting on q; A acting on q'], so K* q + D* q' = ck @ (KA @ x).reshape(10, r).
     """
 
-    def __init__(self, op: OnboardOperator, unbalance: bool = True):
+    def __init__(self, op: OnboardOperator, unbalance: bool = True, md=None, phase=None):
         r = op.A.shape[0]
-        md, ph = op.unb_md, op.unb_phase
+        md = op.unb_md if md is None else np.asarray(md, dtype=float)
+        ph = op.unb_phase if phase is None else np.asarray(phase, dtype=float)
+        if md.shape != op.unb_md.shape or ph.shape != op.unb_md.shape:
+            raise ValueError(f"unbalances: expected {op.unb_md.size} values of m_u d and of phase, got "
+                             f"{md.size} and {ph.size}")
         selx = op.unb_sel[:, 0::2]
         selz = op.unb_sel[:, 1::2]
         z = np.zeros(r)

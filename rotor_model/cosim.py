@@ -17,14 +17,12 @@ Semantics (documented in docs/fmu.md and the FMU's documentation/index.html):
 """
 from __future__ import annotations
 
-import copy
 import math
-import pickle
 
 import numpy as np
 
 from .assembly import build_model
-from .base_motion import INPUT_NAMES, attitude_matrix
+from .base_motion import INPUT_NAMES
 from .errors import CosimError, RigError, check_real
 from .interface import interface_table, output_names
 from .rig import Rig, load_rig
@@ -35,7 +33,9 @@ TILT_LIMIT = 0.05  # rad: physics.md 8.3, tilts of 0.02 rad already cost ~0.2 % 
 
 
 _DEFAULT = {}
-_STEPPERS = {}      # (rig identity, parameters) -> (model, Stepper template): instantiate/reset reuse the build
+#: (rig content, parameters) -> (model, Stepper template, stability warnings). Every instance steps its own
+#: :meth:`Stepper.clone` of the template: the shared matrices are read-only, the state and buffers are per instance.
+_STEPPERS = {}
 
 
 def _load(rig):
@@ -61,7 +61,6 @@ class CosimRotor:
         self._t = 0.0
         self._pending = []
         self._flags = set()
-        self._prev = None  # (t, accelerations) at the previous communication point
 
     # ---- parameters ----------------------------------------------------------------------------------------
     def set_parameter(self, name: str, value) -> None:
@@ -98,14 +97,9 @@ class CosimRotor:
         return replace(rig, gravity_enabled=bool(self.params["gravity_on"]))
 
     def _rebuild_loads(self):
-        """Tunable unbalance changed: rebuild the unbalance load basis only (same discretisation)."""
-        model = build_model(self._rig())
-        st = self.stepper
-        from .base_motion import FastOnboard, OnboardOperator
-        op = OnboardOperator(model, st.T)
-        st.op, st.fast = op, FastOnboard(op, unbalance=st.unbalance)
-        st._KAflat = st.fast.KA.reshape(10, st.r * 2 * st.r)
-        st._stacked = {}      # its own cache: the shared one holds the old load basis
+        """A tunable unbalance changed: the stepper swaps its load basis (same discretisation)."""
+        ub = build_model(self._rig(), with_split=False).unbalances
+        self.stepper.set_unbalance([u.md for u in ub], [u.phase for u in ub])
 
     # ---- run ---------------------------------------------------------------------------------------------
     @staticmethod
@@ -133,48 +127,19 @@ class CosimRotor:
             template.discretization(self.params["dt_internal"])
             if len(_STEPPERS) >= 8:
                 _STEPPERS.pop(next(iter(_STEPPERS)))
-            _STEPPERS[key] = (model, template, self._stability_of(template))
+            _STEPPERS[key] = (model, template, tuple(self._stability_of(template)))
         self.model, template, stab = _STEPPERS[key]
-        self.stepper = copy.copy(template)     # shares the (read-only) matrices and caches, owns its state
-        self.stepper.state = None
+        self.stepper = template.clone()
         self.stepper.initialize(t0, u)
-        # compiled step (rotor_model.kernel) when nothing Python-only (effects) is in the right-hand side
-        st = self.stepper
-        self._kernel = None
-        if not st._eff_force and not st._eff_state:
-            from .kernel import advance_function
-            self._kernel = advance_function()
-            work = np.zeros(6 * st.r + 2 * st.r * st.r)   # f1, g1 (r), base, xt (2r), B (r x 2r)
-            self._kbuf = (np.empty(2 * st.r), np.empty(st.r), np.empty(18), np.empty(6), np.empty(18))
-            self._kp = tuple(b.ctypes.data for b in self._kbuf) + (work.ctypes.data,)
-            self._kwork, self._kaddr, self._kgrav = work, None, int(bool(st._grav))
-        self._ky_valid = None
         self._t = float(t0)
-        self._prev = None
         self._flags = set()
         self._setup_outputs(rig)
-        if self._kernel is not None:   # output rows for the compiled step
-            self._kO = np.ascontiguousarray(self._O)
-            self._kdy = np.ascontiguousarray(self._disk_y, dtype=float)
-            self._ky = np.empty(self._n_lin + 3 * self._disk_y.size)
-            self._kO_addr, self._kdy_addr, self._ky_addr = (self._kO.ctypes.data, self._kdy.ctypes.data,
-                                                            self._ky.ctypes.data)
-            self._kprev = np.zeros(8)       # [t_prev, has_prev, accelerations at t_prev]
-            self._kcheck = np.zeros(2)      # [sum of squares of the state, max scaled linear-range measure]
-            self._kV = np.ascontiguousarray(self._valid_scaled_all)
-            self._kprev_addr, self._kcheck_addr, self._kV_addr = (self._kprev.ctypes.data, self._kcheck.ctypes.data,
-                                                                  self._kV.ctypes.data)
         self._pending = list(stab)
         return list(self._pending)
 
     @staticmethod
     def _stability_of(st):
-        r = st.r
-        A = np.zeros((2 * r, 2 * r))
-        A[:r, r:] = np.eye(r)
-        A[r:, :r] = -st._Minv @ st.Kr
-        A[r:, r:] = -st._Minv @ st.Cr
-        lam = np.linalg.eigvals(A)
+        lam = st.eigenvalues()
         i = int(np.argmax(lam.real))
         if lam[i].real > 0:
             return [f"rotor_speed = {st.speed:g} rad/s is in the unstable regime (above the internal-damping "
@@ -183,7 +148,8 @@ class CosimRotor:
         return []
 
     def _setup_outputs(self, rig):
-        """Stack every linear output into Oz z + Ozd z' (one product each per call)."""
+        """The outputs as rows on the state x = [z; z'] (probes, bearing forces, disk centres) and the validity
+        rows, handed to the stepper (which evaluates them after every step)."""
         st, m = self.stepper, self.model
         rows_z, rows_zd = [], []
         r = st.r
@@ -198,15 +164,12 @@ class CosimRotor:
                 Ca = st.output_matrix(list(b.support))
                 Kf, Df = b.Ks @ Ca, b.Ds @ Ca
             rows_z.append(Kf); rows_zd.append(Df)
-        self._n_lin = sum(a.shape[0] for a in rows_z)
-        self._disk_rows = []
+        n_lin = sum(a.shape[0] for a in rows_z)
+        disk_y = []
         for d in rig.disks:                                       # disk centre relative displacement (u, w)
-            k = sum(a.shape[0] for a in rows_z)
             rows_z.append(st.output_matrix([m.dof(d.node, "u"), m.dof(d.node, "w")])); rows_zd.append(np.zeros((2, r)))
-            self._disk_rows.append((k, rig.node_positions[d.node - 1] - rig.base_origin_y))
-        self._O = np.hstack([np.vstack(rows_z), np.vstack(rows_zd)])      # acts on the state x = [z; z']
-        self._disk_idx = np.array([[k, k + 1] for k, _ in self._disk_rows], dtype=int).reshape(-1, 2)
-        self._disk_y = np.array([yd for _, yd in self._disk_rows])
+            disk_y.append(rig.node_positions[d.node - 1] - rig.base_origin_y)
+        O = np.hstack([np.vstack(rows_z), np.vstack(rows_zd)])
         self._lim_disp = rig.shaft.outer_diameter
         n = m.n_nodes
         self._valid_rows = st.output_matrix([m.dof(k, d) for d in ("u", "w", "theta", "psi") for k in range(1, n + 1)])
@@ -215,26 +178,11 @@ class CosimRotor:
         scale = np.concatenate([np.full(2 * n, 1.0 / self._lim_disp), np.full(2 * n, 1.0 / TILT_LIMIT)])
         self._valid_scaled = self._valid_scaled_all = scale[:, None] * self._valid_rows
         self._valid_rows_all = self._valid_rows
-        self._hold_cache = {}
+        st.set_outputs(O, n_lin, disk_y, self._valid_scaled_all)
 
     @property
     def time(self) -> float:
         return self._t
-
-    def _hold(self, u, tau, jerk):
-        """Inputs at tau after the communication point (Taylor hold; module docstring): H(tau) @ [u, jerk]."""
-        H = self._hold_cache.get(tau)
-        if H is None:
-            H = np.zeros((18, 24))
-            for a in range(6):
-                p, d, acc = 3 * a, 3 * a + 1, 3 * a + 2
-                H[p, p], H[p, d], H[p, acc], H[p, 18 + a] = 1.0, tau, tau * tau / 2, tau ** 3 / 6
-                H[d, d], H[d, acc], H[d, 18 + a] = 1.0, tau, tau * tau / 2
-                H[acc, acc], H[acc, 18 + a] = 1.0, tau
-            if len(self._hold_cache) > 64:
-                self._hold_cache.clear()
-            self._hold_cache[tau] = H
-        return H @ np.concatenate([u, jerk])
 
     def do_step(self, t: float, h: float, inputs) -> list:
         """Advance from t to t + h [s] with the inputs received at t; returns validity warnings."""
@@ -246,85 +194,18 @@ class CosimRotor:
             raise CosimError(f"current communication point: expected t = {self._t!r} s (the end of the last step), "
                              f"got {t!r}")
         u = self._inputs(inputs)
-        st = self.stepper
-        s = st.state
-        if self._kernel is not None:
-            dt = self.params["dt_internal"]
-            n = 1 if h <= dt * (1 + 1e-9) else math.ceil(h / dt * (1 - 1e-9))
-            return self._advance_compiled(st, s, float(t), h / n, n, u, float(h))
-        # re-evaluate the right-hand side at t with the inputs actually received (unless the hold predicted them)
-        moving = u.any()
-        reeval = moving or bool(s.u.any())
-        if reeval:
-            s.g = st.rhs(t, u, s.x)
-            s.u = u
-        prev = self._prev
-        if moving and prev is not None and t - prev[0] > 0:
-            jerk = (u[2::3] - prev[1]) / (t - prev[0])
-            if not jerk.any():
-                jerk = None
-        else:
-            jerk = None
         dt = self.params["dt_internal"]
         n = 1 if h <= dt * (1 + 1e-9) else math.ceil(h / dt * (1 - 1e-9))
-        hs = h / n
-        # restart the stepper's counter at the master's time (no drift against the master)
-        s.t0, s.k = float(t), 0
-        static = not moving or (jerk is None and not u[1::3].any() and not u[2::3].any())
-        zj = np.zeros(6) if jerk is None else jerk
-        for j in range(1, n + 1):
-            st.step(u if static else self._hold(u, j * hs, zj), hs)
-        self._prev = (float(t), u[2::3].copy())
-        return self._after_step(t, h)
-
-    def _advance_compiled(self, st, s, t, hs, n, u, h):
-        """One communication step in the compiled kernel (same algorithm as the numpy path: jerk estimate, Taylor
-        hold, re-evaluation at t, substeps, outputs, validity measures).
-
-        The state lives in persistent buffers whose addresses are taken once (ctypes marshalling of array
-        objects would cost more than the step itself)."""
-        ka = self._kaddr     # (h, id(load basis), addresses): fmpy's steps jitter in the last bits -> tolerance
-        if ka is None or ka[1] != id(st.fast) or abs(ka[0] - hs) > 1e-9 * hs:
-            d = st.discretization(hs)
-            mats = tuple(np.ascontiguousarray(a, dtype=float) for a in (d.Phi, d.G1mG2, d.G2, st.fast.F, st.fast.KA))
-            self._kmats = mats
-            self._kaddr = ka = (d.h, id(st.fast), tuple(a.ctypes.data for a in mats))
-        kx, kg, ku, kj, kul = self._kbuf
-        if s.x is not kx:
-            kx[:] = s.x
-            s.x = kx
-        if s.g is not kg:
-            kg[:] = s.g
-            s.g = kg
-        reeval = 1   # re-evaluate the load at t with the inputs received (at rest it recomputes the same values)
-        ku[:] = u
-        a, p = ka[2], self._kp
-        self._kernel(st.r, n, t, hs, st.speed, st._g, self._kgrav, st.corrections, p[2], p[3], reeval,
-                     a[0], a[1], a[2], a[3], a[4], p[0], p[1], p[4], p[5], self._n_lin, self._disk_y.size,
-                     self._kO_addr, self._kdy_addr, self._ky_addr, self._kprev_addr, self._kV.shape[0],
-                     self._kV_addr, self._kcheck_addr)
-        s.u, s.t0, s.h, s.k = kul, t, hs, n
-        self._ky_valid = kx
-        self._t = t + h
-        warnings, self._pending = self._pending, []
-        if not math.isfinite(self._kcheck[0]):
-            raise CosimError(f"state became non-finite at t = {self._t:g} s: the model left its validity "
-                             f"(unstable or diverging); outputs are not usable")
-        if self._kcheck[1] > 1.0 and self._valid_scaled is not None:
-            warnings += self._validity(kx[:st.r])
-        return warnings
-
-    def _after_step(self, t, h):
-        st = self.stepper
-        s = st.state
+        # the stepper's counter restarts at the master's time (no drift against the master)
+        self.stepper.advance(u, float(h), n, t=float(t))
         self._t = float(t) + float(h)
         warnings, self._pending = self._pending, []
-        x = s.x
-        if not math.isfinite(x @ x):        # NaN/inf anywhere propagates into the dot product
+        ss, vmax = self.stepper.measures()
+        if not math.isfinite(ss):        # NaN/inf anywhere propagates into the sum of squares
             raise CosimError(f"state became non-finite at t = {self._t:g} s: the model left its validity "
                              f"(unstable or diverging); outputs are not usable")
-        if self._valid_scaled is not None and np.abs(self._valid_scaled @ x[:st.r]).max() > 1.0:
-            warnings += self._validity(x[:st.r])
+        if vmax > 1.0 and self._valid_scaled is not None:
+            warnings += self._validity(self.stepper.state.x[:self.stepper.r])
         return warnings
 
     def _validity(self, z):
@@ -359,30 +240,16 @@ class CosimRotor:
 
     def outputs(self) -> np.ndarray:
         """Output vector in the order of the interface table's outputs."""
-        st = self.stepper
-        if st is None:
+        if self.stepper is None:
             return np.array([v.start for v in self.table if v.causality == "output"], dtype=float)
-        if self._kernel is not None and self._ky_valid is st.state.x:
-            return self._ky.copy()          # computed by the compiled step for this very state
-        lin = self._O @ st.state.x
-        u = st.state.u
-        P = np.empty((self._disk_y.size, 3))
-        P[:, 0] = lin[self._disk_idx[:, 0]]
-        P[:, 1] = self._disk_y
-        P[:, 2] = lin[self._disk_idx[:, 1]]
-        if u[9] != 0.0 or u[12] != 0.0 or u[15] != 0.0:
-            P = P @ attitude_matrix(u[9], u[12], u[15]).T
-        P += u[[0, 3, 6]]
-        return np.concatenate([lin[:self._n_lin], P.ravel()])
+        return self.stepper.outputs()
 
     # ---- state -----------------------------------------------------------------------------------------
     def get_state(self) -> dict:
         st = self.stepper
-        prev = self._prev
-        if self.stepper is not None and self._kernel is not None:   # the compiled step keeps it in its buffer
-            prev = (float(self._kprev[0]), self._kprev[2:].copy()) if self._kprev[1] else None
+        prev = None if st is None else st.hold_memory
         return {"params": dict(self.params), "t": self._t, "prev": None if prev is None else
-                (prev[0], prev[1].copy()), "flags": set(self._flags), "pending": list(self._pending),
+                (prev[0], prev[1][2::3].copy()), "flags": set(self._flags), "pending": list(self._pending),
                 "stepper": None if st is None else st.get_state()}
 
     def set_state(self, state: dict) -> None:
@@ -395,25 +262,18 @@ class CosimRotor:
             self.initialize(s.t0 + s.k * s.h, s.u)
         if state["stepper"] is not None:
             self.stepper.set_state(state["stepper"])
+            prev = state["prev"]
+            if prev is None:
+                self.stepper.hold_memory = None
+            else:                        # the hold remembers the accelerations (rows 2, 5, ... of the inputs)
+                u = np.zeros(18)
+                u[2::3] = prev[1]
+                self.stepper.hold_memory = (prev[0], u)
         self._t = state["t"]
-        self._prev = None if state["prev"] is None else (state["prev"][0], state["prev"][1].copy())
-        if self.stepper is not None and self._kernel is not None:
-            self._kprev[:] = 0.0
-            if self._prev is not None:
-                self._kprev[0], self._kprev[1], self._kprev[2:] = self._prev[0], 1.0, self._prev[1]
-            self._ky_valid = None
         self._flags = set(state["flags"])
         self._pending = list(state["pending"])
         if self.stepper is not None:
             self._narrow_validity()
-
-    @staticmethod
-    def state_to_bytes(state: dict) -> bytes:
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
-
-    @staticmethod
-    def state_from_bytes(data: bytes) -> dict:
-        return pickle.loads(data)
 
 
 def __getattr__(name):

@@ -188,8 +188,3 @@ class KernelStep:
         if rc:
             raise KernelError(f"rk_advance refused its struct: {self._text(rc).decode()} (code {rc})")
 
-
-def advance_function():
-    """Transitional: the old 29-argument entry point is gone; callers fall back to numpy until they use
-    :class:`KernelStep`."""
-    return None

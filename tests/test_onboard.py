@@ -19,17 +19,6 @@ def angles(t):
     return a * np.sin(w * t + p), a * w * np.cos(w * t + p), -a * w * w * np.sin(w * t + p)
 
 
-def inputs_at(t, racc=(0.3, -0.2, 0.5)):
-    th, ph, ps = (np.array(v) for v in zip(*[angles(t)[k] for k in range(3)]))
-    u = np.zeros(18)
-    u[[2, 5, 8]] = racc
-    u[9:12] = th[0], ph[0], ps[0]
-    u[9:12] = [angles(t)[0][0], angles(t)[1][0], angles(t)[2][0]]
-    u[12:15] = [angles(t)[0][1], angles(t)[1][1], angles(t)[2][1]]
-    u[15:18] = [angles(t)[0][2], angles(t)[1][2], angles(t)[2][2]]
-    return u
-
-
 def _u(t):
     (v, d, dd) = angles(t)   # each (theta, phi, psi)
     u = np.zeros(18)
@@ -39,15 +28,34 @@ def _u(t):
     return u
 
 
+def _attitude_oracle(th, ph, ps):
+    """Lambda_s = Rz(psi_s) Rx(theta_s) Ry(phi_s) as a product of the three elementary rotations (physics.md 1):
+    the 3x3-matrix route, independent of the multiplied-out table in base_motion."""
+    c, s = math.cos, math.sin
+    Rz = np.array([[c(ps), -s(ps), 0], [s(ps), c(ps), 0], [0, 0, 1]])
+    Rx = np.array([[1, 0, 0], [0, c(th), -s(th)], [0, s(th), c(th)]])
+    Ry = np.array([[c(ph), 0, s(ph)], [0, 1, 0], [-s(ph), 0, c(ph)]])
+    return Rz @ Rx @ Ry
+
+
+def test_attitude_table_equals_rotation_product():
+    """The multiplied-out attitude matrix of the coefficient table equals the product of the elementary
+    rotations (round-off: 1e-15 absolute on entries of size <= 1)."""
+    for t in (0.0, 0.37, 1.9):
+        np.testing.assert_allclose(attitude_matrix(*(_u(t)[[9, 12, 15]])), _attitude_oracle(*(_u(t)[[9, 12, 15]])),
+                                   rtol=0, atol=1e-15)
+
+
 def test_kinematics_against_numerical_differentiation():
-    """physics.md 6.1 formulas vs an independent route: skew(omega) = Lambda^T dLambda/dt and
+    """physics.md 6.1 formulas (the coefficient table) vs an independent route, the 3x3 attitude matrix built as
+    a product of elementary rotations: skew(omega) = Lambda^T dLambda/dt and
     omega_dot = d omega/dt by central differences (step 1e-5 s: truncation ~1e-10, round-off ~1e-11), gravity
     Lambda^T (0, 0, -g) and gamma = Lambda^T r_ddot directly. Large angles (0.3-0.5 rad) so that a small-angle
     formula would fail by several per cent."""
     h = 1e-5
     for t in (0.0, 0.37, 1.9):
         k = kinematics(_u(t))
-        L = lambda s: attitude_matrix(*(_u(s)[[9, 12, 15]]))
+        L = lambda s: _attitude_oracle(*(_u(s)[[9, 12, 15]]))
         W = L(t).T @ (L(t + h) - L(t - h)) / (2 * h)
         omega_fd = np.array([W[2, 1], W[0, 2], W[1, 0]])
         np.testing.assert_allclose(k.omega, omega_fd, atol=1e-8)

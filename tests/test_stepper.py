@@ -95,17 +95,17 @@ def test_state_save_restore_is_bit_identical(model):
 
 
 def test_time_comes_from_an_integer_counter(model):
-    """Reference-FMUs habit: t = t0 + k h; after 10,000 steps of 1 ms the time is 10 s exactly (a running sum
-    t += h would be off by ~1e-12)."""
+    """Reference: the Reference FMUs' habit t = t0 + k h, one rounding of the exact time. After 10,000 steps of
+    1 ms from t0 = 0.1 s the time is 10.1 s to 2 ulp (a running sum t += h is off by 1.6e-13 = 89 ulp here, so
+    this fails for it); the communication-step path (advance) keeps the same counter."""
     st = Stepper(model, W, reduction=1000.0)
-    st.initialize(0.0, np.zeros(18))
+    st.initialize(0.1, np.zeros(18))
     for _ in range(10000):
         st.step(np.zeros(18))
-    assert st.time == 10.0
-    acc = 0.0
-    for _ in range(10000):
-        acc += 1e-3
-    assert acc != 10.0  # the drift the counter avoids
+    assert abs(st.time - 10.1) <= 2 * np.spacing(10.1)
+    for _ in range(1000):
+        st.advance(np.zeros(18), 1e-3, 1)
+    assert abs(st.time - 11.1) <= 2 * np.spacing(11.1)
 
 
 def test_start_from_static_equilibrium_without_unbalance(model):

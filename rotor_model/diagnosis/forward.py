@@ -36,6 +36,9 @@ import scipy.linalg as sla
 from ..assembly import build_model
 from ..effect_ops import CubicBearingOp, StiffnessVariationOp, effect_basis_loads, frozen_stiffness
 from ..errors import AnalysisError
+from ..solvers import reduction
+from ..solvers.reduction import unit_loads
+from ..solvers.state_space import modal_decomposition
 
 #: scale of a unit unbalance column [kg m] (keeps the linear coefficients of order 1)
 UNBALANCE_UNIT = 1e-4
@@ -79,31 +82,12 @@ def _op_kind(op):
 
 
 def ritz_basis(model, dofs, extra_loads=(), f_max_hz: float = 1000.0) -> np.ndarray:
-    """Modes of (K_s + K_b + Delta K_rest, M) below ``f_max_hz`` plus static corrections of unit loads at
-    ``dofs`` and of ``extra_loads`` (vectors), M-orthogonalised (physics of updating.fast.FastFixedBase)."""
+    """The Ritz basis (solvers.reduction) of (K_s + K_b + Delta K_rest, M) for unit loads at ``dofs``, gravity and
+    ``extra_loads`` (vectors)."""
     dK = frozen_stiffness(model)
-    Ks = model.Ks + model.Kb + (0.0 if dK is None else dK)
-    Ks = 0.5 * (Ks + Ks.T)
-    w2, V = sla.eigh(Ks, model.M, subset_by_value=(-np.inf, (2 * np.pi * f_max_hz) ** 2), driver="gvx")
-    dofs = sorted(set(int(i) for i in dofs))
-    E = np.zeros((model.n_dof, len(dofs)))
-    E[dofs, np.arange(len(dofs))] = 1.0
-    loads = [E, model.gravity_force((0.0, 0.0, -1.0))[:, None]]
-    for v in extra_loads:
-        v = np.asarray(v)
-        loads.append(np.real(v).reshape(model.n_dof, -1))
-        if np.iscomplexobj(v):
-            loads.append(np.imag(v).reshape(model.n_dof, -1))
-    E = np.hstack(loads)
-    E = E[:, np.linalg.norm(E, axis=0) > 0]
-    S = np.linalg.solve(Ks, E)
-    S -= V @ (V.T @ (model.M @ S))
-    S /= np.maximum(np.linalg.norm(S, axis=0), 1e-300)
-    Q, R, _ = sla.qr(S, mode="economic", pivoting=True)
-    rank = int(np.sum(np.abs(np.diag(R)) > 1e-8 * abs(R[0, 0])))
-    span = np.hstack([V, Q[:, :rank]])
-    _, W = sla.eigh(span.T @ Ks @ span, span.T @ model.M @ span)
-    return span @ W
+    K = model.Ks + model.Kb + (0.0 if dK is None else dK)
+    loads = [unit_loads(model.n_dof, dofs), model.gravity_force((0.0, 0.0, -1.0))] + list(extra_loads)
+    return reduction.ritz_basis(model.M, K, loads, f_max_hz)
 
 
 class Forward:
@@ -151,7 +135,7 @@ class Forward:
         if frfs:
             K = T.T @ m.K0(0.0) @ T + (0.0 if dK is None else T.T @ dK @ T)
             C = T.T @ m.C0(0.0) @ T
-            lam, V, Vi, Minv = _modal(Mr, C, K)
+            lam, V, Vi, Minv = modal_decomposition(Mr, K, C)
             r = Mr.shape[0]
             for s in frfs:
                 B = np.concatenate([np.zeros(r), Minv @ T[s.in_dof]])
@@ -327,13 +311,3 @@ class Forward:
         Q = x.reshape(nh, r)
         return 2 * (C @ Q[Ns + 1:Ns + 1 + N].T)
 
-
-def _modal(M, C, K):
-    r = M.shape[0]
-    Minv = np.linalg.inv(M)
-    A = np.zeros((2 * r, 2 * r))
-    A[:r, r:] = np.eye(r)
-    A[r:, :r] = -Minv @ K
-    A[r:, r:] = -Minv @ C
-    lam, V = np.linalg.eig(A)
-    return lam, V, np.linalg.inv(V), Minv

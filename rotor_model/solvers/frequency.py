@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg as sla
 from scipy.optimize import brentq
 
 from ..errors import AnalysisError
+from . import state_space
 from ..results import CampbellResult, FRFResult, ModalResult, StabilityResult, StaticResult, UnbalanceResult
 from ..units import rad_s_to_rpm
 
@@ -38,14 +38,8 @@ def static(model, speed: float = 0.0) -> StaticResult:
 
 
 def state_matrix(model, speed: float) -> np.ndarray:
-    """First-order matrix A of x' = A x, x = [q; q'] (fixed base)."""
-    n = model.n_dof
-    Minv = np.linalg.inv(model.M)
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -Minv @ model.K0(speed)
-    A[n:, n:] = -Minv @ model.C0(speed)
-    return A
+    """First-order matrix A of x' = A x, x = [q; q'] (fixed base; :mod:`.state_space`)."""
+    return state_space.state_matrix(model.M, model.K0(speed), model.C0(speed))
 
 
 def whirl_ratio(model, shapes: np.ndarray) -> np.ndarray:
@@ -68,7 +62,7 @@ def modal(model, speed: float = 0.0, *, n_modes: int | None = None, min_frequenc
     """
     speed = _check_speed(speed)
     n = model.n_shaft_dof      # shapes are reported on the shaft DOFs (support DOFs, if any, are left out)
-    lam, vec = np.linalg.eig(state_matrix(model, speed))
+    lam, vec = state_space.modes(model.M, model.K0(speed), model.C0(speed))
     osc = lam.imag > 2 * np.pi * min_frequency_hz
     real = np.abs(lam.imag) <= 1e-9 * np.maximum(np.abs(lam), 1.0)
     order = np.argsort(lam[osc].imag)
@@ -118,7 +112,7 @@ def campbell(model, speeds, *, n_modes: int = 8, orders=(1.0,)) -> CampbellResul
 
 
 def _max_growth(model, speed):
-    lam = np.linalg.eigvals(state_matrix(model, speed))
+    lam = state_space.eigenvalues(model.M, model.K0(speed), model.C0(speed))
     osc = lam[lam.imag > 1e-6]
     i = int(np.argmax(osc.real))
     return osc[i]

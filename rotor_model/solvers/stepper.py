@@ -1,20 +1,23 @@
-"""Fixed-step time integration (physics.md 7.3): the stepper the FMU and :func:`simulate` share.
+"""Fixed-step time integration (physics.md 7.3): the one stepper of :func:`simulate` and the FMU.
 
 Equation in physical (or reduced, q = T z) coordinates::
 
     M q'' + C0 q' + K0 q = f(t) - D*(t) q' - K*(t) q,      f = W(t) + F*(t) + F_u(t)
 
 * The time-invariant part is discretised exactly with a first-order hold on the right-hand side
-  (augmented matrix exponential, computed once per step size):
+  (:func:`~.state_space.foh_discretization`, once per step size):
   ``x_{k+1} = Phi x_k + (Gamma1 - Gamma2) g_k + Gamma2 g_{k+1}``, x = [q; q'].
 * The time-varying onboard terms -D* q' - K* q are moved into g and handled by a predictor-corrector
-  (``corrections`` passes, default 1: a second pass changed the 1 ms error by <0.2 % in a roll+yaw check); they are small perturbations (physics.md 6.3 remarks). When the base does
-  not rotate they vanish and the step is exact for piecewise-linear forcing.
-* Time is ``t0 + k h`` from an integer counter (no drift); the state (x, k, t0, h, last forcing) can be saved and
-  restored exactly.
-* Optional modal reduction (:func:`reduction_basis`): undamped modes of (K_s + K_b, M) below ``f_max`` plus
-  static-correction vectors for every load pattern the model has (gravity, base loads, unbalances, bearing
-  forces), orthonormalised by Rayleigh-Ritz. It also removes most of the stiff bearing poles.
+  (``corrections`` passes, default 1: a second pass changed the 1 ms error by <0.2 % in a roll+yaw check); they
+  are small perturbations (physics.md 6.3 remarks). When the base does not rotate they vanish and the step is exact
+  for piecewise-linear forcing.
+* Two ways to advance: :meth:`Stepper.step` to inputs known at the new time (library runs), and
+  :meth:`Stepper.advance` over a communication step from inputs received at its start (co-simulation), with the
+  input hold of :func:`hold_weights` and equal substeps.
+* Time is ``t0 + k h`` from an integer counter (no drift); the state can be saved and restored exactly.
+* The compiled kernel (:mod:`rotor_model.kernel`) runs the same algorithm when the right-hand side has no
+  Python-only terms (effects); otherwise, or when it is not built, numpy does.
+* Optional modal reduction (:func:`reduction_basis`, :mod:`.reduction`).
 """
 from __future__ import annotations
 
@@ -22,43 +25,49 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
-from ..base_motion import FastOnboard, OnboardOperator, fast_coefficients, kinematics
+from .. import kernel
+from ..base_motion import FastOnboard, OnboardOperator, attitude_matrix, fast_coefficients, kinematics
 from ..errors import AnalysisError
+from . import state_space
+from .reduction import ritz_basis, unit_loads
 
 
 def reduction_basis(model, f_max_hz: float = 1000.0) -> np.ndarray:
-    """Ritz basis T (n_dof x r): modes of (K_s + K_b, M) below ``f_max_hz`` plus static corrections for the base
-    loads, unbalances, bearings, sensors and the effects' own load patterns (effect_ops.effect_basis_loads)."""
-    Ksym = model.Ks + model.Kb
-    w2, V = sla.eigh(Ksym, model.M)
-    keep = w2 < (2 * np.pi * f_max_hz) ** 2
-    modes = V[:, keep]
-    op = OnboardOperator(model)
-    loads = [op.f_terms[i] for i in range(op.f_terms.shape[0])]
-    loads += [op.unb_sel[:, j] for j in range(op.unb_sel.shape[1])]
-    for b in model.bearings:
-        for d in ("u", "w"):
-            e = np.zeros(model.n_dof)
-            e[model.dof(b.node, d)] = 1.0
-            loads.append(e)
-    for name, i in model.sensors:
-        e = np.zeros(model.n_dof)
-        e[i] = 1.0
-        loads.append(e)
+    """Ritz basis T (n_dof x r) of the stepper: modes of (K_s + K_b, M) below ``f_max_hz`` plus static corrections
+    for the base loads, unbalances, bearings, sensors and the effects' own load patterns."""
     from ..effect_ops import effect_basis_loads
-    loads += effect_basis_loads(model)      # what the effects need (e.g. a crack's local stiffness change)
-    S = np.linalg.solve(Ksym, np.array(loads).T)
-    S = S - modes @ (modes.T @ (model.M @ S))
-    # drop dependent static vectors (relative to their own size), then Rayleigh-Ritz on the whole span
-    Q, Rr, piv = sla.qr(S, mode="economic", pivoting=True)
-    rank = int(np.sum(np.abs(np.diag(Rr)) > 1e-8 * abs(Rr[0, 0]))) if S.size else 0
-    span = np.hstack([modes, Q[:, :rank]])
-    Mr = span.T @ model.M @ span
-    Kr = span.T @ Ksym @ span
-    _, W = sla.eigh(0.5 * (Kr + Kr.T), 0.5 * (Mr + Mr.T))
-    return span @ W
+    op = OnboardOperator(model)
+    dofs = [model.dof(b.node, d) for b in model.bearings for d in ("u", "w")] + [i for _, i in model.sensors]
+    loads = [op.f_terms.T, op.unb_sel, unit_loads(model.n_dof, dofs)] + list(effect_basis_loads(model))
+    return ritz_basis(model.M, model.Ks + model.Kb, loads, f_max_hz)
+
+
+def hold_weights(hs: float, n_sub: int, dt_prev: float | None) -> np.ndarray:
+    """The input hold over a communication step: weights (n_sub, 3, 6) such that, per axis, the inputs at the end
+    of substep j are ``W[j] @ (p, v, a, p_prev, v_prev, a_prev)`` (value, rate, acceleration now and at the
+    previous communication point, ``dt_prev`` before; None: no previous point, or inputs all zero).
+
+    Taylor hold from the derivatives the master gives: values to third order, rates to second, accelerations to
+    first, with the jerk estimated as (a - a_prev) / dt_prev (zero without a previous point)."""
+    W = np.zeros((n_sub, 3, 6))
+    for j in range(n_sub):
+        tau = (j + 1) * hs
+        W[j, 0, :3] = 1.0, tau, tau * tau / 2
+        W[j, 1, 1:3] = 1.0, tau
+        W[j, 2, 2] = 1.0
+        if dt_prev is not None:
+            for c, w in enumerate((tau ** 3 / 6 / dt_prev, tau * tau / 2 / dt_prev, tau / dt_prev)):
+                W[j, c, 2] += w
+                W[j, c, 5] = -w
+    W.setflags(write=False)
+    return W
+
+
+def _frozen(a):
+    a = np.asarray(a)
+    a.setflags(write=False)
+    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +101,9 @@ class Stepper:
     reduction : None (full order) or f_max [Hz] of the modal basis
     corrections : predictor-corrector passes for the onboard terms
     unbalance : include unbalance forces
+    use_kernel : use the compiled kernel when it is available
+
+    The matrices are read-only; :meth:`clone` gives an independent stepper sharing them.
     """
 
     def __init__(self, model, speed: float, *, dt: float = 1e-3, reduction: float | None = None,
@@ -103,33 +115,71 @@ class Stepper:
         self.speed = float(speed)
         self.unbalance = bool(unbalance)
         self.corrections = int(corrections)
-        self.T = None if reduction is None else reduction_basis(model, reduction)
+        self.T = None if reduction is None else _frozen(reduction_basis(model, reduction))
         T = self.T
         P = (lambda X: X) if T is None else (lambda X: T.T @ X @ T)
-        self.Mr = P(model.M)
-        self.Kr = P(model.K0(self.speed))
-        self.Cr = P(model.C0(self.speed))
+        self.Mr = _frozen(P(model.M))
+        self.Kr = _frozen(P(model.K0(self.speed)))
+        self.Cr = _frozen(P(model.C0(self.speed)))
         self.r = self.Mr.shape[0]
         self.op = OnboardOperator(model, T)
-        self.fast = FastOnboard(self.op, unbalance=self.unbalance)
-        self._KAflat = self.fast.KA.reshape(10, self.r * 2 * self.r)   # B(t) = (ck @ KAflat).reshape(r, 2r)
+        self._Minv = _frozen(np.linalg.inv(self.Mr))
         self._g, self._grav = model.g, model.gravity_enabled
-        # effects (rotor_model.effects): forcing terms join the load, state terms the corrector loop
-        self._eff_force, self._eff_state = [], []
-        for op in model.extra.get("effects", ()):
-            kind, fn = op.prepare(T, self.speed)
-            (self._eff_force if kind == "forcing" else self._eff_state).append(fn)
-        if self._eff_state:
-            self.corrections = max(self.corrections, 2)
-        self._Minv = np.linalg.inv(self.Mr)
         self._disc = {}
-        self._stacked = {}     # step -> [Phi, G1 - G2, G2 F^T] (depends on the load basis F: reset when F changes)
-        self._out_rows = None
-        self.state = None
         self.h = float(dt)
-        # compiled step (rotor_model.kernel) unless disabled with use_kernel=False or unavailable
-        from ..kernel import advance_function
-        self._use_kernel = bool(use_kernel) and advance_function() is not None
+        self._want_kernel = bool(use_kernel)
+        self._set_fast(FastOnboard(self.op, unbalance=self.unbalance))
+        self._fresh()
+
+    def _fresh(self):
+        """The per-instance mutable parts (state, effect closures, kernel buffers, caches of derived matrices)."""
+        self._eff_force, self._eff_state = [], []
+        for op in self.model.extra.get("effects", ()):
+            kind, fn = op.prepare(self.T, self.speed)
+            (self._eff_force if kind == "forcing" else self._eff_state).append(fn)
+        self._n_corr = max(self.corrections, 2) if self._eff_state else self.corrections
+        self._stacked = {}
+        self._holds = {}
+        self._kb = None
+        self._kernel_fresh = False
+        self._outmap = None
+        self._prev = None          # (t, inputs) at the previous communication point (the hold's memory)
+        self.state = None
+        self.set_kernel(self._want_kernel)
+
+    @property
+    def uses_kernel(self) -> bool:
+        """Whether the steps run in the compiled kernel."""
+        return self._use_kernel
+
+    def set_kernel(self, enabled: bool) -> None:
+        """Use the compiled kernel (when it is available and no effect is Python-only) or the numpy path."""
+        self._want_kernel = bool(enabled)
+        self._use_kernel = (self._want_kernel and not self._eff_force and not self._eff_state
+                            and kernel.available())
+        self._kernel_fresh = False
+
+    def clone(self) -> "Stepper":
+        """An independent stepper with the same (read-only, shared) matrices and its own state and buffers."""
+        new = object.__new__(Stepper)
+        new.__dict__.update({k: v for k, v in self.__dict__.items()})
+        new._disc = dict(self._disc)       # entries are frozen
+        new._fresh()
+        return new
+
+    def _set_fast(self, fast):
+        for a in (fast.F, fast.KA):
+            a.setflags(write=False)
+        self.fast = fast
+        self._KAflat = fast.KA.reshape(10, self.r * 2 * self.r)   # B(t) = (ck @ KAflat).reshape(r, 2r)
+        self._stacked = {}
+        if getattr(self, "_kb", None) is not None:
+            self._kb.set_loads(fast.F, fast.KA)
+
+    def set_unbalance(self, md, phase) -> None:
+        """Change the unbalances (m_u d [kg m] and phase [rad], one per unbalance of the model) during a run:
+        only the load basis changes (the discretisation stays)."""
+        self._set_fast(FastOnboard(self.op, unbalance=self.unbalance, md=md, phase=phase))
 
     # ---- discretisation ---------------------------------------------------------------------------------
     @staticmethod
@@ -142,30 +192,19 @@ class Stepper:
         for key, d in self._disc.items():
             if abs(key - h) <= 1e-9 * h:
                 return d
-        r = self.r
-        A = np.zeros((2 * r, 2 * r))
-        A[:r, r:] = np.eye(r)
-        A[r:, :r] = -self._Minv @ self.Kr
-        A[r:, r:] = -self._Minv @ self.Cr
-        B = np.zeros((2 * r, r))
-        B[r:] = self._Minv
-        n = 2 * r
-        E = np.zeros((n + 2 * r, n + 2 * r))
-        E[:n, :n] = A * h
-        E[:n, n:n + r] = B * h
-        E[n:n + r, n + r:] = np.eye(r)
-        X = sla.expm(E)
-        Phi, G1, G2 = X[:n, :n], X[:n, n:n + r], X[:n, n + r:]
-        d = Discretization(h, Phi, G1 - G2, G2)
+        A = state_space.state_matrix(self.Mr, self.Kr, self.Cr, self._Minv)
+        Phi, G1mG2, G2 = state_space.foh_discretization(A, state_space.input_matrix(self._Minv), h)
+        d = Discretization(h, _frozen(Phi), _frozen(G1mG2), _frozen(G2))
         if len(self._disc) > 16:
             self._disc.pop(next(iter(self._disc)))
         self._disc[h] = d
         return d
 
-    # ---- forcing ---------------------------------------------------------------------------------------------
-    def _kin(self, u):
-        return kinematics(u, self.model.g, self.model.gravity_enabled)
+    def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of the (reduced) fixed-base first-order system at this speed."""
+        return state_space.eigenvalues(self.Mr, self.Kr, self.Cr)
 
+    # ---- forcing ---------------------------------------------------------------------------------------------
     def rhs(self, t: float, u, x) -> np.ndarray:
         """Generalised right-hand side g = f(t) - D* q' - K* q at time t, inputs u (18), state x."""
         cf, ck = fast_coefficients(tuple(map(float, u)), t, self.speed, self._g, self._grav)
@@ -180,7 +219,7 @@ class Stepper:
 
     def equilibrium(self, t: float, u) -> np.ndarray:
         """Static equilibrium state at time t under the base inputs u (no unbalance, zero velocity)."""
-        kin = self._kin(u)
+        kin = kinematics(u, self._g, self._grav)
         f = self.op.external_force(t, kin, self.speed, unbalance=False)
         K = self.Kr + self.op.K_star(kin, self.speed)
         z = np.linalg.solve(K, f)
@@ -208,6 +247,8 @@ class Stepper:
         u = np.array(u, dtype=float)
         x = self.equilibrium(t0, u) if x0 is None else np.array(x0, dtype=float)
         self.state = StepperState(x=x, k=0, t0=float(t0), h=self.h, g=self.rhs(t0, u, x), u=u)
+        self._prev = None
+        self._kernel_fresh = False
 
     @property
     def time(self) -> float:
@@ -220,27 +261,47 @@ class Stepper:
 
     def set_state(self, s: StepperState) -> None:
         self.state = StepperState(s.x.copy(), s.k, s.t0, s.h, s.g.copy(), s.u.copy())
+        self._kernel_fresh = False
 
+    @property
+    def hold_memory(self):
+        """(t, inputs) at the previous communication point, or None (what :meth:`advance`'s hold remembers)."""
+        return None if self._prev is None else (self._prev[0], self._prev[1].copy())
+
+    @hold_memory.setter
+    def hold_memory(self, value):
+        self._prev = None if value is None else (float(value[0]), np.array(value[1], dtype=float).reshape(18))
+
+    # ---- stepping --------------------------------------------------------------------------------------------
     def step(self, u_next, h: float | None = None) -> None:
         """Advance one step of ``h`` (default the current step) to inputs ``u_next`` (18) at the new time."""
         s = self.state
         if h is not None and abs(h - s.h) > 1e-12 * s.h:
             # restart the counter at the current time with the new step
             s.t0, s.k, s.h = s.t0 + s.k * s.h, 0, float(h)
-        d = self.discretization(s.h)
-        t1 = s.t0 + (s.k + 1) * s.h
         u1 = np.array(u_next, dtype=float)
+        t1 = s.t0 + (s.k + 1) * s.h
         cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
-        if ck is not None and self._use_kernel and not self._eff_state and not self._eff_force:
+        if ck is not None and self._use_kernel:
             # rotating base: the compiled step (numpy's one stacked product is faster for the linear case)
-            self._kernel_step(d, s, u1)
+            kb = self._kernel(s.h)
+            kb.u[:] = u1
+            kb.run(kernel.EXACT, s.t0 + s.k * s.h, s.h, 1)
+            s.u, s.k = u1, s.k + 1
+            self._kernel_fresh = True
             return
+        self._numpy_step(u1, cf, ck, t1)
+
+    def _numpy_step(self, u1, cf, ck, t1):
+        s = self.state
+        self._kernel_fresh = False
+        d = self.discretization(s.h)
         if ck is None and not self._eff_state and not self._eff_force:
             # linear, time-invariant step: x1 = Phi x + (G1 - G2) g + G2 F^T cf1 in one product
             cfv = np.asarray(cf)
             S = self._stacked.get(d.h)
             if S is None:
-                S = self._stacked[d.h] = np.hstack([d.Phi, d.G1mG2, d.G2 @ self.fast.F.T])
+                S = self._stacked[d.h] = _frozen(np.hstack([d.Phi, d.G1mG2, d.G2 @ self.fast.F.T]))
             s.x = S @ np.concatenate([s.x, s.g, cfv])
             s.g, s.u, s.k = cfv @ self.fast.F, u1, s.k + 1
             return
@@ -263,34 +324,119 @@ class Stepper:
                     g = g + fn(t1, x[:r], x[r:])
                 return g
             x = s.x
-            for _ in range(1 + self.corrections):
+            for _ in range(1 + self._n_corr):
                 g1 = g_of(x)
                 x = base + d.G2 @ g1
             g1 = g_of(x)
         s.x, s.g, s.u, s.k = x, g1, u1, s.k + 1
 
-    def _kernel_step(self, d, s, u1):
-        """The same step in the compiled kernel (rotor_model/_kernel.c, 'exact inputs' mode)."""
-        from ..kernel import advance_function
-        f = advance_function()
-        kb = self.__dict__.get("_kb")
-        if kb is None or kb["fast"] is not self.fast or kb["h"] != d.h:
-            mats = tuple(np.ascontiguousarray(a, dtype=float) for a in (d.Phi, d.G1mG2, d.G2, self.fast.F,
-                                                                      self.fast.KA))
-            bufs = (np.zeros(2 * self.r), np.zeros(self.r), np.zeros(18), np.zeros(6), np.zeros(18),
-                    np.zeros(6 * self.r + 2 * self.r * self.r), np.zeros(8), np.zeros(2))
-            kb = self._kb = {"fast": self.fast, "h": d.h, "mats": mats, "bufs": bufs,
-                             "a": tuple(m.ctypes.data for m in mats), "p": tuple(b.ctypes.data for b in bufs)}
-        kx, kg, ku = kb["bufs"][:3]
-        kx[:] = s.x
-        kg[:] = s.g
-        ku[:] = u1
-        a, p = kb["a"], kb["p"]
-        f(self.r, 1, s.t0 + s.k * s.h, s.h, self.speed, self._g, int(bool(self._grav)), self.corrections, p[2], p[3],
-          -1, a[0], a[1], a[2], a[3], a[4], p[0], p[1], p[4], p[5], 0, 0, 0, 0, 0, p[6], 0, 0, p[7])
-        s.x, s.g, s.u, s.k = kx.copy(), kg.copy(), np.array(u1, dtype=float), s.k + 1
+    def advance(self, u, h: float, n_sub: int = 1, *, t: float | None = None) -> None:
+        """Advance over a communication step ``h`` [s] in ``n_sub`` equal substeps, from the inputs ``u`` (18)
+        received at its start: the current time, or ``t``, where the counter then restarts (a master's time).
+        The right-hand side is first re-evaluated with ``u``; inside the step the inputs follow
+        :func:`hold_weights`."""
+        s = self.state
+        n_sub = int(n_sub)
+        hs = h / n_sub
+        if t is not None:
+            s.t0, s.k, s.h = float(t), 0, hs
+        elif abs(hs - s.h) > 1e-12 * s.h:
+            s.t0, s.k, s.h = s.t0 + s.k * s.h, 0, hs
+        t0 = s.t0 + s.k * s.h
+        u = np.array(u, dtype=float)
+        prev = self._prev
+        dtp = t0 - prev[0] if prev is not None and u.any() and t0 - prev[0] > 0 else None
+        key = (s.h, n_sub, dtp)
+        W = self._holds.get(key)
+        if W is None:
+            if len(self._holds) > 64:
+                self._holds.clear()
+            W = self._holds[key] = hold_weights(s.h, n_sub, dtp)
+        u_prev = prev[1] if prev is not None else np.zeros(18)
+        if self._use_kernel:
+            kb = self._kernel(s.h)
+            kb.u[:] = u
+            kb.u_prev[:] = u_prev
+            kb.run(kernel.HOLD, t0, s.h, n_sub, W)
+            s.u, s.k = kb.u_last.copy(), s.k + n_sub
+            self._kernel_fresh = True
+        else:
+            s.g, s.u = self.rhs(t0, u, s.x), u
+            Z = np.hstack([u.reshape(6, 3), u_prev.reshape(6, 3)])
+            for j in range(n_sub):
+                u1 = (Z @ W[j].T).ravel()
+                t1 = s.t0 + (s.k + 1) * s.h
+                cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
+                self._numpy_step(u1, cf, ck, t1)
+        self._prev = (t0, u)
+
+    # ---- compiled kernel -----------------------------------------------------------------------------------
+    def _kernel(self, hs):
+        """This stepper's kernel struct, with the discretisation for ``hs`` and the state in its buffers."""
+        kb = self._kb
+        if kb is None:
+            kb = self._kb = kernel.KernelStep(self.r, speed=self.speed, g=self._g, gravity=self._grav,
+                                              corrections=self._n_corr)
+            kb.set_loads(self.fast.F, self.fast.KA)
+            if self._outmap is not None:
+                kb.set_outputs(*self._outmap[:4])
+        if kb.h is None or abs(kb.h - hs) > 1e-9 * hs:
+            d = self.discretization(hs)
+            kb.set_discretization(d.h, d.Phi, d.G1mG2, d.G2)
+        s = self.state
+        if s.x is not kb.x:
+            kb.x[:] = s.x
+            s.x = kb.x
+        if s.g is not kb.g:
+            kb.g[:] = s.g
+            s.g = kb.g
+        return kb
 
     # ---- outputs ---------------------------------------------------------------------------------------------
+    def set_outputs(self, O, n_lin: int, disk_y, V=None) -> None:
+        """Outputs evaluated after every step (by the kernel when it runs): the rows ``O`` ((n_lin + 2 n_disk) x 2r)
+        act on the state; the last 2 n_disk rows are disk displacements (u, w), turned into absolute positions
+        r_O + Lambda_s (u, y_d, w) with ``disk_y`` (n_disk) along the shaft. ``V`` (n_valid x r): rows whose
+        largest |V z| :meth:`measures` reports."""
+        O = _frozen(np.ascontiguousarray(O, dtype=float))
+        disk_y = _frozen(np.asarray(disk_y, dtype=float).reshape(-1))
+        V = None if V is None else _frozen(np.ascontiguousarray(V, dtype=float))
+        if O.shape != (int(n_lin) + 2 * disk_y.size, 2 * self.r):
+            raise AnalysisError(f"outputs: expected O of shape ({int(n_lin) + 2 * disk_y.size}, {2 * self.r}), "
+                                f"got {O.shape}")
+        if V is not None and (V.ndim != 2 or V.shape[1] != self.r):
+            raise AnalysisError(f"outputs: expected V with {self.r} columns, got shape {V.shape}")
+        self._outmap = (O, int(n_lin), disk_y, V)
+        if self._kb is not None:
+            self._kb.set_outputs(O, int(n_lin), disk_y, V)
+        self._kernel_fresh = False
+
+    def outputs(self) -> np.ndarray:
+        """The outputs of :meth:`set_outputs` for the current state and inputs."""
+        if self._kernel_fresh:
+            return self._kb.y.copy()           # computed by the compiled step for this very state
+        O, n_lin, disk_y, _ = self._outmap
+        s = self.state
+        lin = O @ s.x
+        u = s.u
+        P = np.empty((disk_y.size, 3))
+        P[:, 0] = lin[n_lin::2]
+        P[:, 1] = disk_y
+        P[:, 2] = lin[n_lin + 1::2]
+        if u[9] != 0.0 or u[12] != 0.0 or u[15] != 0.0:
+            P = P @ attitude_matrix(u[9], u[12], u[15]).T
+        P += u[[0, 3, 6]]
+        return np.concatenate([lin[:n_lin], P.ravel()])
+
+    def measures(self) -> tuple:
+        """(sum of squares of the state (non-finite if any entry is), max |V z|) for the current state."""
+        if self._kernel_fresh:
+            return float(self._kb.check[0]), float(self._kb.check[1])
+        x = self.state.x
+        V = None if self._outmap is None else self._outmap[3]
+        vm = float(np.abs(V @ x[:self.r]).max()) if V is not None and V.shape[0] else 0.0
+        return float(x @ x), vm
+
     def physical(self, x=None) -> np.ndarray:
         """Physical displacement vector q [m, rad] of state x (default the current state)."""
         x = self.state.x if x is None else x

@@ -17,10 +17,11 @@ Accuracy against the full-order direct solve is checked in the tests (~1e-10 rel
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..assembly import build_model
 from ..solvers.frequency import unbalance_load
+from ..solvers.reduction import ritz_basis, unit_loads
+from ..solvers.state_space import modal_decomposition
 
 
 class FastFixedBase:
@@ -30,25 +31,14 @@ class FastFixedBase:
         from ..effect_ops import frozen_stiffness
         self.dK_rest = frozen_stiffness(m)          # effects frozen at rest (None: no stiffness effect)
         Ksym = m.Ks + m.Kb + (0.0 if self.dK_rest is None else self.dK_rest)
-        w2, V = sla.eigh(Ksym, m.M, subset_by_value=(-np.inf, (2 * np.pi * f_max_hz) ** 2), driver="gvx")
         dofs = set(int(i) for i in dofs_of_interest)
         for b in m.bearings:
             dofs.update((m.dof(b.node, "u"), m.dof(b.node, "w")))
         for ub in m.unbalances:
             dofs.update((m.dof(ub.node, "u"), m.dof(ub.node, "w")))
         dofs.update(i for _, i in m.sensors)
-        E = np.zeros((m.n_dof, len(dofs) + 2))
-        for k, i in enumerate(sorted(dofs)):
-            E[i, k] = 1.0
-        E[:, -2] = m.gravity_force((0.0, 0.0, -1.0))
-        E[:, -1] = m.gravity_force((-1.0, 0.0, 0.0))
-        S = np.linalg.solve(Ksym, E)
-        S -= V @ (V.T @ (m.M @ S))
-        Q, R, _ = sla.qr(S, mode="economic", pivoting=True)
-        rank = int(np.sum(np.abs(np.diag(R)) > 1e-9 * abs(R[0, 0])))
-        span = np.hstack([V, Q[:, :rank]])
-        _, W = sla.eigh(span.T @ Ksym @ span, span.T @ m.M @ span)
-        self.T = span @ W
+        loads = [unit_loads(m.n_dof, dofs), m.gravity_force((0.0, 0.0, -1.0)), m.gravity_force((-1.0, 0.0, 0.0))]
+        self.T = ritz_basis(m.M, Ksym, loads, f_max_hz)
         self.Mr = self.T.T @ m.M @ self.T
         self._modal = {}
 
@@ -60,14 +50,8 @@ class FastFixedBase:
             if self.dK_rest is not None and speed == 0.0:
                 K = K + T.T @ self.dK_rest @ T
             C = T.T @ m.C0(speed) @ T
-            r = K.shape[0]
-            Minv = np.linalg.inv(self.Mr)
-            A = np.zeros((2 * r, 2 * r))
-            A[:r, r:] = np.eye(r)
-            A[r:, :r] = -Minv @ K
-            A[r:, r:] = -Minv @ C
-            lam, V = np.linalg.eig(A)
-            self._modal[key] = (lam, V, np.linalg.inv(V), Minv, K, C)
+            lam, V, Vi, Minv = modal_decomposition(self.Mr, K, C)
+            self._modal[key] = (lam, V, Vi, Minv, K, C)
         return self._modal[key]
 
     def frf(self, speed: float, frequency_hz, in_dof: int, out_dofs) -> np.ndarray:
