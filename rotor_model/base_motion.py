@@ -105,7 +105,15 @@ def _python_functions():
            f"def attitude(th, ph, ps):\n    {att}\n    return ({', '.join(f'L{i}' for i in range(9))})\n")
     ns = {"cos": math.cos, "sin": math.sin}
     exec(compile(src, "<rotor_model.base_motion tables>", "exec"), ns)   # noqa: S102 - the module's own constants
-    return ns["coefficients"], ns["kinematic_values"], ns["attitude"]
+    # the same table over arrays of instants (rows of inputs): cf (n, 10) and whether the base rotates (n,)
+    rot_any = " | ".join(f"({n} != 0.0)" for n in ROTATION_TERMS)
+    vsrc = (f"def coefficient_arrays(U, t, speed, g, gravity):\n    ({unpack},) = U.T\n"
+            f"    gg = g if gravity else 0.0\n    {coeff}\n"
+            f"    cf = np.stack(np.broadcast_arrays({', '.join(_CF)}), axis=1)\n"
+            f"    return cf, np.broadcast_to({rot_any}, t.shape)\n")
+    vns = {"cos": np.cos, "sin": np.sin, "np": np}
+    exec(compile(vsrc, "<rotor_model.base_motion tables (arrays)>", "exec"), vns)   # noqa: S102 - as above
+    return ns["coefficients"], ns["kinematic_values"], ns["attitude"], vns["coefficient_arrays"]
 
 
 def _input_name(i):
@@ -164,7 +172,7 @@ def write_c_header(path=None):
     return path
 
 
-_coefficients, _kinematic_values, _attitude = _python_functions()
+_coefficients, _kinematic_values, _attitude, _coefficient_arrays = _python_functions()
 
 
 def attitude_matrix(rx: float, ry: float, rz: float) -> np.ndarray:
@@ -293,6 +301,13 @@ def fast_coefficients(u, t: float, speed: float, g: float, gravity: bool):
     ``u`` is a sequence of 18 floats. Evaluated from :data:`COEFFICIENT_TABLE` (the C kernel uses the same table).
     """
     return _coefficients(u, t, speed, g, gravity)
+
+
+def coefficient_arrays(U, t, speed: float, g: float, gravity: bool):
+    """:func:`fast_coefficients` for many instants at once: ``U`` (n, 18) inputs at the times ``t`` (n);
+    returns cf (n, 10) and a boolean (n) that is True where the base rotates (ck would be needed)."""
+    U = np.asarray(U, dtype=float)
+    return _coefficient_arrays(U, np.asarray(t, dtype=float), speed, g, gravity)
 
 
 class FastOnboard:

@@ -59,4 +59,4 @@ def foh_discretization(A, B, h: float):
     E[n:n + m, n + m:] = np.eye(m)
     X = sla.expm(E)
     Phi, G1, G2 = X[:n, :n], X[:n, n:n + m], X[:n, n + m:]
-    return Phi, G1 - G2, G2
+    return np.ascontiguousarray(Phi), G1 - G2, np.ascontiguousarray(G2)

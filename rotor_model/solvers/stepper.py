@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import kernel
-from ..base_motion import FastOnboard, OnboardOperator, attitude_matrix, fast_coefficients, kinematics
+from ..base_motion import (FastOnboard, OnboardOperator, attitude_matrix, coefficient_arrays, fast_coefficients,
+                           kinematics)
 from ..errors import AnalysisError
 from . import state_space
 from .reduction import ritz_basis, unit_loads
@@ -140,6 +141,7 @@ class Stepper:
         self._n_corr = max(self.corrections, 2) if self._eff_state else self.corrections
         self._stacked = {}
         self._holds = {}
+        self._run_cf = None
         self._kb = None
         self._kernel_fresh = False
         self._outmap = None
@@ -291,6 +293,60 @@ class Stepper:
             self._kernel_fresh = True
             return
         self._numpy_step(u1, cf, ck, t1)
+
+    def run(self, U) -> np.ndarray:
+        """:meth:`step` to each row of ``U`` (n x 18, the inputs at the new times) in turn; returns the states after
+        each step (n x 2r). When the base does not rotate and no effect acts, the forcing of every step is one
+        matrix product up front and a step is x_k = Phi x_{k-1} + (that forcing)."""
+        U = np.asarray(U, dtype=float)
+        n = U.shape[0]
+        X = np.empty((n, 2 * self.r))
+        s = self.state
+        linear = n > 1 and not self._eff_force and not self._eff_state
+        if linear:
+            t = s.t0 + (s.k + 1 + np.arange(n)) * s.h
+            cf, rot = coefficient_arrays(U, t, self.speed, self._g, self._grav)
+            linear = not rot.any()
+        if not linear:
+            for k in range(n):
+                self.step(U[k])
+                X[k] = self.state.x
+            return X
+        # the current right-hand side is a combination of the load basis unless it holds onboard terms or was
+        # set from outside: then the first step is an ordinary one
+        last = self._run_cf
+        if last is not None and last[0] is s.g and last[1] is self.fast:     # the previous run() left it so
+            c0, ck0 = last[2], None
+        else:
+            c0, ck0 = fast_coefficients(tuple(s.u.tolist()), self.time, self.speed, self._g, self._grav)
+            c0 = np.asarray(c0)
+        first = 0
+        if ck0 is not None or not np.array_equal(c0 @ self.fast.F, s.g):
+            self.step(U[0])
+            X[0], c0, first = self.state.x, cf[0], 1
+        Phi, G1mG2F, G2F = self._load_discretization(self.state.h)
+        Fc = np.hstack([np.vstack([c0, cf[first:-1]]), cf[first:]]) @ np.vstack([G1mG2F.T, G2F.T])
+        x = self.state.x
+        for k in range(first, n):
+            np.dot(Phi, x, out=X[k])
+            X[k] += Fc[k - first]
+            x = X[k]
+        s = self.state
+        s.x, s.g, s.u, s.k = X[-1].copy(), cf[-1] @ self.fast.F, U[-1].copy(), s.k + n - first
+        self._run_cf = (s.g, self.fast, cf[-1])
+        self._kernel_fresh = False
+        return X
+
+    def _load_discretization(self, h):
+        """(Phi, (Gamma1 - Gamma2) F^T, Gamma2 F^T) for step h: the FOH discretisation with the load basis F as the
+        input (10 columns instead of r: a far smaller exponential), cached per step and load basis."""
+        key = ("loads", h)
+        d = self._stacked.get(key)
+        if d is None:
+            A = state_space.state_matrix(self.Mr, self.Kr, self.Cr, self._Minv)
+            d = self._stacked[key] = tuple(_frozen(a) for a in state_space.foh_discretization(
+                A, state_space.input_matrix(self._Minv, self.fast.F), h))
+        return d
 
     def _numpy_step(self, u1, cf, ck, t1):
         s = self.state

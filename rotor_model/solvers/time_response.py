@@ -56,20 +56,20 @@ def simulate(model, speed: float, t_end: float, *, dt: float = 1e-3, base=None, 
     st.initialize(0.0, U[0], x0)
     rows = [i for _, i in model.sensors]
     C = st.output_matrix(rows)
-    keep = list(range(0, n + 1, output_every))
-    Y = np.empty((len(keep), len(rows)))
-    Q = np.empty((len(keep), model.n_dof)) if keep_states else None
-    j = 0
+    keep = np.arange(0, n + 1, output_every)
+    Y = np.empty((keep.size, len(rows)))
+    Q = np.empty((keep.size, model.n_dof)) if keep_states else None
     r = st.r
-    for k in range(n + 1):
-        if k > 0:
-            st.step(U[k])
-        if k % output_every == 0:
-            z = st.state.x[:r]
-            Y[j] = C @ z
-            if keep_states:
-                Q[j] = st.physical()
-            j += 1
+    X0 = st.state.x.copy()[None, :]
+    chunk = 2000                     # states of a chunk of steps at a time (bounded memory for long runs)
+    for a in range(0, n + 1, chunk):
+        b = min(a + chunk, n + 1)
+        X = np.vstack([X0, st.run(U[1:b])]) if a == 0 else st.run(U[a:b])
+        sel = keep[(keep >= a) & (keep < b)]
+        Z = X[sel - a, :r]
+        Y[np.searchsorted(keep, sel)] = Z @ C.T
+        if keep_states:
+            Q[np.searchsorted(keep, sel)] = Z if st.T is None else Z @ st.T.T
     ch = {name: Y[:, i] for i, (name, _) in enumerate(model.sensors)}
     info = {"dt_s": dt, "reduction_f_max_hz": reduction, "n_states": 2 * st.r, "corrections": corrections}
     return TimeResponse(t[keep], ch, Q, U[keep], float(speed), info)
