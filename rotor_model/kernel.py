@@ -174,17 +174,21 @@ class KernelStep:
         self.y = np.zeros(int(n_lin) + 3 * nd)
         self.s.y = self.y.ctypes.data
 
-    def run(self, mode: int, t0: float, hs: float, n_sub: int, hold=None) -> None:
-        """One call of rk_advance on the buffers (inputs in ``self.u``, and ``self.u_prev`` for HOLD)."""
+    def hold_address(self, hold, n_sub: int) -> int:
+        """Check hold weights (n_sub, 3, 6) and return their address for :meth:`run` (the array must stay alive:
+        the caller keeps it)."""
+        if (not isinstance(hold, np.ndarray) or hold.shape != (n_sub, 3, 6) or not hold.flags.c_contiguous
+                or hold.dtype != np.float64):
+            raise KernelError(f"hold: expected a C-contiguous float array of shape ({n_sub}, 3, 6), got "
+                              f"{np.shape(hold)}")
+        return hold.ctypes.data
+
+    def run(self, mode: int, t0: float, hs: float, n_sub: int, hold_address: int | None = None) -> None:
+        """One call of rk_advance on the buffers (inputs in ``self.u``, and ``self.u_prev`` for HOLD; the hold
+        weights from :meth:`hold_address`)."""
         s = self.s
-        if hold is not None:
-            if hold.shape != (n_sub, 3, 6) or not hold.flags.c_contiguous or hold.dtype != np.float64:
-                raise KernelError(f"hold: expected a C-contiguous float array of shape ({n_sub}, 3, 6), got "
-                                  f"{hold.shape}")
-            self._keep["hold"] = hold
-            s.hold = hold.ctypes.data
+        s.hold = hold_address
         s.mode, s.t0, s.hs, s.n_sub = mode, t0, hs, n_sub
         rc = self._f(self._addr)
         if rc:
             raise KernelError(f"rk_advance refused its struct: {self._text(rc).decode()} (code {rc})")
-

@@ -94,7 +94,7 @@ def test_struct_sizes_are_checked():
     with pytest.raises(kernel.KernelError, match="mode"):
         kb.run(kernel.EXACT, 0.0, 1e-3, 2)             # the exact-input mode takes one step per call
     with pytest.raises(kernel.KernelError, match=r"hold: expected .* \(2, 3, 6\)"):
-        kb.run(kernel.HOLD, 0.0, 1e-3, 2, np.zeros((1, 3, 6)))
+        kb.hold_address(np.zeros((1, 3, 6)), 2)
     kb.s.r = 0
     with pytest.raises(kernel.KernelError, match="sizes"):
         kb.run(kernel.EXACT, 0.0, 1e-3, 1)

@@ -401,19 +401,23 @@ class Stepper:
         t0 = s.t0 + s.k * s.h
         u = np.array(u, dtype=float)
         prev = self._prev
-        dtp = t0 - prev[0] if prev is not None and u.any() and t0 - prev[0] > 0 else None
+        dtp = t0 - prev[0] if prev is not None and t0 - prev[0] > 0 and np.count_nonzero(u) else None
         key = (s.h, n_sub, dtp)
-        W = self._holds.get(key)
-        if W is None:
+        hold = self._holds.get(key)
+        if hold is None:
             if len(self._holds) > 64:
                 self._holds.clear()
-            W = self._holds[key] = hold_weights(s.h, n_sub, dtp)
+            W = hold_weights(s.h, n_sub, dtp)
+            hold = self._holds[key] = (W, None if self._kb is None else self._kb.hold_address(W, n_sub))
+        W = hold[0]
         u_prev = prev[1] if prev is not None else np.zeros(18)
         if self._use_kernel:
             kb = self._kernel(s.h)
+            if hold[1] is None:
+                hold = self._holds[key] = (W, kb.hold_address(W, n_sub))
             kb.u[:] = u
             kb.u_prev[:] = u_prev
-            kb.run(kernel.HOLD, t0, s.h, n_sub, W)
+            kb.run(kernel.HOLD, t0, s.h, n_sub, hold[1])
             s.u, s.k = kb.u_last.copy(), s.k + n_sub
             self._kernel_fresh = True
         else:
