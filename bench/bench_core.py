@@ -24,6 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # run from a chec
 from rotor_model import signals
 from rotor_model.assembly import build_model
 from rotor_model.rig import default_rig
+from rotor_model.cosim import CosimRotor
+from rotor_model.solvers.frequency import modal
 from rotor_model.solvers.time_response import simulate
 from rotor_model.units import rpm_to_rad_s
 
@@ -63,7 +65,33 @@ def main(argv=None):
     print(f"{'case':24s} {'model':24s} {'states':>6s} {'wall [s]':>9s} {'x real time':>11s} {'err vs 0.1 ms':>14s}")
     for row in rows:
         print(f"{row[0]:24s} {row[1]:24s} {row[2]:6d} {row[3]:9.3f} {row[4]:11.1f} {row[5]:14.2e}")
+    print()
+    print(f"{'analysis':52s} {'wall [s] (min of 5)':>20s}")
+    t_modal = _best(lambda: modal(model, W), 5)
+    print(f"{'modal at 992 rpm, all modes (272 states)':52s} {t_modal:20.4f}")
+    for label, kern in (("compiled kernel", True), ("numpy path", False)):
+        t_step = _best(lambda kern=kern: _cosim_steps(fig11_base(W), kern), 3) / 2000
+        print(f"{'CosimRotor.do_step + outputs, 1 ms, Fig. 11 base, ' + label:52s} {t_step * 1e6:17.1f} us")
     return 0
+
+
+def _best(fn, n):
+    best = float("inf")
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _cosim_steps(base, kernel_on, n=2000):
+    """n communication steps of 1 ms of the FMU's in-process twin (setup excluded from nothing: it is cached)."""
+    rotor = CosimRotor()
+    rotor.initialize(0.0, base(0.0))
+    rotor.stepper.set_kernel(kernel_on)
+    for k in range(n):
+        rotor.do_step(k * 1e-3, 1e-3, base(k * 1e-3))
+        rotor.outputs()
 
 
 if __name__ == "__main__":

@@ -121,6 +121,9 @@ class CosimRotor:
         key = (self._rig_key, tuple(sorted(self.params.items())))
         if key not in _STEPPERS:
             model = build_model(rig)
+            for a in vars(model).values():          # shared by every instance: read-only
+                if isinstance(a, np.ndarray):
+                    a.setflags(write=False)
             red = self.params["reduction_f_max"]
             template = Stepper(model, self.params["rotor_speed"], dt=self.params["dt_internal"],
                                reduction=red if red > 0 else None)

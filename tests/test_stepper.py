@@ -114,3 +114,30 @@ def test_start_from_static_equilibrium_without_unbalance(model):
     r = simulate(model, W, 1.0, unbalance=False, reduction=1000.0)
     for v in r.channels.values():
         assert np.ptp(v) < 1e-12
+
+
+def test_clones_are_independent(model):
+    """Reference: each stepper run alone. Two clones of one stepper stepped interleaved (and one of them given
+    another unbalance) give bit for bit the states of separate runs; the shared matrices are read-only."""
+    base = Stepper(model, W, reduction=1000.0)
+    a, b = base.clone(), base.clone()
+    solo_a, solo_b = base.clone(), base.clone()
+    for st in (a, b, solo_a, solo_b):
+        st.initialize(0.0, rot_base(0.0))
+    md = [2 * u.md for u in model.unbalances]
+    ph = [u.phase for u in model.unbalances]
+    b.set_unbalance(md, ph)
+    solo_b.set_unbalance(md, ph)
+    for k in range(1, 201):
+        a.advance(rot_base(k * 1e-3), 1e-3, 2)
+        b.advance(rot_base(k * 1e-3), 1e-3, 2)
+    for k in range(1, 201):
+        solo_a.advance(rot_base(k * 1e-3), 1e-3, 2)
+    for k in range(1, 201):
+        solo_b.advance(rot_base(k * 1e-3), 1e-3, 2)
+    np.testing.assert_array_equal(a.state.x, solo_a.state.x)
+    np.testing.assert_array_equal(b.state.x, solo_b.state.x)
+    assert not np.array_equal(a.state.x, b.state.x)
+    for arr in (base.Mr, base.Kr, base.fast.F, base.discretization(1e-3).Phi, base.op.K_terms):
+        with pytest.raises(ValueError):
+            arr[0, 0] = 1.0

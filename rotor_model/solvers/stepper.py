@@ -124,6 +124,9 @@ class Stepper:
         self.Cr = _frozen(P(model.C0(self.speed)))
         self.r = self.Mr.shape[0]
         self.op = OnboardOperator(model, T)
+        for a in vars(self.op).values():
+            if isinstance(a, np.ndarray):
+                a.setflags(write=False)
         self._Minv = _frozen(np.linalg.inv(self.Mr))
         self._g, self._grav = model.g, model.gravity_enabled
         self._disc = {}
