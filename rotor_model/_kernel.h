@@ -29,10 +29,10 @@
  *   Phi (2r x 2r), G1mG2 (2r x r), G2 (2r x r), F (10 x r), KA (10r x 2r: blocks 0..8 [K_j 0], block 9 [0 A])
  *   O ((n_lin + 2 n_disk) x 2r) or NULL (then y is not written), disk_y (n_disk): disk positions on the shaft
  *   V (n_valid x r) or NULL: validity rows scaled by their limits (check[1] > 1 means a limit is exceeded)
- *   hold (n_sub x 3 x 6), RK_HOLD only: input of substep j, axis a (0..5), component c (0 value, 1 rate,
- *                2 acceleration) is  sum_k hold[(3 j + c) 6 + k] z_k,  z = (u[3a], u[3a+1], u[3a+2],
- *                u_prev[3a], u_prev[3a+1], u_prev[3a+2]); the weights are made in Python (one definition of
- *                the hold: rotor_model.solvers.stepper.hold_weights)
+ *   hold (n_sub x 3 x 6), RK_HOLD only: the input at the end of substep j = 1..n_sub, axis a (0..5),
+ *                component c (0 value, 1 rate, 2 acceleration) is  sum_k hold[(3 (j-1) + c) 6 + k] z_k  with
+ *                z = (u[3a], u[3a+1], u[3a+2], u_prev[3a], u_prev[3a+1], u_prev[3a+2]); the weights are made in
+ *                Python (the one definition of the hold: rotor_model.solvers.stepper.hold_weights)
  * Buffers:
  *   x (2r), g_rhs (r)  state and right-hand side at t0; on return at t0 + n_sub hs        (read/write)
  *   u (18)         inputs (see mode)                                                        (read)
