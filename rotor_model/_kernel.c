@@ -17,7 +17,8 @@ const char *rk_error_text(int code)
     case RK_E_ABI: return "abi: the struct was made for another kernel version";
     case RK_E_SIZE: return "sizes: expected r >= 1, n_lin, n_disk, n_valid, corrections >= 0, n_sub >= 1";
     case RK_E_NULL: return "a required array pointer is NULL";
-    case RK_E_MODE: return "mode: expected RK_EXACT (with n_sub = 1) or RK_HOLD (with hold weights)";
+    case RK_E_MODE: return "mode: expected RK_EXACT (with n_sub = 1), RK_HOLD (with hold weights) or RK_SEQUENCE "
+                           "(with u_rows)";
     default: return "unknown error";
     }
 }
@@ -33,6 +34,7 @@ int rk_check(const rk_step *s)
     if ((s->O && (!s->y || (s->n_disk && !s->disk_y))) || (s->n_valid && !s->V)) return RK_E_NULL;
     if (s->mode == RK_EXACT) return s->n_sub == 1 ? RK_OK : RK_E_MODE;
     if (s->mode == RK_HOLD) return (s->hold && s->u_prev) ? RK_OK : RK_E_MODE;
+    if (s->mode == RK_SEQUENCE) return s->u_rows ? RK_OK : RK_E_MODE;
     return RK_E_MODE;
 }
 
@@ -125,6 +127,7 @@ int rk_advance(rk_step *s)
     for (int j = 1; j <= s->n_sub; j++) {
         const double t1 = s->t0 + j * s->hs;
         if (s->mode == RK_EXACT) memcpy(u1, s->u, sizeof u1);
+        else if (s->mode == RK_SEQUENCE) memcpy(u1, s->u_rows + (size_t)(j - 1) * 18, sizeof u1);
         else {
             const double *w = s->hold + (size_t)(j - 1) * 18;
             for (int a = 0; a < 6; a++) {
@@ -157,6 +160,7 @@ int rk_advance(rk_step *s)
             memcpy(x, xt, sizeof(double) * n2);
             memcpy(gv, g1, sizeof(double) * r);
         }
+        if (s->mode == RK_SEQUENCE && s->x_rows) memcpy(s->x_rows + (size_t)(j - 1) * n2, x, sizeof(double) * n2);
     }
     memcpy(s->u_last, u1, sizeof u1);
     if (s->O) {

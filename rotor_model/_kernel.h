@@ -20,6 +20,8 @@
  *   mode         RK_EXACT: one substep to the inputs u given at t0 + hs (library simulate; n_sub must be 1)
  *                RK_HOLD: u are the inputs at the communication point t0; g is first re-evaluated there, then
  *                n_sub substeps with inputs from the hold weights (below)
+ *                RK_SEQUENCE: n_sub steps, step j to the inputs u_rows[j-1] (18 each) given at t0 + j hs (a whole
+ *                library run in one call); the state after step j goes to x_rows[j-1] (2r each) if x_rows
  *   n_sub        >= 1: substeps of this call
  * Scalars:
  *   t0 [s]       time at the start of the call; substep j ends at t0 + j hs
@@ -41,14 +43,16 @@
  *   y (n_lin + 3 n_disk)  outputs at the end: O x, then r_O + Lambda_s (u, y_d, w) per disk (written if O)
  *   check (2)      [sum of x_i^2 (non-finite if any x_i is), max_i |(V z)_i|]               (written)
  *   work (RK_WORK_SIZE(r))  scratch
+ *   u_rows (n_sub x 18), x_rows (n_sub x 2r) or NULL: RK_SEQUENCE only (read, written)
  * rk_advance returns RK_OK or a negative RK_E_* code (nothing is written then); rk_error_text names it.
  */
 #ifndef RK_KERNEL_H
 #define RK_KERNEL_H
 
-#define RK_ABI_VERSION 2
+#define RK_ABI_VERSION 3
 #define RK_EXACT 0
 #define RK_HOLD 1
+#define RK_SEQUENCE 2
 #define RK_WORK_SIZE(r) (6 * (long)(r) + 2 * (long)(r) * (long)(r))
 
 enum { RK_OK = 0, RK_E_ABI = -1, RK_E_SIZE = -2, RK_E_NULL = -3, RK_E_MODE = -4 };
@@ -60,6 +64,8 @@ typedef struct rk_step {
     double *x, *g_rhs;
     const double *u, *u_prev;
     double *u_last, *y, *check, *work;
+    const double *u_rows;
+    double *x_rows;
 } rk_step;
 
 int rk_abi_version(void);

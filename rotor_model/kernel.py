@@ -26,14 +26,14 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "_kernel.c"
-ABI_VERSION = 2            #: RK_ABI_VERSION of _kernel.h
-EXACT, HOLD = 0, 1         #: RK_EXACT, RK_HOLD
+ABI_VERSION = 3            #: RK_ABI_VERSION of _kernel.h
+EXACT, HOLD, SEQUENCE = 0, 1, 2   #: RK_EXACT, RK_HOLD, RK_SEQUENCE
 _LIB = {}
 
 _INTS = ("abi", "r", "n_lin", "n_disk", "n_valid", "corrections", "gravity", "mode", "n_sub")
 _DOUBLES = ("t0", "hs", "speed", "g")
 _POINTERS = ("Phi", "G1mG2", "G2", "F", "KA", "O", "disk_y", "V", "hold", "x", "g_rhs", "u", "u_prev", "u_last",
-             "y", "check", "work")
+             "y", "check", "work", "u_rows", "x_rows")
 
 
 class RkStep(ctypes.Structure):
@@ -182,6 +182,22 @@ class KernelStep:
             raise KernelError(f"hold: expected a C-contiguous float array of shape ({n_sub}, 3, 6), got "
                               f"{np.shape(hold)}")
         return hold.ctypes.data
+
+    def run_sequence(self, t0: float, hs: float, U, X) -> None:
+        """Steps to the inputs ``U[j]`` (n x 18) given at t0 + (j + 1) hs; the states after each step go to ``X``
+        (n x 2r)."""
+        n = U.shape[0] if isinstance(U, np.ndarray) and U.ndim == 2 else -1
+        for name, a, shape in (("U", U, (n, 18)), ("X", X, (n, 2 * self.r))):
+            if (not isinstance(a, np.ndarray) or a.shape != shape or not a.flags.c_contiguous
+                    or a.dtype != np.float64 or n < 1):
+                raise KernelError(f"{name}: expected a C-contiguous float array of shape {shape} with n >= 1, "
+                                  f"got {np.shape(a)}")
+        s = self.s
+        s.u_rows, s.x_rows = U.ctypes.data, X.ctypes.data
+        try:
+            self.run(SEQUENCE, t0, hs, n)
+        finally:
+            s.u_rows = s.x_rows = None
 
     def run(self, mode: int, t0: float, hs: float, n_sub: int, hold_address: int | None = None) -> None:
         """One call of rk_advance on the buffers (inputs in ``self.u``, and ``self.u_prev`` for HOLD; the hold

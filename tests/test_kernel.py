@@ -76,6 +76,12 @@ def test_library_stepper_kernel_equals_numpy(model):
             qa.append(a.state.x[:a.r].copy()); qb.append(b.state.x[:b.r].copy())
         qa, qb = np.array(qa), np.array(qb)
         assert np.all(np.abs(qa - qb) <= 1e-10 * np.ptp(qb, axis=0) + 1e-300)
+        # the whole run in one kernel call (Stepper.run, as simulate uses it)
+        c = Stepper(model, 103.88, reduction=red)
+        c.initialize(0.0, f(0.0))
+        qc = c.run(np.array([f(k * 1e-3) for k in range(1, 2001)]))[:, :c.r]
+        assert np.all(np.abs(qc - qb) <= 1e-10 * np.ptp(qb, axis=0) + 1e-300)
+        assert c.time == a.time
 
 
 @needs_kernel
@@ -95,6 +101,10 @@ def test_struct_sizes_are_checked():
         kb.run(kernel.EXACT, 0.0, 1e-3, 2)             # the exact-input mode takes one step per call
     with pytest.raises(kernel.KernelError, match=r"hold: expected .* \(2, 3, 6\)"):
         kb.hold_address(np.zeros((1, 3, 6)), 2)
+    with pytest.raises(kernel.KernelError, match="mode"):
+        kb.run(kernel.SEQUENCE, 0.0, 1e-3, 3)          # no input rows
+    with pytest.raises(kernel.KernelError, match=r"X: expected .* \(3, 8\)"):
+        kb.run_sequence(0.0, 1e-3, np.zeros((3, 18)), np.zeros((3, 7)))
     kb.s.r = 0
     with pytest.raises(kernel.KernelError, match="sizes"):
         kb.run(kernel.EXACT, 0.0, 1e-3, 1)

@@ -310,6 +310,13 @@ class Stepper:
             t = s.t0 + (s.k + 1 + np.arange(n)) * s.h
             cf, rot = coefficient_arrays(U, t, self.speed, self._g, self._grav)
             linear = not rot.any()
+        if not linear and self._use_kernel and n:
+            kb = self._kernel(s.h)                 # the whole run in one call of the compiled kernel
+            Uc = np.ascontiguousarray(U)
+            kb.run_sequence(s.t0 + s.k * s.h, s.h, Uc, X)
+            s.u, s.k = Uc[-1].copy(), s.k + n
+            self._kernel_fresh = True
+            return X
         if not linear:
             for k in range(n):
                 self.step(U[k])
