@@ -95,17 +95,17 @@ def test_state_save_restore_is_bit_identical(model):
 
 
 def test_time_comes_from_an_integer_counter(model):
-    """Reference-FMUs habit: t = t0 + k h; after 10,000 steps of 1 ms the time is 10 s exactly (a running sum
-    t += h would be off by ~1e-12)."""
+    """Reference: the Reference FMUs' habit t = t0 + k h, one rounding of the exact time. After 10,000 steps of
+    1 ms from t0 = 0.1 s the time is 10.1 s to 2 ulp (a running sum t += h is off by 1.6e-13 = 89 ulp here, so
+    this fails for it); the communication-step path (advance) keeps the same counter."""
     st = Stepper(model, W, reduction=1000.0)
-    st.initialize(0.0, np.zeros(18))
+    st.initialize(0.1, np.zeros(18))
     for _ in range(10000):
         st.step(np.zeros(18))
-    assert st.time == 10.0
-    acc = 0.0
-    for _ in range(10000):
-        acc += 1e-3
-    assert acc != 10.0  # the drift the counter avoids
+    assert abs(st.time - 10.1) <= 2 * np.spacing(10.1)
+    for _ in range(1000):
+        st.advance(np.zeros(18), 1e-3, 1)
+    assert abs(st.time - 11.1) <= 2 * np.spacing(11.1)
 
 
 def test_start_from_static_equilibrium_without_unbalance(model):
@@ -114,3 +114,30 @@ def test_start_from_static_equilibrium_without_unbalance(model):
     r = simulate(model, W, 1.0, unbalance=False, reduction=1000.0)
     for v in r.channels.values():
         assert np.ptp(v) < 1e-12
+
+
+def test_clones_are_independent(model):
+    """Reference: each stepper run alone. Two clones of one stepper stepped interleaved (and one of them given
+    another unbalance) give bit for bit the states of separate runs; the shared matrices are read-only."""
+    base = Stepper(model, W, reduction=1000.0)
+    a, b = base.clone(), base.clone()
+    solo_a, solo_b = base.clone(), base.clone()
+    for st in (a, b, solo_a, solo_b):
+        st.initialize(0.0, rot_base(0.0))
+    md = [2 * u.md for u in model.unbalances]
+    ph = [u.phase for u in model.unbalances]
+    b.set_unbalance(md, ph)
+    solo_b.set_unbalance(md, ph)
+    for k in range(1, 201):
+        a.advance(rot_base(k * 1e-3), 1e-3, 2)
+        b.advance(rot_base(k * 1e-3), 1e-3, 2)
+    for k in range(1, 201):
+        solo_a.advance(rot_base(k * 1e-3), 1e-3, 2)
+    for k in range(1, 201):
+        solo_b.advance(rot_base(k * 1e-3), 1e-3, 2)
+    np.testing.assert_array_equal(a.state.x, solo_a.state.x)
+    np.testing.assert_array_equal(b.state.x, solo_b.state.x)
+    assert not np.array_equal(a.state.x, b.state.x)
+    for arr in (base.Mr, base.Kr, base.fast.F, base.discretization(1e-3).Phi, base.op.K_terms):
+        with pytest.raises(ValueError):
+            arr[0, 0] = 1.0
