@@ -69,14 +69,14 @@ def import_rotor_model(package_root: Path):
 
 
 def copy_package(src: Path, dest: Path) -> list[Path]:
-    """Copy ``src`` (a package directory) to ``dest`` keeping only ``*.py`` and ``data/*.toml``."""
+    """Copy ``src`` (a package directory) to ``dest`` keeping only ``*.py``, ``data/*.toml`` and the kernel's C source with its headers."""
     copied = []
     for f in sorted(src.rglob("*")):
         rel = f.relative_to(src)
         if not f.is_file() or "__pycache__" in rel.parts:
             continue
         keep = (f.suffix == ".py" or (f.suffix == ".toml" and rel.parts[0] == "data" and len(rel.parts) == 2)
-                or rel == Path("_kernel.c"))
+                or rel in (Path("_kernel.c"), Path("_kernel.h"), Path("_kernel_coeffs.h")))
         if keep:
             (dest / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(f, dest / rel)

@@ -453,7 +453,7 @@ class _Model:
             a_w = a0
             P_drive = 0.0
         acc = (k["Lam"] @ k["F_s"]) / p["m"] - np.array([0.0, 0.0, p["g"]])
-        q, qn = k["q"], k["qn"]
+        q = k["q"]
         w0, x0, y0_, z0 = q
         wx, wy, wz = wb
         qdot = 0.5 * np.array([

@@ -264,7 +264,7 @@ def test_ci_runs_the_readme_test_command():
     readme = (ROOT / "README.md").read_text(encoding="utf-8").splitlines()
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
     assert readme[1] in ci and "set -euo pipefail" in ci
-    assert "pip install '.[all,test]'" in readme[1] and "ruff check ." in readme[1]
+    assert "pip install -e '.[all,test]'" in readme[1] and "ruff check ." in readme[1]
     assert readme[1].endswith("python -m pytest -q && .venv/bin/python -m pytest -q -m slow")
     assert "pip install '.[all]'" in readme[0] and "build_fmu.py" in readme[0] and "onboard-rotor main" in readme[0]
 
