@@ -1,0 +1,176 @@
+"""Model data of the native FMU (pipeline: cosim -> **native export** -> C runtime): everything the C runtime
+needs to reproduce :class:`rotor_model.cosim.CosimRotor` for one rig and speed, in one versioned binary file.
+
+The numbers are taken from the very objects the Python FMU steps with (the ``CosimRotor``'s stepper, its load
+basis and its output rows), never recomputed here, so the two FMUs share one model.
+
+File layout (``resources/model.bin``; little-endian; read by ``runtime/fmu_runtime.c`` at ``fmi2Instantiate``)::
+
+    char[8]  magic "ORNMODEL"
+    u32      format version (FORMAT_VERSION)
+    u32      header size in bytes (HEADER.size)
+    u64      total file size in bytes (including the trailing checksum)
+    char[40] GUID of the FMU (NUL padded; must equal the GUID the master passes)
+    i32 x 12 r, n_lin, nd, nu, nv, n_trans, corrections, gravity default, names size, message size, n_nodes, 0
+    f64 x 8  speed [rad/s], g [m/s2], dt_internal [s], reduction_f_max [Hz], displacement limit [m],
+             tilt limit [rad], 0, 0
+    f64      Phi (2r x 2r), G1 - G2 (2r x r), G2 (2r x r)   exact FOH discretisation at dt_internal
+             A (2r x 2r), Minv (r x r)                      continuous system, for other substeps
+             Kr (r x r), F0 (6 x r), SX (nu x r), SZ (nu x r), md (nu) [kg m], phase (nu) [deg],
+             KA (10 r x 2 r), O ((n_lin + 2 nd) x 2r), disk_y (nd) [m], V (nv x r),
+             bounds (nu x 4): md min, md max [kg m], phase min, phase max [deg]
+    char     names: every output name, then the unbalance parameter names (md, phase per disk), NUL-terminated
+    char     stability message (empty when the speed is stable)
+    u64      FNV-1a 64 checksum of every byte before it
+
+A binary file rather than generated C arrays: the C sources stay the same for every rig (``sources/`` compiles
+once, any host), the data are checked (magic, version, sizes, checksum, GUID) when an instance is created, and a
+rig of a few hundred degrees of freedom does not become a multi-megabyte C file.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+MAGIC = b"ORNMODEL"
+FORMAT_VERSION = 1
+HEADER = struct.Struct("<8sIIQ40s12i8d")
+#: the rotor_model.cosim parameters that the C runtime applies exactly (the rest are fixed at build time)
+RUNTIME_PARAMETERS = ("gravity_on", "unbalance", "unbalance_phase_deg")
+#: exposed as constants: their value is part of the exported discretisation
+BUILD_CONSTANTS = ("rotor_speed", "dt_internal", "reduction_f_max")
+
+
+class ExportError(ValueError):
+    """The rig or the options cannot be exported to the native FMU; the message says which and why."""
+
+
+@dataclass(frozen=True)
+class NativeModel:
+    """What the exporter wrote, for the builder (modelDescription, documentation) and the tests."""
+
+    data: bytes
+    guid: str
+    output_names: tuple
+    unbalance_params: tuple      #: ((md name, phase name, md, phase_deg, md bounds, phase bounds), ...)
+    gravity_on: bool
+    constants: dict              #: build constant name -> value
+    fixed_parameters: dict       #: every other rotor_model.cosim parameter -> value it is fixed at
+    table: tuple                 #: the Python FMU's interface table (units, descriptions)
+    stability_message: str
+    r: int
+
+
+def fnv1a64(data: bytes) -> int:
+    """FNV-1a 64-bit hash (the checksum of the model file and of serialized FMU states)."""
+    h = 0xCBF29CE484222325
+    for b in data:   # pure Python: a model file is exported once per build
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def _mat(a, shape) -> bytes:
+    a = np.ascontiguousarray(a, dtype="<f8")
+    if a.shape != shape:
+        raise ExportError(f"internal: array of shape {a.shape}, expected {shape}")
+    return a.tobytes()
+
+
+def export_model(rig=None, *, speed: float | None = None, dt: float | None = None,
+                 reduction_f_max: float | None = None, guid: str | None = None) -> NativeModel:
+    """Export ``rig`` (a :class:`~rotor_model.rig.Rig`, a rig file path, or None for the packaged rig) at spin
+    ``speed`` [rad/s] (default: the rig's operating speed), internal step ``dt`` [s] and modal reduction
+    ``reduction_f_max`` [Hz] (defaults: the Python FMU's)."""
+    import uuid
+
+    from ..cosim import TABLE3_BOUNDS, CosimRotor
+
+    rotor = CosimRotor(rig)
+    if rotor.rig0.effects:
+        raise ExportError(f"rig effects {[e.key for e in rotor.rig0.effects]}: the native FMU has no time-domain "
+                          "effects (their operators run in Python); use the pythonfmu FMU for this rig")
+    for name, value in (("rotor_speed", speed), ("dt_internal", dt), ("reduction_f_max", reduction_f_max)):
+        if value is not None:
+            try:
+                rotor.set_parameter(name, value)
+            except ValueError as exc:
+                raise ExportError(str(exc)) from None
+    warnings = rotor.initialize(0.0, np.zeros(18))
+    st = rotor.stepper
+    if rotor._kernel is None:
+        raise ExportError("the compiled step is not available for this rig (rotor_model.kernel); cannot export")
+    r = st.r
+    dtv = float(rotor.params["dt_internal"])
+    d = st.discretization(dtv)
+    A = np.zeros((2 * r, 2 * r))
+    A[:r, r:] = np.eye(r)
+    A[r:, :r] = -st._Minv @ st.Kr
+    A[r:, r:] = -st._Minv @ st.Cr
+    op = st.op
+    model = rotor.model
+    nu = op.unb_sel.shape[1] // 2
+    SX = op.unb_sel[:, 0::2].T
+    SZ = op.unb_sel[:, 1::2].T
+    unb_disks = [dk for dk in rotor.rig0.disks if dk.unbalance > 0]
+    if len(unb_disks) != nu:
+        raise ExportError(f"internal: {nu} unbalances in the model, {len(unb_disks)} disks with unbalance")
+    unb = []
+    for dk in unb_disks:
+        mdn, phn = f"{dk.key}.unbalance", f"{dk.key}.unbalance_phase_deg"
+        unb.append((mdn, phn, float(rotor.params.get(mdn, dk.unbalance)),
+                    float(rotor.params.get(phn, dk.unbalance_phase_deg)),
+                    TABLE3_BOUNDS.get(mdn, TABLE3_BOUNDS["disk1.unbalance"]),
+                    TABLE3_BOUNDS.get(phn, TABLE3_BOUNDS["disk1.unbalance_phase_deg"])))
+    O = rotor._O
+    n_lin, nd = rotor._n_lin, rotor._disk_y.size
+    V = rotor._valid_scaled_all
+    out_names = tuple(rotor.output_names)
+    if len(out_names) != n_lin + 3 * nd:
+        raise ExportError(f"internal: {len(out_names)} outputs, expected {n_lin + 3 * nd}")
+    guid = guid or "{" + str(uuid.uuid4()) + "}"
+    names = b"".join(n.encode() + b"\0" for n in out_names + tuple(x for u in unb for x in u[:2]))
+    msg = " ".join(warnings).encode()
+    speed_v = float(rotor.params["rotor_speed"])
+    head = HEADER.pack(MAGIC, FORMAT_VERSION, HEADER.size, 0, guid.encode().ljust(40, b"\0")[:40],
+                       r, n_lin, nd, nu, V.shape[0], rotor._n_trans, st.corrections, int(bool(st._grav)),
+                       len(names), len(msg), model.n_nodes, 0,
+                       speed_v, float(st._g), dtv, float(rotor.params["reduction_f_max"]), float(rotor._lim_disp),
+                       _tilt_limit(), 0.0, 0.0)
+    n2 = 2 * r
+    body = b"".join([
+        _mat(d.Phi, (n2, n2)), _mat(d.G1mG2, (n2, r)), _mat(d.G2, (n2, r)), _mat(A, (n2, n2)),
+        _mat(st._Minv, (r, r)), _mat(st.Kr, (r, r)), _mat(st.fast.F[:6], (6, r)), _mat(SX, (nu, r)),
+        _mat(SZ, (nu, r)), _mat([u[2] for u in unb], (nu,)), _mat([u[3] for u in unb], (nu,)),
+        _mat(st.fast.KA, (10 * r, n2)), _mat(O, (n_lin + 2 * nd, n2)), _mat(rotor._disk_y, (nd,)),
+        _mat(V, (V.shape[0], r)), _mat([u[4] + u[5] for u in unb], (nu, 4)), names, msg])
+    total = len(head) + len(body) + 8
+    head = head[:16] + struct.pack("<Q", total) + head[24:]
+    data = head + body
+    data += struct.pack("<Q", fnv1a64(data))
+    runtime = set(BUILD_CONSTANTS) | {"gravity_on"} | {x for u in unb for x in u[:2]}
+    fixed = {k: v for k, v in rotor.params.items() if k not in runtime}
+    return NativeModel(data=data, guid=guid, output_names=out_names, unbalance_params=tuple(unb),
+                       gravity_on=bool(rotor.params["gravity_on"]),
+                       constants={k: float(rotor.params[k]) for k in BUILD_CONSTANTS}, fixed_parameters=fixed,
+                       table=rotor.table, stability_message=msg.decode(), r=r)
+
+
+def _tilt_limit() -> float:
+    from ..cosim import TILT_LIMIT
+    return float(TILT_LIMIT)
+
+
+def check_file(data: bytes) -> dict:
+    """Parse the header of a model file and verify size and checksum (the runtime's checks, for tests)."""
+    if len(data) < HEADER.size + 8:
+        raise ExportError(f"model file: {len(data)} bytes, shorter than the {HEADER.size + 8}-byte minimum")
+    h = HEADER.unpack_from(data)
+    if h[0] != MAGIC or h[1] != FORMAT_VERSION or h[3] != len(data):
+        raise ExportError(f"model file: magic {h[0]!r}, version {h[1]}, size {h[3]} (expected {MAGIC!r}, "
+                          f"{FORMAT_VERSION}, {len(data)})")
+    if struct.unpack_from("<Q", data, len(data) - 8)[0] != fnv1a64(data[:-8]):
+        raise ExportError("model file: checksum mismatch")
+    keys = ("r", "n_lin", "nd", "nu", "nv", "n_trans", "corrections", "gravity", "names", "message", "n_nodes")
+    return {"guid": h[4].rstrip(b"\0").decode(), **dict(zip(keys, h[5:16])), "speed": h[17], "dt": h[19]}

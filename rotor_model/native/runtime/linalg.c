@@ -1,0 +1,137 @@
+/* Dense linear algebra of the native FMU runtime (included by fmu_runtime.c; one translation unit).
+ *
+ * - lu_solve: Gaussian elimination with partial pivoting, several right-hand sides (static equilibrium, Pade
+ *   denominator);
+ * - expm_pade13: matrix exponential by scaling and squaring with the [13/13] Pade approximant
+ *   (N. J. Higham, "The scaling and squaring method for the matrix exponential revisited", SIAM J. Matrix
+ *   Anal. Appl. 26 (2005) 1179-1193, Algorithm 2.3 with theta_13 = 5.371920351148152), used for the exact
+ *   first-order-hold discretisation of a substep other than the exported dt_internal;
+ * - foh_discretize: the augmented-matrix construction of rotor_model.solvers.stepper.Stepper.discretization.
+ * Row-major doubles. Work memory comes from the caller (no allocation here).
+ */
+#include <math.h>
+#include <string.h>
+
+/* Solve A X = B in place: A (n x n) is overwritten by its LU factors, B (n x m) by X. Returns 0, or -1 when a
+ * pivot is zero or not finite (singular or non-finite matrix). */
+static int lu_solve(int n, double *A, double *B, int m)
+{
+    for (int k = 0; k < n; k++) {
+        int p = k;
+        double best = fabs(A[(size_t)k * n + k]);
+        for (int i = k + 1; i < n; i++) {
+            double v = fabs(A[(size_t)i * n + k]);
+            if (v > best) { best = v; p = i; }
+        }
+        if (!(best > 0.0) || !isfinite(best)) return -1;
+        if (p != k) {
+            for (int j = 0; j < n; j++) {
+                double t = A[(size_t)k * n + j]; A[(size_t)k * n + j] = A[(size_t)p * n + j]; A[(size_t)p * n + j] = t;
+            }
+            for (int j = 0; j < m; j++) {
+                double t = B[(size_t)k * m + j]; B[(size_t)k * m + j] = B[(size_t)p * m + j]; B[(size_t)p * m + j] = t;
+            }
+        }
+        const double piv = A[(size_t)k * n + k];
+        for (int i = k + 1; i < n; i++) {
+            double l = A[(size_t)i * n + k] / piv;
+            if (l == 0.0) continue;
+            A[(size_t)i * n + k] = l;
+            for (int j = k + 1; j < n; j++) A[(size_t)i * n + j] -= l * A[(size_t)k * n + j];
+            for (int j = 0; j < m; j++) B[(size_t)i * m + j] -= l * B[(size_t)k * m + j];
+        }
+    }
+    for (int k = n - 1; k >= 0; k--) {
+        const double piv = A[(size_t)k * n + k];
+        for (int j = 0; j < m; j++) {
+            double s = B[(size_t)k * m + j];
+            for (int i = k + 1; i < n; i++) s -= A[(size_t)k * n + i] * B[(size_t)i * m + j];
+            B[(size_t)k * m + j] = s / piv;
+        }
+    }
+    return 0;
+}
+
+/* C = A B, all n x n (C distinct from A and B) */
+static void matmul(int n, const double *A, const double *B, double *C)
+{
+    for (int i = 0; i < n; i++) {
+        double *c = C + (size_t)i * n;
+        for (int j = 0; j < n; j++) c[j] = 0.0;
+        for (int k = 0; k < n; k++) {
+            const double a = A[(size_t)i * n + k];
+            if (a == 0.0) continue;
+            const double *b = B + (size_t)k * n;
+            for (int j = 0; j < n; j++) c[j] += a * b[j];
+        }
+    }
+}
+
+/* X = exp(E), E and X n x n; work: 7 n^2 doubles. E is scaled in place. Returns 0 or -1 (not finite). */
+static int expm_pade13(int n, double *E, double *X, double *work)
+{
+    static const double b[14] = {64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
+                                 1187353796428800.0, 129060195264000.0, 10559470521600.0, 670442572800.0,
+                                 33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0};
+    const size_t nn = (size_t)n * n;
+    double *A2 = work, *A4 = A2 + nn, *A6 = A4 + nn, *U = A6 + nn, *V = U + nn, *T = V + nn, *P = T + nn;
+    double norm = 0.0;                       /* 1-norm: largest column sum */
+    for (int j = 0; j < n; j++) {
+        double s = 0.0;
+        for (int i = 0; i < n; i++) s += fabs(E[(size_t)i * n + j]);
+        if (s > norm) norm = s;
+    }
+    if (!isfinite(norm)) return -1;
+    int s = 0;
+    if (norm > 5.371920351148152) s = (int)ceil(log2(norm / 5.371920351148152));
+    if (s > 0) {
+        const double f = ldexp(1.0, -s);
+        for (size_t i = 0; i < nn; i++) E[i] *= f;
+    }
+    matmul(n, E, E, A2);
+    matmul(n, A2, A2, A4);
+    matmul(n, A4, A2, A6);
+    for (size_t i = 0; i < nn; i++) T[i] = b[13] * A6[i] + b[11] * A4[i] + b[9] * A2[i];
+    matmul(n, A6, T, P);
+    for (size_t i = 0; i < nn; i++) P[i] += b[7] * A6[i] + b[5] * A4[i] + b[3] * A2[i];
+    for (int i = 0; i < n; i++) P[(size_t)i * n + i] += b[1];
+    matmul(n, E, P, U);
+    for (size_t i = 0; i < nn; i++) T[i] = b[12] * A6[i] + b[10] * A4[i] + b[8] * A2[i];
+    matmul(n, A6, T, V);
+    for (size_t i = 0; i < nn; i++) V[i] += b[6] * A6[i] + b[4] * A4[i] + b[2] * A2[i];
+    for (int i = 0; i < n; i++) V[(size_t)i * n + i] += b[0];
+    for (size_t i = 0; i < nn; i++) { T[i] = V[i] - U[i]; X[i] = V[i] + U[i]; }
+    if (lu_solve(n, T, X, n) != 0) return -1;
+    for (int k = 0; k < s; k++) {
+        matmul(n, X, X, T);
+        memcpy(X, T, nn * sizeof(double));
+    }
+    return 0;
+}
+
+/* Exact FOH discretisation for step h (Stepper.discretization): with the continuous system matrix A (2r x 2r)
+ * and input matrix [0; Minv], exp of the augmented matrix gives Phi (2r x 2r), G1 and G2 (2r x r).
+ * work: (4r)^2 * 9 doubles. Returns 0 or -1. */
+static int foh_discretize(int r, const double *A, const double *Minv, double h, double *Phi, double *G1mG2,
+                          double *G2, double *work)
+{
+    const int n = 2 * r, N = 4 * r;
+    const size_t NN = (size_t)N * N;
+    double *E = work, *X = E + NN, *w = X + NN;
+    memset(E, 0, NN * sizeof(double));
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) E[(size_t)i * N + j] = A[(size_t)i * n + j] * h;
+    for (int i = 0; i < r; i++)
+        for (int j = 0; j < r; j++) E[(size_t)(r + i) * N + n + j] = Minv[(size_t)i * r + j] * h;
+    for (int i = 0; i < r; i++) E[(size_t)(n + i) * N + n + r + i] = 1.0;
+    if (expm_pade13(N, E, X, w) != 0) return -1;
+    for (int i = 0; i < n; i++) {
+        const double *row = X + (size_t)i * N;
+        for (int j = 0; j < n; j++) Phi[(size_t)i * n + j] = row[j];
+        for (int j = 0; j < r; j++) {
+            G2[(size_t)i * r + j] = row[n + r + j];
+            G1mG2[(size_t)i * r + j] = row[n + j] - row[n + r + j];
+        }
+    }
+    return 0;
+}
