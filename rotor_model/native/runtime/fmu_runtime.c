@@ -681,7 +681,7 @@ static const Disc *discretization(Instance *c, double hs)
     const int r = c->m.r;
     const size_t n2 = 2 * (size_t)r;
     if (!c->disc_work) {
-        c->disc_work = mem_alloc(c, 9 * 16 * (size_t)r * r, sizeof(double));
+        c->disc_work = mem_alloc(c, 9 * 16 * (size_t)r * r + 4 * (size_t)r, sizeof(double));
         if (!c->disc_work) return NULL;
     }
     /* slot 0 is the exported discretisation; the others are reused round robin */

@@ -6,6 +6,9 @@
  *   (N. J. Higham, "The scaling and squaring method for the matrix exponential revisited", SIAM J. Matrix
  *   Anal. Appl. 26 (2005) 1179-1193, Algorithm 2.3 with theta_13 = 5.371920351148152), used for the exact
  *   first-order-hold discretisation of a substep other than the exported dt_internal;
+ * - balance: diagonal similarity by powers of 2 (exact; Parlett and Reinsch, Numer. Math. 13 (1969) 293-304):
+ *   the augmented matrix of the rotor is badly scaled (1-norm ~1e6 at 1 ms, ~1e4 balanced), and squaring it
+ *   20 times instead of 11 costs 1e-6 of Phi; balanced, the result agrees with scipy.linalg.expm to ~1e-13;
  * - foh_discretize: the augmented-matrix construction of rotor_model.solvers.stepper.Stepper.discretization.
  * Row-major doubles. Work memory comes from the caller (no allocation here).
  */
@@ -67,6 +70,32 @@ static void matmul(int n, const double *A, const double *B, double *C)
     }
 }
 
+/* E -> D^-1 E D with D = diag(d), d_i powers of 2, so that row and column 1-norms are about equal */
+static void balance(int n, double *E, double *d)
+{
+    for (int i = 0; i < n; i++) d[i] = 1.0;
+    for (int sweep = 0, done = 0; !done && sweep < 100; sweep++) {
+        done = 1;
+        for (int i = 0; i < n; i++) {
+            double c = 0.0, r = 0.0;
+            for (int j = 0; j < n; j++)
+                if (j != i) { c += fabs(E[(size_t)j * n + i]); r += fabs(E[(size_t)i * n + j]); }
+            if (c == 0.0 || r == 0.0) continue;
+            double g = r / 2.0, f = 1.0;
+            const double s = c + r;
+            while (c < g) { f *= 2.0; c *= 4.0; }
+            g = r * 2.0;
+            while (c > g) { f /= 2.0; c /= 4.0; }
+            if ((c + r) / f < 0.95 * s) {
+                done = 0;
+                d[i] *= f;
+                for (int j = 0; j < n; j++) E[(size_t)i * n + j] /= f;
+                for (int j = 0; j < n; j++) E[(size_t)j * n + i] *= f;
+            }
+        }
+    }
+}
+
 /* X = exp(E), E and X n x n; work: 7 n^2 doubles. E is scaled in place. Returns 0 or -1 (not finite). */
 static int expm_pade13(int n, double *E, double *X, double *work)
 {
@@ -111,20 +140,23 @@ static int expm_pade13(int n, double *E, double *X, double *work)
 
 /* Exact FOH discretisation for step h (Stepper.discretization): with the continuous system matrix A (2r x 2r)
  * and input matrix [0; Minv], exp of the augmented matrix gives Phi (2r x 2r), G1 and G2 (2r x r).
- * work: (4r)^2 * 9 doubles. Returns 0 or -1. */
+ * work: (4r)^2 * 9 + 4r doubles. Returns 0 or -1. */
 static int foh_discretize(int r, const double *A, const double *Minv, double h, double *Phi, double *G1mG2,
                           double *G2, double *work)
 {
     const int n = 2 * r, N = 4 * r;
     const size_t NN = (size_t)N * N;
-    double *E = work, *X = E + NN, *w = X + NN;
+    double *E = work, *X = E + NN, *w = X + NN, *d = w + 7 * NN;
     memset(E, 0, NN * sizeof(double));
     for (int i = 0; i < n; i++)
         for (int j = 0; j < n; j++) E[(size_t)i * N + j] = A[(size_t)i * n + j] * h;
     for (int i = 0; i < r; i++)
         for (int j = 0; j < r; j++) E[(size_t)(r + i) * N + n + j] = Minv[(size_t)i * r + j] * h;
     for (int i = 0; i < r; i++) E[(size_t)(n + i) * N + n + r + i] = 1.0;
+    balance(N, E, d);
     if (expm_pade13(N, E, X, w) != 0) return -1;
+    for (int i = 0; i < N; i++)          /* exp(E) = D exp(D^-1 E D) D^-1 */
+        for (int j = 0; j < N; j++) X[(size_t)i * N + j] *= d[i] / d[j];
     for (int i = 0; i < n; i++) {
         const double *row = X + (size_t)i * N;
         for (int j = 0; j < n; j++) Phi[(size_t)i * n + j] = row[j];

@@ -1,0 +1,556 @@
+"""The native FMU (rotor_model.native): FMI 2.0 co-simulation with a C runtime, no Python at run time.
+
+References: the library's co-simulation object ``rotor_model.cosim.CosimRotor`` stepped in this process (the
+semantics the FMU reproduces), the pythonfmu FMU ``OnboardRotor.fmu`` built by build_fmu.py, and the FMU's own
+runs (for bit-identical state restore, reset and instance independence). Tolerances are stated per test.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.append(str(REPO))
+
+from rotor_model.base_motion import INPUT_NAMES  # noqa: E402
+from rotor_model.cosim import CosimRotor  # noqa: E402
+from rotor_model.native.export import FORMAT_VERSION, ExportError, check_file, export_model, fnv1a64  # noqa: E402
+
+pytestmark = pytest.mark.slow
+NAME = "OnboardRotorNative"
+CASES = ("fig08_unbalance", "fig09_translations", "fig10_rotations", "fig11_impact_x_rot_z", "fig12_rot_x_impacts_z")
+#: agreement asked of the native FMU with the library and the pythonfmu FMU, relative to each output's range:
+#: the three run the same algorithm on the same matrices; only summation order and libm differ (round-off
+#: ~1e-15 per step, grown by the stable dynamics to ~1e-13 over 10 s: measured 2e-13 at most)
+RTOL = 1e-9
+_CACHE: dict = {}
+
+
+# ------------------------------------------------------------------------------------------ fixtures
+def _build(out: Path, rig=None, **kw) -> Path:
+    from rotor_model.native import build_native_fmu
+    return build_native_fmu(rig=rig, out=out, **kw)
+
+
+@pytest.fixture(scope="session")
+def native(tmp_path_factory):
+    return _build(tmp_path_factory.mktemp("native") / f"{NAME}.fmu")
+
+
+@pytest.fixture(scope="session")
+def unzipped(native, tmp_path_factory):
+    d = tmp_path_factory.mktemp("native_unzip")
+    with zipfile.ZipFile(native) as z:
+        z.extractall(d)
+    return d
+
+
+@pytest.fixture(scope="session")
+def md(native):
+    from fmpy import read_model_description
+    return read_model_description(str(native))
+
+
+def vrs(md, names):
+    by = {v.name: v.valueReference for v in md.modelVariables}
+    return [by[n] for n in names]
+
+
+def outputs_of(md):
+    return [v.name for v in md.modelVariables if v.causality == "output"]
+
+
+class Slave:
+    """fmpy's FMU2Slave on an unzipped FMU with a recording logger."""
+
+    def __init__(self, unzipped, md, name="rotor", logging_on=False):
+        import fmpy.fmi2 as F
+        self.md, self.messages = md, []
+        self.fmu = F.FMU2Slave(guid=md.guid, unzipDirectory=str(unzipped), modelIdentifier=NAME, instanceName=name)
+
+        def _log(env, instance, status, category, message):
+            self.messages.append((int(status), message.decode()))
+        cb = F.fmi2CallbackFunctions()
+        cb.logger = F.fmi2CallbackLoggerTYPE(_log)
+        cb.allocateMemory = F.fmi2CallbackAllocateMemoryTYPE(F.calloc)
+        cb.freeMemory = F.fmi2CallbackFreeMemoryTYPE(F.free)
+        self._cb = cb
+        self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
+        self.ivr = vrs(md, INPUT_NAMES)
+        self.ovr = vrs(md, outputs_of(md))
+
+    def start(self, u0, params=None, t0=0.0):
+        self.fmu.setupExperiment(startTime=t0)
+        for k, v in (params or {}).items():
+            if isinstance(v, bool):
+                self.fmu.setBoolean(vrs(self.md, [k]), [v])
+            else:
+                self.fmu.setReal(vrs(self.md, [k]), [float(v)])
+        self.fmu.setReal(self.ivr, [float(x) for x in u0])
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        return self
+
+    def y(self):
+        return np.array(self.fmu.getReal(self.ovr))
+
+    def run(self, t, U, h=None):
+        """Steps from t[k] to t[k+1] (step h if given, else t[k+1] - t[k], as fmpy computes it) with inputs U[k];
+        outputs at every t (first row: after initialisation)."""
+        Y = [self.y()]
+        for k in range(len(t) - 1):
+            self.fmu.setReal(self.ivr, U[k].tolist())
+            self.fmu.doStep(currentCommunicationPoint=float(t[k]),
+                            communicationStepSize=float(t[k + 1] - t[k]) if h is None else h)
+            Y.append(self.y())
+        return np.array(Y)
+
+    def errors(self):
+        return [m for s, m in self.messages if s >= 3]
+
+    def close(self):
+        try:
+            self.fmu.terminate()
+        except Exception:  # noqa: BLE001 - closing after an error path
+            pass
+        self.fmu.freeInstance()
+
+
+def library_run(t, U, rig=None, params=None, changes=None):
+    """The reference: CosimRotor stepped with the same communication points and inputs."""
+    rotor = CosimRotor(rig)
+    for k, v in (params or {}).items():
+        rotor.set_parameter(k, v)
+    rotor.initialize(float(t[0]), U[0])
+    Y = [rotor.outputs()]
+    for k in range(len(t) - 1):
+        for name, value in (changes or {}).get(k, {}).items():
+            rotor.set_parameter(name, value)
+        rotor.do_step(float(t[k]), float(t[k + 1] - t[k]), U[k])
+        Y.append(rotor.outputs())
+    return np.array(Y)
+
+
+def study_inputs(name, step=1e-3):
+    """The study's case ``name`` (scenarios/data/<name>_inputs.csv, stored every 10 ms) on the grid k * step,
+    linearly interpolated (as fmpy interpolates an input table)."""
+    from scenarios.common import DATA, read_inputs_csv, time_grid
+    u = read_inputs_csv(DATA / f"{name}_inputs.csv")
+    t = time_grid(float(u["time"][-1]), step)
+    U = np.column_stack([np.interp(t, u["time"], u[n]) for n in INPUT_NAMES])
+    table = np.zeros(t.size, dtype=[("time", float)] + [(n, float) for n in INPUT_NAMES])
+    table["time"] = t
+    for i, n in enumerate(INPUT_NAMES):
+        table[n] = U[:, i]
+    return t, U, table
+
+
+def rel_err(a, b):
+    scale = np.maximum(np.max(np.abs(b), axis=0), 1e-300)
+    return float(np.max(np.abs(a - b) / scale))
+
+
+def as_matrix(res, names):
+    return np.column_stack([res[n] for n in names])
+
+
+# ------------------------------------------------------------------------------------------ archive
+def test_validate_fmu_reports_no_problem(native):
+    """Reference: fmpy.validation (the FMI 2.0 schema and fmpy's consistency rules)."""
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(native)) == []
+
+
+def test_archive_content_units_and_no_python(native, unzipped, md):
+    """The archive: binary, sources listed in the modelDescription, resources; needsExecutionTool false; a unit
+    on every Real variable, each defined in UnitDefinitions; the binary does not link libpython."""
+    names = set(zipfile.ZipFile(native).namelist())
+    for f in (f"binaries/linux64/{NAME}.so", "sources/fmu_runtime.c", "sources/_kernel.c", "sources/linalg.c",
+              "sources/fmi2Functions.h", "resources/model.bin", "documentation/index.html", "modelDescription.xml"):
+        assert f in names, f
+    assert md.coSimulation.needsExecutionTool is False
+    import xml.etree.ElementTree as ET
+    root = ET.fromstring(zipfile.ZipFile(native).read("modelDescription.xml"))
+    assert [f.get("name") for f in root.find("CoSimulation/SourceFiles")] == ["fmu_runtime.c"]
+    units = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        if v.type == "Real":
+            assert v.unit in units, v.name
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == list(INPUT_NAMES)
+    assert outputs_of(md) == list(CosimRotor().output_names)
+    readelf = shutil.which("readelf")
+    if readelf:
+        dyn = subprocess.run([readelf, "-d", str(unzipped / "binaries" / "linux64" / f"{NAME}.so")],
+                             capture_output=True, text=True, check=True).stdout
+        assert "python" not in dyn.lower()
+    doc = (unzipped / "documentation" / "index.html").read_text()
+    assert "bearing1.kxx" in doc and "Fixed at build time" in doc
+
+
+def test_model_file_checks():
+    """The exporter's file: header, size and checksum verified (the runtime does the same at instantiate)."""
+    nm = export_model()
+    info = check_file(nm.data)
+    assert info["guid"] == nm.guid and info["r"] == nm.r
+    bad = bytearray(nm.data)
+    bad[200] ^= 1
+    with pytest.raises(ExportError, match="checksum"):
+        check_file(bytes(bad))
+    with pytest.raises(ExportError):
+        check_file(nm.data[:-9])
+
+
+# ------------------------------------------------------------------------------------------ agreement
+@pytest.mark.parametrize("case", CASES)
+def test_study_cases_agree_with_library_and_pythonfmu(native, case):
+    """Reference: CosimRotor in this process and the pythonfmu FMU, both through the same inputs (the study's
+    case at its 1 ms step, 10 s). Tolerance RTOL of each output's range (see RTOL)."""
+    import fmpy
+    from test_fmu_common import fmu_path
+
+    t, U, table = study_inputs(case)
+    ref = library_run(t, U)
+    res = fmpy.simulate_fmu(str(native), stop_time=float(t[-1]), output_interval=1e-3, input=table,
+                            validate=False)
+    names = [n for n in res.dtype.names if n != "time"]
+    np.testing.assert_array_equal(res["time"], t)
+    y = as_matrix(res, names)
+    assert rel_err(y, ref) < RTOL
+    py = fmpy.simulate_fmu(str(fmu_path()), stop_time=float(t[-1]), output_interval=1e-3, input=table,
+                           validate=False)
+    assert rel_err(y, as_matrix(py, names)) < RTOL
+    _CACHE.setdefault("agreement", {})[case] = (rel_err(y, ref), rel_err(y, as_matrix(py, names)))
+
+
+def test_variable_steps_use_the_c_discretisation(unzipped, md):
+    """Communication steps that are not multiples of dt_internal need the matrix exponential in C
+    (linalg.c, Higham 2005 Pade 13); reference: CosimRotor, whose substeps use scipy.linalg.expm. Steps 0.4,
+    1.7 and 2.5 ms (substeps 0.4, 0.85, 0.8333 ms); tolerance RTOL."""
+    _, U1, _ = study_inputs("fig12_rot_x_impacts_z")
+    hs = np.tile([4e-4, 1.7e-3, 2.5e-3], 150)
+    t = np.concatenate([[0.0], np.cumsum(hs)])
+    U = np.array([U1[min(int(round(tk / 1e-3)), len(U1) - 1)] for tk in t])
+    ref = library_run(t, U)
+    s = Slave(unzipped, md).start(U[0])
+    y = s.run(t, U)
+    s.close()
+    assert rel_err(y, ref) < RTOL
+
+
+def test_tunable_unbalance_and_gravity_agree_with_library(unzipped, md):
+    """Unbalance and phase set before initialisation, changed during the run, and gravity off: the runtime
+    rebuilds the load rows exactly as CosimRotor does. Reference CosimRotor; tolerance RTOL."""
+    t, U, _ = study_inputs("fig10_rotations")
+    t, U = t[:2001], U[:2001]
+    params = {"disk1.unbalance": 0.002, "disk2.unbalance_phase_deg": 45.0, "gravity_on": False}
+    changes = {1000: {"disk1.unbalance": 0.005, "disk1.unbalance_phase_deg": 10.0}}
+    ref = library_run(t, U, params=params, changes=changes)
+    s = Slave(unzipped, md).start(U[0], params)
+    Y = [s.y()]
+    for k in range(len(t) - 1):
+        for name, value in changes.get(k, {}).items():
+            s.fmu.setReal(vrs(md, [name]), [value])
+        s.fmu.setReal(s.ivr, U[k].tolist())
+        s.fmu.doStep(float(t[k]), float(t[k + 1] - t[k]))
+        Y.append(s.y())
+    s.close()
+    assert rel_err(np.array(Y), ref) < RTOL
+
+
+def test_second_rig_file_builds_and_agrees(tmp_path):
+    """--rig: a rig file other than the packaged one (stiffer bearing 2, other unbalance, another speed) becomes
+    a native FMU that agrees with CosimRotor on that rig file (tolerance RTOL)."""
+    import fmpy
+    from rotor_model.rig import default_rig, save_rig
+    rig = default_rig().with_params({"bearing2.kxx": 5e4, "bearing2.kzz": 4e4, "disk2.unbalance": 5e-4})
+    path = save_rig(rig, tmp_path / "rig2.toml")
+    fmu = _build(tmp_path / "rig2.fmu", rig=path, speed=80.0)
+    t, U, table = study_inputs("fig09_translations")
+    t, U, table = t[:3001], U[:3001], table[:3001]
+    ref = library_run(t, U, rig=path, params={"rotor_speed": 80.0})
+    res = fmpy.simulate_fmu(str(fmu), stop_time=float(t[-1]), output_interval=1e-3, input=table, validate=True)
+    names = [n for n in res.dtype.names if n != "time"]
+    assert rel_err(as_matrix(res, names), ref) < RTOL
+
+
+def test_rig_with_effects_is_refused():
+    """Time-domain effects run in Python only: the exporter refuses such a rig, naming the effect."""
+    from dataclasses import replace
+
+    from rotor_model.effects import ShaftBow
+    from rotor_model.rig import default_rig
+    with pytest.raises(ExportError, match="bow"):
+        export_model(replace(default_rig(), effects=(ShaftBow(key="bow", amplitude=1e-5),)))
+
+
+# ------------------------------------------------------------------------------------------ other masters
+def _plan(path, md, U, h):
+    ivr, ovr = vrs(md, INPUT_NAMES), vrs(md, outputs_of(md))
+    with open(path, "w") as f:
+        f.write(f"{len(ivr)} {len(ovr)} {len(U)} 0.0 {h!r}\n")
+        f.write(" ".join(map(str, ivr)) + "\n" + " ".join(map(str, ovr)) + "\n")
+        for row in U:
+            f.write(" ".join(repr(float(x)) for x in row) + "\n")
+
+
+def test_c_host_without_python(unzipped, md, tmp_path):
+    """tests/c_host/host.c, no LD_PRELOAD and no PYTHONPATH: a clean run (every call fmi2OK). Reference: the
+    same binary through fmpy in this process with the same inputs, so the outputs must be identical."""
+    gcc = shutil.which("gcc") or shutil.which("cc")
+    exe = tmp_path / "host"
+    subprocess.run([gcc, "-O1", "-Wall", "-o", str(exe), str(REPO / "tests" / "c_host" / "host.c"), "-ldl"],
+                   check=True, capture_output=True)
+    t, U, _ = study_inputs("fig11_impact_x_rot_z")
+    n = 500
+    _plan(tmp_path / "plan.txt", md, U[:n], 1e-3)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "LD_PRELOAD", "PYTHONHOME")}
+    p = subprocess.run([str(exe), str(unzipped), NAME, md.guid, str(tmp_path / "plan.txt")], capture_output=True,
+                       text=True, env=env, cwd=tmp_path, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    rows = np.array([list(map(float, line.split())) for line in p.stdout.splitlines()])
+    assert np.all(rows[1:, 0] == 0)
+    s = Slave(unzipped, md).start(U[0])
+    ref = s.run(t[:n + 1], U[:n + 1], h=1e-3)      # the host's steps: t_k = k h, step h
+    s.close()
+    np.testing.assert_array_equal(rows[:, 2:], ref)
+
+
+def test_libcosimpy_master(native, md):
+    """libcosim (C++, FMI Library) runs the FMU; reference: fmpy's FMU2Slave with the same inputs. libcosim's
+    time is integer nanoseconds (1 ms exact), so agreement must be to round-off: 1e-12 of each output's range."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    t, U, _ = study_inputs("fig12_rot_x_impacts_z")
+    n = 300
+    ex = CosimExecution.from_step_size(step_size=1_000_000)
+    idx = ex.add_local_slave(CosimLocalSlave(fmu_path=str(native), instance_name="rotor"))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    man = CosimManipulator.create_override()
+    ex.add_manipulator(man)
+    refs = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
+    ivr = [refs[x] for x in INPUT_NAMES]
+    ovr = [refs[x] for x in outputs_of(md)]
+    for r, value in zip(ivr, U[0]):
+        assert ex.real_initial_value(idx, r, float(value))
+    y = []
+    for k in range(n):
+        man.slave_real_values(idx, ivr, U[k].tolist())
+        assert ex.step()
+        y.append(obs.last_real_values(idx, ovr))
+    with tempfile.TemporaryDirectory() as d:
+        with zipfile.ZipFile(native) as z:
+            z.extractall(d)
+        s = Slave(d, md).start(U[0])
+        ref = s.run(t[:n + 1], U[:n + 1])[1:]
+        s.close()
+    np.testing.assert_allclose(np.array(y), ref, rtol=0, atol=1e-12 * np.abs(ref).max(axis=0).max())
+
+
+def test_sources_compile_and_behave_the_same(unzipped, md, tmp_path):
+    """A host compiling sources/ itself (only the listed file, the headers beside it, other flags than the
+    build's): the result must give the same outputs as the shipped binary (gcc does not reorder floating-point
+    sums without -ffast-math, so identical up to 1e-13 of the range, allowing for libm/inlining differences)."""
+    d = tmp_path / "fmu"
+    shutil.copytree(unzipped, d)
+    so = d / "binaries" / "linux64" / f"{NAME}.so"
+    so.unlink()
+    cc = shutil.which("cc") or shutil.which("gcc")
+    subprocess.run([cc, "-O2", "-shared", "-fPIC", "-I", str(d / "sources"), "-o", str(so),
+                    str(d / "sources" / "fmu_runtime.c"), "-lm"], check=True, capture_output=True)
+    t, U, _ = study_inputs("fig11_impact_x_rot_z")
+    n = 1000
+    a = Slave(d, md, "own").start(U[0])
+    ya = a.run(t[:n + 1], U[:n + 1])
+    a.close()
+    b = Slave(unzipped, md, "shipped").start(U[0])
+    yb = b.run(t[:n + 1], U[:n + 1])
+    b.close()
+    assert rel_err(ya, yb) < 1e-13
+
+
+# ------------------------------------------------------------------------------------------ state, errors
+def _fmi_status(call, *args):
+    from fmpy.fmi1 import FMICallException
+    try:
+        call(*args)
+    except FMICallException as exc:
+        return exc.status
+    return 0
+
+
+def test_state_get_set_serialize_bit_identical(unzipped, md):
+    """Reference: the FMU's own continued run. Restoring a state (in the same instance, and deserialized in a
+    fresh one) and repeating the steps gives bit-identical outputs."""
+    t, U, _ = study_inputs("fig11_impact_x_rot_z")
+    s = Slave(unzipped, md).start(U[0])
+    s.run(t[:301], U[:301])
+    st = s.fmu.getFMUstate()
+    ser = s.fmu.serializeFMUstate(st)
+    y1 = s.run(t[300:601], U[300:601])
+    s.fmu.setFMUstate(st)
+    y2 = s.run(t[300:601], U[300:601])
+    np.testing.assert_array_equal(y1, y2)
+    s.fmu.freeFMUstate(st)
+    s.close()
+    f = Slave(unzipped, md, "fresh")
+    f.fmu.setupExperiment(startTime=0.0)
+    f.fmu.enterInitializationMode()
+    f.fmu.exitInitializationMode()
+    st2 = f.fmu.deSerializeFMUstate(ser)
+    f.fmu.setFMUstate(st2)
+    assert bytes(f.fmu.serializeFMUstate(st2)) == bytes(ser)
+    y3 = f.run(t[300:601], U[300:601])
+    np.testing.assert_array_equal(y1, y3)
+    f.close()
+
+
+def test_bad_serialized_states_give_error(unzipped, md):
+    """Garbage, truncated, wrong-version, damaged and foreign bytes: fmi2Error (3) with a message, and the
+    instance keeps working."""
+    s = Slave(unzipped, md).start(np.zeros(18))
+    st = s.fmu.getFMUstate()
+    good = bytes(s.fmu.serializeFMUstate(st))
+    wrong_version = bytearray(good)
+    wrong_version[8:12] = struct.pack("<I", 99)
+    wrong_version[-8:] = struct.pack("<Q", fnv1a64(bytes(wrong_version[:-8])))
+    damaged = bytearray(good)
+    damaged[100] ^= 0x40
+    nan_state = bytearray(good)
+    nan_state[112:120] = struct.pack("<d", float("nan"))
+    nan_state[-8:] = struct.pack("<Q", fnv1a64(bytes(nan_state[:-8])))
+    rng = np.random.default_rng(3)
+    for bad in (b"", b"x" * 7, rng.bytes(len(good)), good[:-1], good[: len(good) // 2], good + b"\0",
+                bytes(wrong_version), bytes(damaged), bytes(nan_state), b"ORNSTATE" + good[8:40]):
+        n0 = len(s.errors())
+        assert _fmi_status(s.fmu.deSerializeFMUstate, bad) == 3
+        assert len(s.errors()) == n0 + 1
+    st2 = s.fmu.deSerializeFMUstate(good)
+    s.fmu.setFMUstate(st2)
+    s.fmu.doStep(0.0, 1e-3)
+    s.close()
+
+
+def test_bad_value_references_and_values_give_error(unzipped, md):
+    """fmi2Error and a message naming the variable and the value; a rejected call changes nothing; nothing
+    stops the host or the instance."""
+    s = Slave(unzipped, md).start(np.zeros(18))
+    y0 = s.y()
+    out_vr = vrs(md, ["D1x"])[0]
+    md_vr, speed_vr, g_vr = vrs(md, ["disk1.unbalance", "rotor_speed", "gravity_on"])
+    cases = [
+        (s.fmu.getReal, [9999]), (s.fmu.setReal, [9999], [1.0]), (s.fmu.setReal, [out_vr], [1.0]),
+        (s.fmu.setReal, [md_vr], [1.0]), (s.fmu.setReal, [md_vr], [float("nan")]),
+        (s.fmu.setReal, [s.ivr[3]], [float("inf")]), (s.fmu.setReal, [speed_vr], [50.0]),
+        (s.fmu.setBoolean, [g_vr], [False]), (s.fmu.getBoolean, [0]), (s.fmu.getInteger, [0]),
+        (s.fmu.setReal, [s.ivr[0], md_vr], [0.5, -1.0]),
+    ]
+    for call, *args in cases:
+        n0 = len(s.errors())
+        assert _fmi_status(call, *args) == 3, (call, args)
+        assert len(s.errors()) == n0 + 1
+    msgs = "\n".join(s.errors())
+    assert "disk1.unbalance: expected a value in [1e-06, 0.01] kg.m, got 1\n" in msgs + "\n"
+    assert "got 50" in msgs and "rotor_speed" in msgs and "gravity_on" in msgs and "D1x" in msgs
+    assert s.fmu.getReal([s.ivr[0]]) == [0.0]           # the rejected call set nothing
+    assert _fmi_status(s.fmu.doStep, 0.0, -1e-3) == 3     # bad step size
+    assert _fmi_status(s.fmu.doStep, 5.0, 1e-3) == 3      # wrong communication point
+    assert _fmi_status(s.fmu.fmi2CancelStep, s.fmu.component) == 3
+    s.fmu.doStep(0.0, 1e-3)
+    assert np.all(np.isfinite(s.y())) and s.y().shape == y0.shape
+    s.close()
+
+
+def test_instantiate_refuses_wrong_guid_and_resources(unzipped, md, tmp_path):
+    """fmi2Instantiate returns NULL (fmpy raises) with a message for a wrong GUID or a damaged model file."""
+    import fmpy.fmi2 as F
+    with pytest.raises(Exception):
+        F.FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=str(unzipped),
+                    modelIdentifier=NAME, instanceName="x").instantiate()
+    d = tmp_path / "fmu"
+    shutil.copytree(unzipped, d)
+    data = bytearray((d / "resources" / "model.bin").read_bytes())
+    data[5000] ^= 1
+    (d / "resources" / "model.bin").write_bytes(bytes(data))
+    with pytest.raises(Exception):
+        F.FMU2Slave(guid=md.guid, unzipDirectory=str(d), modelIdentifier=NAME, instanceName="x").instantiate()
+
+
+def test_many_instances_threads_and_reset(unzipped, md):
+    """Reference: one instance alone. 12 instances stepped interleaved, 4 instances in 4 threads at once
+    (ctypes releases the GIL), and a reset instance repeating the run all give identical outputs; 300
+    instantiate/free cycles leave the process alive."""
+    t, U, _ = study_inputs("fig10_rotations")
+    t, U = t[:201], U[:201]
+    alone = Slave(unzipped, md, "alone").start(U[0])
+    ref = alone.run(t, U)
+    alone.fmu.reset()
+    alone.start(U[0])
+    np.testing.assert_array_equal(alone.run(t, U), ref)
+    alone.close()
+    many = [Slave(unzipped, md, f"i{k}").start(U[0]) for k in range(12)]
+    Ys = [[m.y()] for m in many]
+    for k in range(len(t) - 1):
+        for m, Y in zip(many, Ys):
+            m.fmu.setReal(m.ivr, U[k].tolist())
+            m.fmu.doStep(float(t[k]), float(t[k + 1] - t[k]))
+            Y.append(m.y())
+    for m, Y in zip(many, Ys):
+        np.testing.assert_array_equal(np.array(Y), ref)
+        m.close()
+    results = {}
+
+    def work(k):
+        s = Slave(unzipped, md, f"thread{k}").start(U[0])
+        results[k] = s.run(t, U)
+        s.close()
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for k in range(4):
+        np.testing.assert_array_equal(results[k], ref)
+    for k in range(300):
+        s = Slave(unzipped, md, f"c{k}")
+        if k % 3 == 0:
+            s.start(U[0])
+            s.fmu.doStep(0.0, 1e-3)
+        if k % 5 == 0:
+            _fmi_status(s.fmu.getReal, [12345])
+        s.close()
+
+
+def test_status_functions(unzipped, md):
+    s = Slave(unzipped, md).start(np.zeros(18))
+    s.fmu.doStep(0.0, 2e-3)
+    val = ctypes.c_double()
+    assert s.fmu.fmi2GetRealStatus(s.fmu.component, 2, ctypes.byref(val)) == 0   # fmi2LastSuccessfulTime
+    assert val.value == 2e-3
+    s.close()
+
+
+def test_model_file_format_version_is_checked():
+    """The header carries FORMAT_VERSION; a file with another version is refused by check_file (and by the
+    runtime, test_instantiate_refuses_wrong_guid_and_resources for damage)."""
+    nm = export_model()
+    data = bytearray(nm.data)
+    data[8:12] = struct.pack("<I", FORMAT_VERSION + 1)
+    data[-8:] = struct.pack("<Q", fnv1a64(bytes(data[:-8])))
+    with pytest.raises(ExportError, match="version"):
+        check_file(bytes(data))
