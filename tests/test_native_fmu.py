@@ -24,9 +24,15 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.append(str(REPO))
 
-from rotor_model.base_motion import INPUT_NAMES  # noqa: E402
-from rotor_model.cosim import CosimRotor  # noqa: E402
-from rotor_model.native.export import FORMAT_VERSION, ExportError, check_file, export_model, fnv1a64  # noqa: E402
+from rotor_model.base_motion import INPUT_NAMES
+from rotor_model.cosim import CosimRotor
+from rotor_model.native.export import (
+    FORMAT_VERSION,
+    ExportError,
+    check_file,
+    export_model,
+    fnv1a64,
+)
 
 pytestmark = pytest.mark.slow
 NAME = "OnboardRotorNative"
@@ -121,10 +127,11 @@ class Slave:
         return [m for s, m in self.messages if s >= 3]
 
     def close(self):
+        from fmpy.fmi1 import FMICallException
         try:
             self.fmu.terminate()
-        except Exception:  # noqa: BLE001 - closing after an error path
-            pass
+        except FMICallException as exc:   # closing after an error path: terminate may be refused
+            self.messages.append((3, f"terminate: {exc}"))
         self.fmu.freeInstance()
 
 
@@ -241,7 +248,7 @@ def test_variable_steps_use_the_c_discretisation(unzipped, md):
     _, U1, _ = study_inputs("fig12_rot_x_impacts_z")
     hs = np.tile([4e-4, 1.7e-3, 2.5e-3], 150)
     t = np.concatenate([[0.0], np.cumsum(hs)])
-    U = np.array([U1[min(int(round(tk / 1e-3)), len(U1) - 1)] for tk in t])
+    U = np.array([U1[min(round(tk / 1e-3), len(U1) - 1)] for tk in t])
     ref = library_run(t, U)
     s = Slave(unzipped, md).start(U[0])
     y = s.run(t, U)
@@ -273,6 +280,7 @@ def test_second_rig_file_builds_and_agrees(tmp_path):
     """--rig: a rig file other than the packaged one (stiffer bearing 2, other unbalance, another speed) becomes
     a native FMU that agrees with CosimRotor on that rig file (tolerance RTOL)."""
     import fmpy
+
     from rotor_model.rig import default_rig, save_rig
     rig = default_rig().with_params({"bearing2.kxx": 5e4, "bearing2.kzz": 4e4, "disk2.unbalance": 5e-4})
     path = save_rig(rig, tmp_path / "rig2.toml")
@@ -301,8 +309,7 @@ def _plan(path, md, U, h):
     with open(path, "w") as f:
         f.write(f"{len(ivr)} {len(ovr)} {len(U)} 0.0 {h!r}\n")
         f.write(" ".join(map(str, ivr)) + "\n" + " ".join(map(str, ovr)) + "\n")
-        for row in U:
-            f.write(" ".join(repr(float(x)) for x in row) + "\n")
+        f.writelines(" ".join(repr(float(x)) for x in row) + "\n" for row in U)
 
 
 def test_c_host_without_python(unzipped, md, tmp_path):
@@ -316,8 +323,8 @@ def test_c_host_without_python(unzipped, md, tmp_path):
     n = 500
     _plan(tmp_path / "plan.txt", md, U[:n], 1e-3)
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "LD_PRELOAD", "PYTHONHOME")}
-    p = subprocess.run([str(exe), str(unzipped), NAME, md.guid, str(tmp_path / "plan.txt")], capture_output=True,
-                       text=True, env=env, cwd=tmp_path, timeout=300)
+    p = subprocess.run([str(exe), str(unzipped), NAME, md.guid, str(tmp_path / "plan.txt")], check=False,
+                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
     rows = np.array([list(map(float, line.split())) for line in p.stdout.splitlines()])
     assert np.all(rows[1:, 0] == 0)
@@ -479,16 +486,26 @@ def test_bad_value_references_and_values_give_error(unzipped, md):
 def test_instantiate_refuses_wrong_guid_and_resources(unzipped, md, tmp_path):
     """fmi2Instantiate returns NULL (fmpy raises) with a message for a wrong GUID or a damaged model file."""
     import fmpy.fmi2 as F
-    with pytest.raises(Exception):
-        F.FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=str(unzipped),
-                    modelIdentifier=NAME, instanceName="x").instantiate()
+
+    def attempt(directory, guid):
+        messages = []
+        cb = F.fmi2CallbackFunctions()
+        cb.logger = F.fmi2CallbackLoggerTYPE(lambda e, i, s, c, m: messages.append(m.decode()))
+        cb.allocateMemory = F.fmi2CallbackAllocateMemoryTYPE(F.calloc)
+        cb.freeMemory = F.fmi2CallbackFreeMemoryTYPE(F.free)
+        fmu = F.FMU2Slave(guid=guid, unzipDirectory=str(directory), modelIdentifier=NAME, instanceName="x")
+        with pytest.raises(Exception, match="(?i)instantiate"):
+            fmu.instantiate(callbacks=cb)
+        return "\n".join(messages)
+    assert "does not match the model file's GUID" in attempt(unzipped, "{00000000-0000-0000-0000-000000000000}")
     d = tmp_path / "fmu"
     shutil.copytree(unzipped, d)
     data = bytearray((d / "resources" / "model.bin").read_bytes())
     data[5000] ^= 1
     (d / "resources" / "model.bin").write_bytes(bytes(data))
-    with pytest.raises(Exception):
-        F.FMU2Slave(guid=md.guid, unzipDirectory=str(d), modelIdentifier=NAME, instanceName="x").instantiate()
+    assert "checksum mismatch" in attempt(d, md.guid)
+    (d / "resources" / "model.bin").write_bytes(bytes(data[:1000]))
+    assert "model file" in attempt(d, md.guid)
 
 
 def test_many_instances_threads_and_reset(unzipped, md):

@@ -81,6 +81,8 @@ typedef struct {
     double *t, *t_start, *x, *gv, *ulast, *prev, *u, *y, *md, *ph;
     double *F;               /* load basis (10 x r): F0 and the unbalance rows from md, ph */
     double *work, *jerk, check[2];
+    double *colmax;          /* column maxima of the active rows of V (check_limits) */
+    int colmax_flags;        /* FLAGS they were computed for (-1: not yet) */
     double *backup;          /* the state's doubles before a step (restored when the step fails) */
     Disc disc[N_DISC];
     int n_disc, next_slot;
@@ -321,7 +323,9 @@ static int layout(Instance *c)
     c->backup = mem_alloc(c, (size_t)c->ns, sizeof(double));
     c->F = mem_alloc(c, 10 * (size_t)r, sizeof(double));
     c->work = mem_alloc(c, 6 * (size_t)r + 2 * (size_t)r * r + 6, sizeof(double));
-    if (!c->sd || !c->backup || !c->F || !c->work) return -1;
+    c->colmax = mem_alloc(c, (size_t)r, sizeof(double));
+    c->colmax_flags = -1;
+    if (!c->sd || !c->backup || !c->F || !c->work || !c->colmax) return -1;
     double *p = c->sd;
     c->t = p++; c->t_start = p++;
     c->x = p; p += 2 * r;
@@ -348,6 +352,7 @@ static void free_instance(Instance *c)
     mem_free(c, c->backup);
     mem_free(c, c->F);
     mem_free(c, c->work);
+    mem_free(c, c->colmax);
     mem_free(c, c->m.names_block);
     mem_free(c, (void *)c->m.names);
     mem_free(c, c->m.data);
@@ -700,6 +705,50 @@ static const Disc *discretization(Instance *c, double hs)
     return d;
 }
 
+/* Rows of V (scaled by their limits) not reported yet: all, the tilts only, the displacements only, none. */
+static void active_rows(const Instance *c, const double **V, int *nv)
+{
+    const Model *m = &c->m;
+    *V = m->V;
+    *nv = m->nv;
+    if ((FLAGS(c) & FLAG_DISP) && (FLAGS(c) & FLAG_TILT)) *nv = 0;
+    else if (FLAGS(c) & FLAG_DISP) { *V = m->V + (size_t)m->n_trans * m->r; *nv = m->nv - m->n_trans; }
+    else if (FLAGS(c) & FLAG_TILT) *nv = m->n_trans;
+}
+
+/* 1 when a not yet reported row of |V z| exceeds 1 (the kernel's check[1] > 1 test, CosimRotor's). First the
+ * bound sum_j max_i |V_ij| |z_j| >= max_i |(V z)_i| (r products instead of nv r): only when it exceeds 1 are the
+ * rows evaluated. */
+static int check_limits(Instance *c)
+{
+    const Model *m = &c->m;
+    const int r = m->r;
+    if (c->colmax_flags != FLAGS(c)) {
+        const double *V;
+        int nv;
+        active_rows(c, &V, &nv);
+        for (int j = 0; j < r; j++) {
+            double mx = 0.0;
+            for (int i = 0; i < nv; i++) mx = fmax(mx, fabs(V[(size_t)i * r + j]));
+            c->colmax[j] = mx;
+        }
+        c->colmax_flags = FLAGS(c);
+    }
+    double bound = 0.0;
+    for (int j = 0; j < r; j++) bound += c->colmax[j] * fabs(c->x[j]);
+    if (!(bound > 1.0)) return 0;
+    const double *V;
+    int nv;
+    active_rows(c, &V, &nv);
+    for (int i = 0; i < nv; i++) {
+        const double *row = V + (size_t)i * r;
+        double v = 0.0;
+        for (int j = 0; j < r; j++) v += row[j] * c->x[j];
+        if (fabs(v) > 1.0) return 1;
+    }
+    return 0;
+}
+
 static void validity(Instance *c)
 {
     const Model *m = &c->m;
@@ -760,14 +809,10 @@ fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real h, fmi2Boolean noSe
         return fmi2Error;
     }
     memcpy(c->backup, c->sd, sizeof(double) * (size_t)c->ns);
-    int nv = m->nv;
-    const double *V = m->V;
-    if ((FLAGS(c) & FLAG_DISP) && (FLAGS(c) & FLAG_TILT)) nv = 0;
-    else if (FLAGS(c) & FLAG_DISP) { V = m->V + (size_t)m->n_trans * m->r; nv = m->nv - m->n_trans; }
-    else if (FLAGS(c) & FLAG_TILT) nv = m->n_trans;
+    /* the linear-range check is done here (check_limits), not in the kernel: same rows, same test */
     cosim_advance(m->r, n, t, hs, m->speed, m->g, GRAV(c), m->corrections, c->u, c->jerk, 1, d->Phi, d->G1mG2,
                   d->G2, c->F, m->KA, c->x, c->gv, c->ulast, c->work, m->n_lin, m->nd, m->O, m->disk_y, c->y,
-                  c->prev, nv, V, c->check);
+                  c->prev, 0, NULL, c->check);
     int finite = isfinite(c->check[0]);
     for (int i = 0; i < m->n_out && finite; i++) finite = isfinite(c->y[i]);
     if (!finite) {
@@ -778,7 +823,7 @@ fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real h, fmi2Boolean noSe
         return fmi2Discard;
     }
     *c->t = t + h;
-    if (c->check[1] > 1.0) validity(c);
+    if (check_limits(c)) validity(c);
     return fmi2OK;
 }
 
