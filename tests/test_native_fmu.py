@@ -571,3 +571,24 @@ def test_model_file_format_version_is_checked():
     data[-8:] = struct.pack("<Q", fnv1a64(bytes(data[:-8])))
     with pytest.raises(ExportError, match="version"):
         check_file(bytes(data))
+
+
+def test_linear_range_warnings_match_the_library(unzipped, md):
+    """Reference: the warnings CosimRotor.do_step returns. Fig. 11's case stepped every 10 ms with its stored
+    samples (the hold then overshoots far beyond the linear range): the FMU logs the same warnings (status
+    warning, once per run each, same text) and still returns fmi2OK."""
+    from scenarios.common import DATA, read_inputs_csv
+    u = read_inputs_csv(DATA / "fig11_impact_x_rot_z_inputs.csv")
+    t = u["time"][:50]
+    U = np.column_stack([u[n] for n in INPUT_NAMES])[:50]
+    rotor = CosimRotor()
+    rotor.initialize(0.0, U[0])
+    lib = []
+    for k in range(len(t) - 1):
+        lib += rotor.do_step(float(t[k]), float(t[k + 1] - t[k]), U[k])
+    s = Slave(unzipped, md).start(U[0])
+    s.run(t, U)
+    warnings = [m.removeprefix("model validity: ") for st, m in s.messages if st == 1]
+    s.close()
+    assert len(lib) == 2
+    assert warnings == lib
