@@ -85,7 +85,7 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
     ``reduction_f_max`` [Hz] (defaults: the Python FMU's)."""
     import uuid
 
-    from ..cosim import TABLE3_BOUNDS, CosimRotor
+    from ..cosim import CosimRotor
 
     rotor = CosimRotor(rig)
     if rotor.rig0.effects:
@@ -119,10 +119,11 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
     unb = []
     for dk in unb_disks:
         mdn, phn = f"{dk.key}.unbalance", f"{dk.key}.unbalance_phase_deg"
-        unb.append((mdn, phn, float(rotor.params.get(mdn, dk.unbalance)),
-                    float(rotor.params.get(phn, dk.unbalance_phase_deg)),
-                    TABLE3_BOUNDS.get(mdn, TABLE3_BOUNDS["disk1.unbalance"]),
-                    TABLE3_BOUNDS.get(phn, TABLE3_BOUNDS["disk1.unbalance_phase_deg"])))
+        if mdn not in rotor.vars or phn not in rotor.vars:
+            raise ExportError(f"disk {dk.key}: its unbalance parameters {mdn}, {phn} are not in the interface "
+                              "table (rotor_model.interface)")
+        unb.append((mdn, phn, float(rotor.params[mdn]), float(rotor.params[phn]),
+                    (rotor.vars[mdn].min, rotor.vars[mdn].max), (rotor.vars[phn].min, rotor.vars[phn].max)))
     O = rotor._O
     n_lin, nd = rotor._n_lin, rotor._disk_y.size
     V = rotor._valid_scaled_all
