@@ -30,6 +30,7 @@ HERE = Path(__file__).resolve().parent
 RUNTIME = HERE / "runtime"
 KERNEL = HERE.parent / "_kernel.c"
 RUNTIME_SOURCES = ("fmu_runtime.c", "linalg.c")
+KERNEL_HEADERS = ("_kernel.h", "_kernel_coeffs.h")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 #: SI base-unit exponents (and factor) of every unit the interface uses
 UNITS = {"m": {"m": "1"}, "m/s": {"m": "1", "s": "-1"}, "m/s2": {"m": "1", "s": "-2"}, "rad": {"rad": "1"},
@@ -218,6 +219,9 @@ def build_native_fmu(dest=None, rig=None, *, speed: float | None = None, dt: flo
         for f in RUNTIME_SOURCES:
             shutil.copy2(RUNTIME / f, src / f)
         shutil.copy2(KERNEL, src / "_kernel.c")
+        for extra in KERNEL_HEADERS:          # the one-struct kernel's header and its generated coefficients
+            if (KERNEL.parent / extra).is_file():
+                shutil.copy2(KERNEL.parent / extra, src / extra)
         for h in FMI_HEADERS:
             shutil.copy2(hdr / h, src / h)
         (root / "resources").mkdir()

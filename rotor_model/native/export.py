@@ -18,7 +18,9 @@ File layout (``resources/model.bin``; little-endian; read by ``runtime/fmu_runti
              A (2r x 2r), Minv (r x r)                      continuous system, for other substeps
              Kr (r x r), F0 (6 x r), SX (nu x r), SZ (nu x r), md (nu) [kg m], phase (nu) [deg],
              KA (10 r x 2 r), O ((n_lin + 2 nd) x 2r), disk_y (nd) [m], V (nv x r),
-             bounds (nu x 4): md min, md max [kg m], phase min, phase max [deg]
+             bounds (nu x 4): md min, md max [kg m], phase min, phase max [deg],
+             hold table (nh = the header's 12th integer terms; see hold_table): exponents p (nh), q (nh),
+             coefficients (2 x 3 x 6 x nh: without, with a previous communication point)
     char     names: every output name, then the unbalance parameter names (md, phase per disk), NUL-terminated
     char     stability message (empty when the speed is stable)
     u64      FNV-1a 64 checksum of every byte before it
@@ -99,8 +101,6 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
                 raise ExportError(str(exc)) from None
     warnings = rotor.initialize(0.0, np.zeros(18))
     st = rotor.stepper
-    if rotor._kernel is None:
-        raise ExportError("the compiled step is not available for this rig (rotor_model.kernel); cannot export")
     r = st.r
     dtv = float(rotor.params["dt_internal"])
     d = st.discretization(dtv)
@@ -124,9 +124,11 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
                               "table (rotor_model.interface)")
         unb.append((mdn, phn, float(rotor.params[mdn]), float(rotor.params[phn]),
                     (rotor.vars[mdn].min, rotor.vars[mdn].max), (rotor.vars[phn].min, rotor.vars[phn].max)))
-    O = rotor._O
-    n_lin, nd = rotor._n_lin, rotor._disk_y.size
+    O, n_lin, disk_y = _output_rows(rotor)
+    nd = disk_y.size
     V = rotor._valid_scaled_all
+    corrections = int(getattr(st, "_n_corr", st.corrections))
+    hold = hold_table(dtv)
     out_names = tuple(rotor.output_names)
     if len(out_names) != n_lin + 3 * nd:
         raise ExportError(f"internal: {len(out_names)} outputs, expected {n_lin + 3 * nd}")
@@ -135,8 +137,8 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
     msg = " ".join(warnings).encode()
     speed_v = float(rotor.params["rotor_speed"])
     head = HEADER.pack(MAGIC, FORMAT_VERSION, HEADER.size, 0, guid.encode().ljust(40, b"\0")[:40],
-                       r, n_lin, nd, nu, V.shape[0], rotor._n_trans, st.corrections, int(bool(st._grav)),
-                       len(names), len(msg), model.n_nodes, 0,
+                       r, n_lin, nd, nu, V.shape[0], rotor._n_trans, corrections, int(bool(st._grav)),
+                       len(names), len(msg), model.n_nodes, len(hold[0]),
                        speed_v, float(st._g), dtv, float(rotor.params["reduction_f_max"]), float(rotor._lim_disp),
                        _tilt_limit(), 0.0, 0.0)
     n2 = 2 * r
@@ -144,8 +146,10 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
         _mat(d.Phi, (n2, n2)), _mat(d.G1mG2, (n2, r)), _mat(d.G2, (n2, r)), _mat(A, (n2, n2)),
         _mat(st._Minv, (r, r)), _mat(st.Kr, (r, r)), _mat(st.fast.F[:6], (6, r)), _mat(SX, (nu, r)),
         _mat(SZ, (nu, r)), _mat([u[2] for u in unb], (nu,)), _mat([u[3] for u in unb], (nu,)),
-        _mat(st.fast.KA, (10 * r, n2)), _mat(O, (n_lin + 2 * nd, n2)), _mat(rotor._disk_y, (nd,)),
-        _mat(V, (V.shape[0], r)), _mat([u[4] + u[5] for u in unb], (nu, 4)), names, msg])
+        _mat(st.fast.KA, (10 * r, n2)), _mat(O, (n_lin + 2 * nd, n2)), _mat(disk_y, (nd,)),
+        _mat(V, (V.shape[0], r)), _mat([u[4] + u[5] for u in unb], (nu, 4)),
+        _mat(hold[0], (len(hold[0]),)), _mat(hold[1], (len(hold[0]),)), _mat(hold[2], (2, 3, 6, len(hold[0]))),
+        names, msg])
     total = len(head) + len(body) + 8
     head = head[:16] + struct.pack("<Q", total) + head[24:]
     data = head + body
@@ -156,6 +160,72 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
                        gravity_on=bool(rotor.params["gravity_on"]),
                        constants={k: float(rotor.params[k]) for k in BUILD_CONSTANTS}, fixed_parameters=fixed,
                        table=rotor.table, stability_message=msg.decode(), r=r)
+
+
+def _output_rows(rotor):
+    """(O, n_lin, disk_y) of a CosimRotor: the rows its stepper evaluates after every step."""
+    outmap = getattr(rotor.stepper, "_outmap", None)
+    if outmap is not None:
+        O, n_lin, disk_y = outmap[:3]
+    else:
+        O, n_lin, disk_y = rotor._O, rotor._n_lin, rotor._disk_y
+    return np.asarray(O, dtype=float), int(n_lin), np.asarray(disk_y, dtype=float).reshape(-1)
+
+
+#: candidate monomials a^p b^-q of the hold table, tried in growing sets until the hold is represented
+_HOLD_BASES = (tuple((p, q) for q in (0, 1) for p in range(4)),
+               tuple((p, q) for q in (0, 1, 2) for p in range(6)),
+               tuple((p, q) for q in (-1, 0, 1, 2, 3) for p in range(8)))
+
+
+def hold_table(h_ref: float):
+    """The library's input hold as data for the C runtime: ``(p, q, C)`` with the weights of
+    :func:`rotor_model.solvers.stepper.hold_weights` at time tau into the step and previous step dt_prev
+
+        W[v, c, k](tau, dt_prev) = sum_t C[v, c, k, t] a^p_t b^-q_t,   a = tau / h_ref, b = dt_prev / h_ref
+
+    (v = 0: no previous point, v = 1: with one). The hold stays defined once, in Python: this fits its weights
+    on sample points and checks the fit on others (to 1e-12); a hold that depends on more than tau and dt_prev,
+    or is not such a polynomial, is refused. Empty when the library has no ``hold_weights`` (its kernel then
+    holds the inputs itself)."""
+    from ..solvers import stepper
+    hw = getattr(stepper, "hold_weights", None)
+    if hw is None:
+        return np.zeros(0), np.zeros(0), np.zeros((2, 3, 6, 0))
+
+    def weights(a, b):
+        W = np.asarray(hw(a * h_ref, 1, None if b is None else b * h_ref), dtype=float)[0]
+        W2 = np.asarray(hw(a * h_ref / 2, 2, None if b is None else b * h_ref), dtype=float)[1]
+        if not np.allclose(W, W2, rtol=1e-13, atol=1e-13):
+            raise ExportError("the input hold (rotor_model.solvers.stepper.hold_weights) depends on more than the "
+                              "time into the step and the previous step; the native runtime cannot tabulate it")
+        return W
+    rng = np.random.default_rng(0)
+    fit_a, fit_b = np.linspace(0.1, 4.0, 17), np.array([0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0])
+    chk = [(rng.uniform(0.05, 5.0), rng.uniform(0.3, 5.0)) for _ in range(40)]
+    for basis in _HOLD_BASES:
+        p = np.array([t[0] for t in basis], dtype=float)
+        q = np.array([t[1] for t in basis], dtype=float)
+        C = np.zeros((2, 3, 6, len(basis)))
+        ok = True
+        for v in (0, 1):
+            pts = [(a, None if v == 0 else b) for a in fit_a for b in (fit_b if v else fit_b[:1])]
+            use = np.ones(len(basis), bool) if v else (q == 0)
+            X = np.array([[a ** pp * (1.0 if b is None else b ** -qq) for pp, qq in zip(p[use], q[use])]
+                          for a, b in pts])
+            Y = np.array([weights(a, b).ravel() for a, b in pts])
+            sol = np.linalg.lstsq(X, Y, rcond=None)[0]
+            C[v][..., use] = sol.T.reshape(3, 6, -1)
+            for a, b in chk:
+                bb = None if v == 0 else b
+                W = weights(a, bb)
+                fit = np.tensordot(C[v], a ** p * (1.0 if bb is None else bb ** -q), axes=1)
+                if np.max(np.abs(fit - W)) > 1e-12 * max(1.0, np.max(np.abs(W))):
+                    ok = False
+        if ok:
+            return p, q, C
+    raise ExportError("the input hold (rotor_model.solvers.stepper.hold_weights) is not a polynomial in the time "
+                      "into the step and 1/dt_prev of the degrees the native runtime tabulates")
 
 
 def _tilt_limit() -> float:
@@ -173,5 +243,6 @@ def check_file(data: bytes) -> dict:
                           f"{FORMAT_VERSION}, {len(data)})")
     if struct.unpack_from("<Q", data, len(data) - 8)[0] != fnv1a64(data[:-8]):
         raise ExportError("model file: checksum mismatch")
-    keys = ("r", "n_lin", "nd", "nu", "nv", "n_trans", "corrections", "gravity", "names", "message", "n_nodes")
-    return {"guid": h[4].rstrip(b"\0").decode(), **dict(zip(keys, h[5:16])), "speed": h[17], "dt": h[19]}
+    keys = ("r", "n_lin", "nd", "nu", "nv", "n_trans", "corrections", "gravity", "names", "message", "n_nodes",
+            "hold_terms")
+    return {"guid": h[4].rstrip(b"\0").decode(), **dict(zip(keys, h[5:17])), "speed": h[17], "dt": h[19]}

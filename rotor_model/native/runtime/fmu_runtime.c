@@ -25,6 +25,18 @@
 #include "_kernel.c"
 #include "linalg.c"
 
+/* The kernel's API: the one-struct rk_step (RK_ABI_VERSION, _kernel.h) when this _kernel.c has it, else the
+ * earlier cosim_advance. Both are the library's own step; only the calling convention differs. */
+#ifdef RK_ABI_VERSION
+#define KERNEL_COEFFICIENTS rk_coefficients
+#define KERNEL_ABI RK_ABI_VERSION
+#define MAX_SUBSTEPS 100000     /* the hold weights of one call are n_sub x 18 doubles */
+#else
+#define KERNEL_COEFFICIENTS coeffs
+#define KERNEL_ABI 1
+#define MAX_SUBSTEPS 100000000
+#endif
+
 #define MODEL_MAGIC "ORNMODEL"
 #define MODEL_VERSION 1u
 #define STATE_MAGIC "ORNSTATE"
@@ -48,6 +60,8 @@ typedef struct {
     int r, n_lin, nd, nu, nv, n_trans, corrections, grav_default, n_nodes, n_out;
     double speed, g, dt, red, lim_disp, tilt_limit;
     double *Phi, *G1mG2, *G2, *A, *Minv, *Kr, *F0, *SX, *SZ, *md0, *ph0, *KA, *O, *disk_y, *V, *bounds;
+    int nh;                  /* terms of the hold table (0: the kernel holds the inputs itself) */
+    double *hold_p, *hold_q, *hold_C;
     const char **names;
     char *names_block;
     double *data;            /* every array above, one block */      /* n_out output names, then md and phase names per unbalance */
@@ -82,12 +96,19 @@ typedef struct {
     double *F;               /* load basis (10 x r): F0 and the unbalance rows from md, ph */
     double *work, *jerk, check[2];
     double *colmax;          /* column maxima of the active rows of V (check_limits) */
+    double *hold;            /* hold weights of one call (RK kernel): n_hold x 18 */
+    long n_hold;
+    int hold_n, hold_has;    /* the weights in hold are for (hold_n, hold_hs, hold_dtp, hold_has) */
+    double hold_hs, hold_dtp;
+    double *eye, *zeros, *scratch;   /* identity / zero discretisation and scratch state (outputs at init) */
     int colmax_flags;        /* FLAGS they were computed for (-1: not yet) */
     double *backup;          /* the state's doubles before a step (restored when the step fails) */
     Disc disc[N_DISC];
     int n_disc, next_slot;
     double *disc_work;
 } Instance;
+
+static void initial_outputs(Instance *c);
 
 #define MODE(c) ((c)->ints[0])
 #define GRAV(c) ((c)->ints[1])
@@ -220,22 +241,23 @@ static int load_model(Instance *c, const char *path, const char *guid)
     for (int i = 0; i < 8; i++) dv[i] = rd_f64(p + 8 * i);
     p += 64;
     m->r = iv[0]; m->n_lin = iv[1]; m->nd = iv[2]; m->nu = iv[3]; m->nv = iv[4]; m->n_trans = iv[5];
-    m->corrections = iv[6]; m->grav_default = iv[7]; m->n_nodes = iv[10];
+    m->corrections = iv[6]; m->grav_default = iv[7]; m->n_nodes = iv[10]; m->nh = iv[11];
     int names_size = iv[8], msg_size = iv[9];
     m->speed = dv[0]; m->g = dv[1]; m->dt = dv[2]; m->red = dv[3]; m->lim_disp = dv[4]; m->tilt_limit = dv[5];
     const int r = m->r;
     if (r < 1 || r > 4096 || m->n_lin < 0 || m->nd < 0 || m->nu < 0 || m->nv < 0 || m->n_trans < 0 ||
-        m->n_trans > m->nv || m->corrections < 0 || m->corrections > 16 || names_size < 0 || msg_size < 0 ||
+        m->n_trans > m->nv || m->corrections < 0 || m->corrections > 16 || names_size < 0 || msg_size < 0 || m->nh < 0 || m->nh > 64 ||
         !(m->dt > 0) || !isfinite(m->speed)) {
         logmsg(c, fmi2Error, "fmi2Instantiate: model file %s: inconsistent sizes (r = %d)", path, r);
         return -1;
     }
     const size_t n2 = 2 * (size_t)r;
-    size_t counts[16] = {n2 * n2, n2 * r, n2 * r, n2 * n2, (size_t)r * r, (size_t)r * r, 6 * (size_t)r,
+    size_t counts[19] = {n2 * n2, n2 * r, n2 * r, n2 * n2, (size_t)r * r, (size_t)r * r, 6 * (size_t)r,
                          (size_t)m->nu * r, (size_t)m->nu * r, (size_t)m->nu, (size_t)m->nu, 10 * (size_t)r * n2,
-                         (size_t)(m->n_lin + 2 * m->nd) * n2, (size_t)m->nd, (size_t)m->nv * r, 4 * (size_t)m->nu};
+                         (size_t)(m->n_lin + 2 * m->nd) * n2, (size_t)m->nd, (size_t)m->nv * r, 4 * (size_t)m->nu,
+                         (size_t)m->nh, (size_t)m->nh, 36 * (size_t)m->nh};
     size_t need = HEADER_SIZE + 8 + (size_t)names_size + (size_t)msg_size;
-    for (int i = 0; i < 16; i++) need += 8 * counts[i];
+    for (int i = 0; i < 19; i++) need += 8 * counts[i];
     if (need != (size_t)len) {
         logmsg(c, fmi2Error, "fmi2Instantiate: model file %s: %ld bytes, the sizes in its header need %zu", path,
                len, need);
@@ -243,22 +265,30 @@ static int load_model(Instance *c, const char *path, const char *guid)
     }
     /* the arrays: copied into aligned memory */
     size_t nd_total = 0;
-    for (int i = 0; i < 16; i++) nd_total += counts[i];
+    for (int i = 0; i < 19; i++) nd_total += counts[i];
     double *arr = mem_alloc(c, nd_total, sizeof(double));
     if (!arr) { logmsg(c, fmi2Error, "fmi2Instantiate: out of memory"); return -1; }
     memcpy(arr, p, nd_total * sizeof(double));
     p += nd_total * sizeof(double);
     m->data = arr;
-    double **dst[16] = {&m->Phi, &m->G1mG2, &m->G2, &m->A, &m->Minv, &m->Kr, &m->F0, &m->SX, &m->SZ, &m->md0,
-                        &m->ph0, &m->KA, &m->O, &m->disk_y, &m->V, &m->bounds};
+    double **dst[19] = {&m->Phi, &m->G1mG2, &m->G2, &m->A, &m->Minv, &m->Kr, &m->F0, &m->SX, &m->SZ, &m->md0,
+                        &m->ph0, &m->KA, &m->O, &m->disk_y, &m->V, &m->bounds, &m->hold_p, &m->hold_q,
+                        &m->hold_C};
     double *q = arr;
-    for (int i = 0; i < 16; i++) { *dst[i] = q; q += counts[i]; }
+    for (int i = 0; i < 19; i++) { *dst[i] = q; q += counts[i]; }
     for (size_t i = 0; i < nd_total; i++)
         if (!isfinite(arr[i])) {
             logmsg(c, fmi2Error, "fmi2Instantiate: model file %s holds a non-finite number", path);
             return -1;
         }
     m->n_out = m->n_lin + 3 * m->nd;
+#ifdef RK_ABI_VERSION
+    if (m->nh == 0) {
+        logmsg(c, fmi2Error, "fmi2Instantiate: model file %s has no input-hold table, which this kernel needs "
+               "(the file was exported by another rotor_model version)", path);
+        return -1;
+    }
+#endif
     int n_names = m->n_out + 2 * m->nu;
     m->names = mem_alloc(c, (size_t)n_names, sizeof(char *));
     char *names = m->names_block = mem_alloc(c, (size_t)names_size + (size_t)msg_size + 2, 1);
@@ -317,8 +347,9 @@ static int layout(Instance *c)
 {
     const Model *m = &c->m;
     const int r = m->r;
-    /* t, t_start, x (2r), gv (r), ulast (18), prev (8), u (18), y (n_out), md (nu), ph (nu) */
-    c->ns = 2 + 3 * r + 18 + 8 + 18 + m->n_out + 2 * m->nu;
+    /* t, t_start, x (2r), gv (r), ulast (18), prev (20: t, has, accelerations (6) or inputs (18)), u (18),
+     * y (n_out), md (nu), ph (nu) */
+    c->ns = 2 + 3 * r + 18 + 20 + 18 + m->n_out + 2 * m->nu;
     c->sd = mem_alloc(c, (size_t)c->ns, sizeof(double));
     c->backup = mem_alloc(c, (size_t)c->ns, sizeof(double));
     c->F = mem_alloc(c, 10 * (size_t)r, sizeof(double));
@@ -326,12 +357,20 @@ static int layout(Instance *c)
     c->colmax = mem_alloc(c, (size_t)r, sizeof(double));
     c->colmax_flags = -1;
     if (!c->sd || !c->backup || !c->F || !c->work || !c->colmax) return -1;
+#ifdef RK_ABI_VERSION
+    const size_t n2 = 2 * (size_t)r;
+    c->eye = mem_alloc(c, n2 * n2, sizeof(double));
+    c->zeros = mem_alloc(c, n2 * r, sizeof(double));
+    c->scratch = mem_alloc(c, 3 * (size_t)r + 18, sizeof(double));
+    if (!c->eye || !c->zeros || !c->scratch) return -1;
+    for (size_t i = 0; i < n2; i++) c->eye[i * n2 + i] = 1.0;
+#endif
     double *p = c->sd;
     c->t = p++; c->t_start = p++;
     c->x = p; p += 2 * r;
     c->gv = p; p += r;
     c->ulast = p; p += 18;
-    c->prev = p; p += 8;
+    c->prev = p; p += 20;
     c->u = p; p += 18;
     c->y = p; p += m->n_out;
     c->md = p; p += m->nu;
@@ -353,6 +392,10 @@ static void free_instance(Instance *c)
     mem_free(c, c->F);
     mem_free(c, c->work);
     mem_free(c, c->colmax);
+    mem_free(c, c->hold);
+    mem_free(c, c->eye);
+    mem_free(c, c->zeros);
+    mem_free(c, c->scratch);
     mem_free(c, c->m.names_block);
     mem_free(c, (void *)c->m.names);
     mem_free(c, c->m.data);
@@ -463,7 +506,7 @@ static int equilibrium(Instance *c)
     const Model *m = &c->m;
     const int r = m->r, n2 = 2 * r;
     double cf[10], ck[10];
-    int rot = coeffs(c->u, *c->t, m->speed, m->g, GRAV(c), cf, ck);
+    int rot = KERNEL_COEFFICIENTS(c->u, *c->t, m->speed, m->g, GRAV(c), cf, ck);
     double *K = mem_alloc(c, (size_t)r * r + r, sizeof(double));
     if (!K) return -1;
     double *f = K + (size_t)r * r;
@@ -499,7 +542,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c_)
     memcpy(c->ulast, c->u, sizeof(double) * 18);
     memset(c->prev, 0, sizeof(double) * 8);
     memset(c->gv, 0, sizeof(double) * c->m.r);    /* re-evaluated at the first step (reeval = 1) */
-    outputs(2 * c->m.r, c->m.n_lin, c->m.nd, c->m.O, c->m.disk_y, c->u, c->x, c->y);
+    initial_outputs(c);
     FLAGS(c) = 0;
     MODE(c) = MODE_STEP;
     if (c->m.message[0]) logmsg(c, fmi2Warning, "model validity: %s", c->m.message);
@@ -679,6 +722,88 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 { (void)value; return no_vars(c, "fmi2SetString", vr, nvr); }
 
 /* ------------------------------------------------------------------------------------------ stepping */
+/* One communication step in the library's kernel: the right-hand side re-evaluated at t with the inputs
+ * received, n substeps of hs under the input hold, the outputs at the end. The linear-range check is done in
+ * check_limits (same rows, same test as the kernel's). Returns 0 or -1. */
+static int kernel_step(Instance *c, double t, double hs, int n, const Disc *d)
+{
+    const Model *m = &c->m;
+#ifdef RK_ABI_VERSION
+    /* the hold of rotor_model.solvers.stepper.advance: weights from the exported table (hold_table), the
+     * previous communication point counted only when an input is non-zero */
+    int moving = 0;
+    for (int i = 0; i < 18; i++) if (c->u[i] != 0.0) { moving = 1; break; }
+    const double *prev_u = c->prev + 2;
+    const int has_prev = c->prev[1] != 0.0 && moving && t - c->prev[0] > 0.0;
+    const double dtp = has_prev ? t - c->prev[0] : 0.0;
+    if (c->n_hold < n) {
+        mem_free(c, c->hold);
+        c->hold = mem_alloc(c, (size_t)n * 18, sizeof(double));
+        if (!c->hold) { c->n_hold = 0; return -1; }
+        c->n_hold = n;
+        c->hold_n = 0;
+    }
+    const double *C = m->hold_C + (has_prev ? 18 * (size_t)m->nh : 0);
+    const double b = dtp / m->dt;
+    const int same = c->hold_n == n && c->hold_hs == hs && c->hold_dtp == dtp && c->hold_has == has_prev;
+    for (int j = 0; j < n && !same; j++) {
+        const double a = (j + 1) * hs / m->dt;
+        double mono[64];
+        for (int k = 0; k < m->nh; k++)
+            mono[k] = pow(a, m->hold_p[k]) * (has_prev ? pow(b, -m->hold_q[k]) : (m->hold_q[k] == 0.0 ? 1.0 : 0.0));
+        for (int e = 0; e < 18; e++) {
+            double w = 0.0;
+            for (int k = 0; k < m->nh; k++) w += C[(size_t)e * m->nh + k] * mono[k];
+            c->hold[(size_t)j * 18 + e] = w;
+        }
+    }
+    c->hold_n = n; c->hold_hs = hs; c->hold_dtp = dtp; c->hold_has = has_prev;   /* weights of the last call */
+    double zero_prev[18] = {0};
+    rk_step s;
+    memset(&s, 0, sizeof s);
+    s.abi = RK_ABI_VERSION; s.r = m->r; s.n_lin = m->n_lin; s.n_disk = m->nd; s.n_valid = 0;
+    s.corrections = m->corrections; s.gravity = GRAV(c); s.mode = RK_HOLD; s.n_sub = n;
+    s.t0 = t; s.hs = hs; s.speed = m->speed; s.g = m->g;
+    s.Phi = d->Phi; s.G1mG2 = d->G1mG2; s.G2 = d->G2; s.F = c->F; s.KA = m->KA; s.O = m->O; s.disk_y = m->disk_y;
+    s.V = NULL; s.hold = c->hold;
+    s.x = c->x; s.g_rhs = c->gv; s.u = c->u; s.u_prev = c->prev[1] != 0.0 ? prev_u : zero_prev;
+    s.u_last = c->ulast; s.y = c->y; s.check = c->check; s.work = c->work;
+    if (rk_advance(&s) != RK_OK) return -1;
+    c->prev[0] = t; c->prev[1] = 1.0;
+    memcpy(c->prev + 2, c->u, sizeof(double) * 18);
+    return 0;
+#else
+    cosim_advance(m->r, n, t, hs, m->speed, m->g, GRAV(c), m->corrections, c->u, c->jerk, 1, d->Phi, d->G1mG2,
+                  d->G2, c->F, m->KA, c->x, c->gv, c->ulast, c->work, m->n_lin, m->nd, m->O, m->disk_y, c->y,
+                  c->prev, 0, NULL, c->check);
+    return 0;
+#endif
+}
+
+/* The outputs for the state and inputs at initialisation, by the kernel's own output code. */
+static void initial_outputs(Instance *c)
+{
+    const Model *m = &c->m;
+#ifdef RK_ABI_VERSION
+    /* an exact-input call on a copy of the state with Phi = I, Gammas = 0 leaves the state as it is and
+     * evaluates the outputs at the inputs u */
+    const int r = m->r;
+    double *x = c->scratch, *g = x + 2 * r, *ul = g + r;
+    memcpy(x, c->x, sizeof(double) * 2 * (size_t)r);
+    memset(g, 0, sizeof(double) * (size_t)r);
+    rk_step s;
+    memset(&s, 0, sizeof s);
+    s.abi = RK_ABI_VERSION; s.r = r; s.n_lin = m->n_lin; s.n_disk = m->nd; s.corrections = m->corrections;
+    s.gravity = GRAV(c); s.mode = RK_EXACT; s.n_sub = 1; s.t0 = *c->t; s.hs = 0.0; s.speed = m->speed; s.g = m->g;
+    s.Phi = c->eye; s.G1mG2 = c->zeros; s.G2 = c->zeros; s.F = c->F; s.KA = m->KA; s.O = m->O;
+    s.disk_y = m->disk_y; s.x = x; s.g_rhs = g; s.u = c->u; s.u_last = ul; s.y = c->y; s.check = c->check;
+    s.work = c->work;
+    rk_advance(&s);
+#else
+    outputs(2 * m->r, m->n_lin, m->nd, m->O, m->disk_y, c->u, c->x, c->y);
+#endif
+}
+
 static const Disc *discretization(Instance *c, double hs)
 {
     for (int i = 0; i < c->n_disc; i++)
@@ -794,9 +919,9 @@ fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real h, fmi2Boolean noSe
     int n = 1;
     if (h > dt * (1 + 1e-9)) {
         double nn = ceil(h / dt * (1 - 1e-9));
-        if (nn > 1e8) {
+        if (nn > MAX_SUBSTEPS) {
             logmsg(c, fmi2Error, "fmi2DoStep: communication step size %.17g s would need %.3g substeps of "
-                   "dt_internal = %g s (at most 1e8)", h, nn, dt);
+                   "dt_internal = %g s (at most %d per step)", h, nn, dt, MAX_SUBSTEPS);
             return fmi2Error;
         }
         n = (int)nn;
@@ -809,10 +934,12 @@ fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real h, fmi2Boolean noSe
         return fmi2Error;
     }
     memcpy(c->backup, c->sd, sizeof(double) * (size_t)c->ns);
-    /* the linear-range check is done here (check_limits), not in the kernel: same rows, same test */
-    cosim_advance(m->r, n, t, hs, m->speed, m->g, GRAV(c), m->corrections, c->u, c->jerk, 1, d->Phi, d->G1mG2,
-                  d->G2, c->F, m->KA, c->x, c->gv, c->ulast, c->work, m->n_lin, m->nd, m->O, m->disk_y, c->y,
-                  c->prev, 0, NULL, c->check);
+    if (kernel_step(c, t, hs, n, d) != 0) {
+        memcpy(c->sd, c->backup, sizeof(double) * (size_t)c->ns);
+        logmsg(c, fmi2Error, "fmi2DoStep(t = %.17g s, h = %.17g s): the step kernel refused the call (out of "
+               "memory or inconsistent sizes)", t, h);
+        return fmi2Error;
+    }
     int finite = isfinite(c->check[0]);
     for (int i = 0; i < m->n_out && finite; i++) finite = isfinite(c->y[i]);
     if (!finite) {
@@ -979,7 +1106,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c_, fmi2FMUstate FMUstate, fmi2By
         return fmi2Error;
     }
     unsigned char *p = (unsigned char *)out;
-    uint32_t version = STATE_VERSION, zero = 0;
+    uint32_t version = STATE_VERSION, zero = KERNEL_ABI;    /* the state's meaning depends on the kernel's hold */
     uint64_t total = ser_size(c);
     int32_t dims[4] = {c->m.r, c->m.n_out, c->m.nu, c->ns};
     memcpy(p, STATE_MAGIC, 8);
@@ -1012,9 +1139,9 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c_, const fmi2Byte in[], size_t
         return fmi2Error;
     }
     uint32_t version = rd_u32(p + 8);
-    if (version != STATE_VERSION) {
-        logmsg(c, fmi2Error, "fmi2DeSerializeFMUstate: state format version %u, this FMU reads version %u",
-               version, STATE_VERSION);
+    if (version != STATE_VERSION || rd_u32(p + 12) != KERNEL_ABI) {
+        logmsg(c, fmi2Error, "fmi2DeSerializeFMUstate: state format version %u (kernel %u), this FMU reads "
+               "version %u (kernel %u)", version, rd_u32(p + 12), STATE_VERSION, (unsigned)KERNEL_ABI);
         return fmi2Error;
     }
     if (size != want || rd_u64(p + 16) != want) {
