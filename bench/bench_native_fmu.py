@@ -179,17 +179,23 @@ def main(argv=None) -> int:
         trivial = build_trivial(tmp / "trivial")
         sig = input_signal(a.stop_time, 1e-3)
         n = round(a.stop_time / 1e-3)
-        tn, tt = [], []
+        rest = sig.copy()
+        for name in rest.dtype.names[1:]:
+            rest[name] = 0.0
+        tn, tt, tr = [], [], []
         for _ in range(a.repeat):        # interleaved, best of
             tt.append(_time_simulate(trivial, sig, a.stop_time))
             tn.append(_time_simulate(native, sig, a.stop_time))
+            tr.append(_time_simulate(native, rest, a.stop_time))
         load = os.getloadavg()[0]
         print(f"fmpy.simulate_fmu, {a.stop_time:g} s at 1 ms ({n} steps), 18 inputs driven, best of {a.repeat} "
               f"(interleaved), load average {load:.1f} on {os.cpu_count()} CPUs:")
         print(f"  trivial pythonfmu slave (18 in / 4 out): {min(tt):7.3f} s  ({min(tt) / n * 1e6:6.1f} us/step)")
-        print(f"  OnboardRotorNative (C runtime, 14 out):  {min(tn):7.3f} s  ({min(tn) / n * 1e6:6.1f} us/step)")
-        print("  (CPU time of the process; both record the same four outputs D1x, D1z, D2x, D2z)")
-        print(f"  ratio native / trivial: {min(tn) / min(tt):.2f}  (target <= 0.5)")
+        print(f"  OnboardRotorNative (C runtime):          {min(tn):7.3f} s  ({min(tn) / n * 1e6:6.1f} us/step)")
+        print(f"  OnboardRotorNative, same 18 inputs at 0:  {min(tr):7.3f} s  ({min(tr) / n * 1e6:6.1f} us/step; "
+              "the step costs ~2 us here: close to fmpy's own floor)")
+        print("  (CPU time of the process; all record the same four outputs D1x, D1z, D2x, D2z)")
+        print(f"  ratio native / trivial: {min(tn) / min(tt):.2f}  (target <= 0.5); at rest {min(tr) / min(tt):.2f}")
         rest = c_host_us(native, tmp, moving=False)
         moving = c_host_us(native, tmp, moving=True)
         print("C host, fmi2SetReal(18) + fmi2DoStep(1 ms) + fmi2GetReal(14), best of 5 x 20000 steps (thread CPU "
