@@ -511,7 +511,7 @@ def test_instantiate_refuses_wrong_guid_and_resources(unzipped, md, tmp_path):
 def test_many_instances_threads_and_reset(unzipped, md):
     """Reference: one instance alone. 12 instances stepped interleaved, 4 instances in 4 threads at once
     (ctypes releases the GIL), and a reset instance repeating the run all give identical outputs; 300
-    instantiate/free cycles leave the process alive."""
+    instantiate/step/state/free cycles with error paths leave the process alive and its memory flat."""
     t, U, _ = study_inputs("fig10_rotations")
     t, U = t[:201], U[:201]
     alone = Slave(unzipped, md, "alone").start(U[0])
@@ -543,14 +543,23 @@ def test_many_instances_threads_and_reset(unzipped, md):
         th.join()
     for k in range(4):
         np.testing.assert_array_equal(results[k], ref)
+    from test_fmu_common import rss_bytes
+    rss = {}
     for k in range(300):
         s = Slave(unzipped, md, f"c{k}")
         if k % 3 == 0:
             s.start(U[0])
             s.fmu.doStep(0.0, 1e-3)
+            st = s.fmu.getFMUstate()
+            s.fmu.deSerializeFMUstate(s.fmu.serializeFMUstate(st), st)
+            s.fmu.freeFMUstate(st)
         if k % 5 == 0:
             _fmi_status(s.fmu.getReal, [12345])
         s.close()
+        if k in (49, 299):
+            rss[k] = rss_bytes()
+    # every instance allocates ~0.3 MB (its model copy); a leak of it would grow RSS by ~75 MB over 250 cycles
+    assert rss[299] - rss[49] < 8e6, rss
 
 
 def test_status_functions(unzipped, md):
