@@ -22,6 +22,10 @@
 
 #include "fmi2Functions.h"
 
+#ifndef M_PI                  /* strict C99 (-std=c99 without _DEFAULT_SOURCE) does not define it */
+#define M_PI 3.14159265358979323846
+#endif
+
 #include "_kernel.c"
 #include "linalg.c"
 
