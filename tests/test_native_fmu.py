@@ -370,16 +370,18 @@ def test_libcosimpy_master(native, md):
 
 
 def test_sources_compile_and_behave_the_same(unzipped, md, tmp_path):
-    """A host compiling sources/ itself (only the listed file, the headers beside it, other flags than the
-    build's): the result must give the same outputs as the shipped binary (gcc does not reorder floating-point
+    """A host compiling sources/ itself (only the listed file, the headers beside it, strict C99 and other flags
+    than the build's): the result must give the same outputs as the shipped binary (gcc does not reorder floating-point
     sums without -ffast-math, so identical up to 1e-13 of the range, allowing for libm/inlining differences)."""
     d = tmp_path / "fmu"
     shutil.copytree(unzipped, d)
     so = d / "binaries" / "linux64" / f"{NAME}.so"
     so.unlink()
     cc = shutil.which("cc") or shutil.which("gcc")
-    subprocess.run([cc, "-O2", "-shared", "-fPIC", "-I", str(d / "sources"), "-o", str(so),
-                    str(d / "sources" / "fmu_runtime.c"), "-lm"], check=True, capture_output=True)
+    p = subprocess.run([cc, "-O2", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-shared", "-fPIC", "-I",
+                        str(d / "sources"), "-o", str(so), str(d / "sources" / "fmu_runtime.c"), "-lm"],
+                       check=True, capture_output=True, text=True)
+    assert "fmu_runtime.c" not in p.stderr and "linalg.c" not in p.stderr, p.stderr   # strict C99, no warning
     t, U, _ = study_inputs("fig11_impact_x_rot_z")
     n = 1000
     a = Slave(d, md, "own").start(U[0])
