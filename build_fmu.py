@@ -452,5 +452,12 @@ def build_python_fmu(args: argparse.Namespace) -> int:
     return min(len(problems), 100)
 
 
+def native_main(argv) -> int:
+    """``--native``: the native FMU (C runtime, no Python at run time), built by rotor_model.native."""
+    from rotor_model.native import main as build_native
+    rest = [a for a in argv if a != "--native"]
+    return build_native(rest if {"--dest", "--out"} & set(rest) else rest + ["--dest", str(HERE / "dist")])
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(native_main(sys.argv[1:]) if "--native" in sys.argv[1:] else main())

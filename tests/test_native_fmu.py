@@ -603,3 +603,16 @@ def test_linear_range_warnings_match_the_library(unzipped, md):
     s.close()
     assert len(lib) == 2
     assert warnings == lib
+
+
+def test_build_fmu_cli_native(tmp_path):
+    """``python build_fmu.py --native --rig FILE --out PATH``: exit status 0 (built, validated, smoke-simulated)
+    and the FMU at PATH."""
+    from rotor_model.rig import default_rig, save_rig
+    rig = save_rig(default_rig(), tmp_path / "rig.toml")
+    out = tmp_path / "x" / "N.fmu"
+    p = subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--native", "--rig", str(rig), "--out", str(out)],
+                       capture_output=True, text=True, timeout=600, cwd=tmp_path, check=False,
+                       env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert out.is_file() and "validate_fmu: no problems" in p.stdout

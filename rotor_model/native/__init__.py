@@ -5,7 +5,8 @@ co-simulation FMU with a hand-written C runtime and no Python at run time.
   output rows) into a versioned, checksummed binary file;
 * :mod:`.build` writes the modelDescription, compiles ``runtime/fmu_runtime.c`` (which includes the library's
   compiled step ``rotor_model/_kernel.c``) and zips the FMU;
-* ``python -m rotor_model.native [--rig FILE] [--speed RAD_S] [--out PATH]`` builds and validates it.
+* ``python -m rotor_model.native [--rig FILE] [--speed RAD_S] [--out PATH]`` (also ``python build_fmu.py
+  --native ...``) builds, validates and smoke-simulates it.
 
 See docs/native_fmu.md.
 """
@@ -33,6 +34,9 @@ def main(argv=None) -> int:
                     help="modal reduction f_max [Hz], 0 = full order (default 1000)")
     ap.add_argument("--dest", type=Path, default=Path("dist"), help="output directory (default dist/)")
     ap.add_argument("--out", type=Path, default=None, help="output file (default DEST/OnboardRotorNative.fmu)")
+    ap.add_argument("--no-simulate", action="store_true", help="skip the 50-step fmpy smoke simulation")
+    ap.add_argument("--no-write-docs", action="store_true",
+                    help="accepted for build_fmu.py's sake: the native build writes no repository documents")
     a = ap.parse_args(argv)
     try:
         fmu = build_native_fmu(a.dest, a.rig, speed=a.speed, dt=a.dt, reduction_f_max=a.reduction, out=a.out)
@@ -43,6 +47,24 @@ def main(argv=None) -> int:
     from fmpy.validation import validate_fmu
     problems = list(validate_fmu(str(fmu)))
     print("validate_fmu: " + ("no problems" if not problems else f"{len(problems)} problem(s)"))
+    if not a.no_simulate and not problems:
+        problems += _smoke(fmu)
     for p in problems:
         print(f"  - {p}", file=sys.stderr)
     return min(len(problems), 100)
+
+
+def _smoke(fmu) -> list:
+    """50 steps of 1 ms through fmpy (validated): problems found."""
+    import fmpy
+    import numpy as np
+    try:
+        res = fmpy.simulate_fmu(str(fmu), stop_time=0.05, output_interval=1e-3, validate=True)
+    except Exception as exc:  # noqa: BLE001 - reported as a problem of the build
+        return [f"fmpy simulate failed: {type(exc).__name__}: {exc}"]
+    names = [n for n in res.dtype.names if n != "time"]
+    problems = [] if len(res) == 51 else [f"fmpy simulate returned {len(res)} rows, expected 51"]
+    if not all(np.isfinite(res[n]).all() for n in names):
+        problems.append("fmpy simulate returned non-finite outputs")
+    print(f"fmpy simulate (0-0.05 s, 1 ms): {len(res)} rows, outputs {names}")
+    return problems
