@@ -616,3 +616,26 @@ def test_build_fmu_cli_native(tmp_path):
                        env={**os.environ, "PYTHONPATH": str(REPO)})
     assert p.returncode == 0, p.stdout + p.stderr
     assert out.is_file() and "validate_fmu: no problems" in p.stdout
+
+
+def test_unstable_speed_is_reported_and_agrees(tmp_path):
+    """Built above the internal-damping stability threshold (2000 rad/s): the FMU logs CosimRotor's stability
+    warning at initialisation (same text) and still follows the library (RTOL) over 0.5 s of growth."""
+    fmu = _build(tmp_path / "fast.fmu", speed=2000.0)
+    d = tmp_path / "u"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(d)
+    from fmpy import read_model_description
+    md2 = read_model_description(str(fmu))
+    t, U, _ = study_inputs("fig09_translations")
+    t, U = t[:501], U[:501]
+    rotor = CosimRotor()
+    rotor.set_parameter("rotor_speed", 2000.0)
+    expected = rotor.initialize(0.0, U[0])
+    assert len(expected) == 1 and "unstable regime" in expected[0]
+    ref = library_run(t, U, params={"rotor_speed": 2000.0})
+    s = Slave(d, md2).start(U[0])
+    y = s.run(t, U)
+    s.close()
+    assert [m for st, m in s.messages if st == 1][0] == f"model validity: {expected[0]}"
+    assert rel_err(y, ref) < RTOL
