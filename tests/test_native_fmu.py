@@ -637,5 +637,42 @@ def test_unstable_speed_is_reported_and_agrees(tmp_path):
     s = Slave(d, md2).start(U[0])
     y = s.run(t, U)
     s.close()
-    assert [m for st, m in s.messages if st == 1][0] == f"model validity: {expected[0]}"
+    assert next(m for st, m in s.messages if st == 1) == f"model validity: {expected[0]}"
     assert rel_err(y, ref) < RTOL
+
+
+def _hermite_hold(hs, n_sub, dt_prev):
+    """A cubic Hermite extrapolation hold (values and rates at the previous and the current communication
+    point), the kind of hold the accuracy work considers: weights in the layout of hold_weights."""
+    W = np.zeros((n_sub, 3, 6))
+    for j in range(n_sub):
+        tau = (j + 1) * hs
+        if dt_prev is None:
+            W[j, 0, :3], W[j, 1, 1:3], W[j, 2, 2] = (1, tau, tau * tau / 2), (1, tau), 1
+            continue
+        s = tau / dt_prev + 1
+        W[j, 0, [3, 4, 0, 1]] = (2 * s**3 - 3 * s**2 + 1, (s**3 - 2 * s**2 + s) * dt_prev, -2 * s**3 + 3 * s**2,
+                                 (s**3 - s**2) * dt_prev)
+        W[j, 1, [3, 4, 0, 1]] = ((6 * s**2 - 6 * s) / dt_prev, 3 * s**2 - 4 * s + 1, (-6 * s**2 + 6 * s) / dt_prev,
+                                 3 * s**2 - 2 * s)
+        W[j, 2, 2], W[j, 2, 5] = 1 + tau / dt_prev, -tau / dt_prev
+    return W
+
+
+def test_hold_table_represents_other_holds(monkeypatch):
+    """Reference: the hold function itself at points not used by the fit. The exporter's table reproduces a
+    cubic Hermite hold to 1e-10 of its weights (its own acceptance test), and refuses a hold that depends on the
+    substep count beyond tau."""
+    from rotor_model.native import export
+    from rotor_model.solvers import stepper
+    monkeypatch.setattr(stepper, "hold_weights", _hermite_hold, raising=False)
+    p, q, C = export.hold_table(1e-3)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        a, b = rng.uniform(0.1, 6.0), rng.uniform(0.4, 6.0)
+        W = _hermite_hold(a * 1e-3, 1, b * 1e-3)[0]
+        fit = np.tensordot(C[1], a ** p * b ** -q, axes=1)
+        assert np.max(np.abs(fit - W)) < 1e-9 * max(1.0, np.abs(W).max())
+    monkeypatch.setattr(stepper, "hold_weights", lambda hs, n, dtp: _hermite_hold(hs * n, n, dtp), raising=False)
+    with pytest.raises(ExportError, match="hold"):
+        export.hold_table(1e-3)

@@ -185,8 +185,9 @@ def hold_table(h_ref: float):
         W[v, c, k](tau, dt_prev) = sum_t C[v, c, k, t] a^p_t b^-q_t,   a = tau / h_ref, b = dt_prev / h_ref
 
     (v = 0: no previous point, v = 1: with one). The hold stays defined once, in Python: this fits its weights
-    on sample points and checks the fit on others (to 1e-12); a hold that depends on more than tau and dt_prev,
-    or is not such a polynomial, is refused. Empty when the library has no ``hold_weights`` (its kernel then
+    on sample points and checks the fit on others (to 1e-10 of the weights, 10x below the FMU's 1e-9 agreement
+    with the library; a Taylor hold fits to round-off, a cubic Hermite extrapolation to ~1e-12); a hold that
+    depends on more than tau and dt_prev, or is not such a polynomial, is refused. Empty when the library has no ``hold_weights`` (its kernel then
     holds the inputs itself)."""
     from ..solvers import stepper
     hw = getattr(stepper, "hold_weights", None)
@@ -214,13 +215,14 @@ def hold_table(h_ref: float):
             X = np.array([[a ** pp * (1.0 if b is None else b ** -qq) for pp, qq in zip(p[use], q[use])]
                           for a, b in pts])
             Y = np.array([weights(a, b).ravel() for a, b in pts])
-            sol = np.linalg.lstsq(X, Y, rcond=None)[0]
+            nrm = np.linalg.norm(X, axis=0)          # equilibrated columns: a^7 and b^-3 differ by 1e5
+            sol = np.linalg.lstsq(X / nrm, Y, rcond=None)[0] / nrm[:, None]
             C[v][..., use] = sol.T.reshape(3, 6, -1)
             for a, b in chk:
                 bb = None if v == 0 else b
                 W = weights(a, bb)
                 fit = np.tensordot(C[v], a ** p * (1.0 if bb is None else bb ** -q), axes=1)
-                if np.max(np.abs(fit - W)) > 1e-12 * max(1.0, np.max(np.abs(W))):
+                if np.max(np.abs(fit - W)) > 1e-10 * max(1.0, np.max(np.abs(W))):
                     ok = False
         if ok:
             return p, q, C
