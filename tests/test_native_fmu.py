@@ -676,3 +676,25 @@ def test_hold_table_represents_other_holds(monkeypatch):
     monkeypatch.setattr(stepper, "hold_weights", lambda hs, n, dtp: _hermite_hold(hs * n, n, dtp), raising=False)
     with pytest.raises(ExportError, match="hold"):
         export.hold_table(1e-3)
+
+
+def test_variant_rig_file_of_the_test_data(tmp_path):
+    """The second rig file of tests/data (other sensors among other changes) through ``build_fmu.py --native
+    --rig``: its outputs are the rig's sensors, and the FMU agrees with CosimRotor on that rig file (RTOL) on
+    2 s of the study's rotation case."""
+    import fmpy
+    rig = REPO / "tests" / "data" / "variant_rig.toml"
+    if not rig.is_file():
+        pytest.skip("tests/data/variant_rig.toml is not in this checkout")
+    out = tmp_path / "variant.fmu"
+    p = subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--native", "--rig", str(rig), "--out", str(out),
+                        "--no-simulate"], capture_output=True, text=True, timeout=600, cwd=tmp_path, check=False,
+                       env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert p.returncode == 0, p.stdout + p.stderr
+    t, U, table = study_inputs("fig10_rotations")
+    t, U, table = t[:2001], U[:2001], table[:2001]
+    ref = library_run(t, U, rig=str(rig))
+    res = fmpy.simulate_fmu(str(out), stop_time=float(t[-1]), output_interval=1e-3, input=table, validate=True)
+    names = [n for n in res.dtype.names if n != "time"]
+    assert names == list(CosimRotor(str(rig)).output_names)
+    assert rel_err(as_matrix(res, names), ref) < RTOL
