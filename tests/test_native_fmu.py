@@ -34,7 +34,7 @@ from rotor_model.native.export import (
     fnv1a64,
 )
 
-pytestmark = pytest.mark.slow
+#: tests that build or run an FMU are slow (CI's second tier); the exporter's own checks are fast
 NAME = "OnboardRotorNative"
 CASES = ("fig08_unbalance", "fig09_translations", "fig10_rotations", "fig11_impact_x_rot_z", "fig12_rot_x_impacts_z")
 #: agreement asked of the native FMU with the library and the pythonfmu FMU, relative to each output's range:
@@ -174,12 +174,14 @@ def as_matrix(res, names):
 
 
 # ------------------------------------------------------------------------------------------ archive
+@pytest.mark.slow
 def test_validate_fmu_reports_no_problem(native):
     """Reference: fmpy.validation (the FMI 2.0 schema and fmpy's consistency rules)."""
     from fmpy.validation import validate_fmu
     assert validate_fmu(str(native)) == []
 
 
+@pytest.mark.slow
 def test_archive_content_units_and_no_python(native, unzipped, md):
     """The archive: binary, sources listed in the modelDescription, resources; needsExecutionTool false; a unit
     on every Real variable, each defined in UnitDefinitions; the binary does not link libpython."""
@@ -220,6 +222,7 @@ def test_model_file_checks():
 
 
 # ------------------------------------------------------------------------------------------ agreement
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES)
 def test_study_cases_agree_with_library_and_pythonfmu(native, case):
     """Reference: CosimRotor in this process and the pythonfmu FMU, both through the same inputs (the study's
@@ -241,6 +244,7 @@ def test_study_cases_agree_with_library_and_pythonfmu(native, case):
     _CACHE.setdefault("agreement", {})[case] = (rel_err(y, ref), rel_err(y, as_matrix(py, names)))
 
 
+@pytest.mark.slow
 def test_variable_steps_use_the_c_discretisation(unzipped, md):
     """Communication steps that are not multiples of dt_internal need the matrix exponential in C
     (linalg.c, Higham 2005 Pade 13); reference: CosimRotor, whose substeps use scipy.linalg.expm. Steps 0.4,
@@ -256,6 +260,7 @@ def test_variable_steps_use_the_c_discretisation(unzipped, md):
     assert rel_err(y, ref) < RTOL
 
 
+@pytest.mark.slow
 def test_tunable_unbalance_and_gravity_agree_with_library(unzipped, md):
     """Unbalance and phase set before initialisation, changed during the run, and gravity off: the runtime
     rebuilds the load rows exactly as CosimRotor does. Reference CosimRotor; tolerance RTOL."""
@@ -276,6 +281,7 @@ def test_tunable_unbalance_and_gravity_agree_with_library(unzipped, md):
     assert rel_err(np.array(Y), ref) < RTOL
 
 
+@pytest.mark.slow
 def test_second_rig_file_builds_and_agrees(tmp_path):
     """--rig: a rig file other than the packaged one (stiffer bearing 2, other unbalance, another speed) becomes
     a native FMU that agrees with CosimRotor on that rig file (tolerance RTOL)."""
@@ -312,6 +318,7 @@ def _plan(path, md, U, h):
         f.writelines(" ".join(repr(float(x)) for x in row) + "\n" for row in U)
 
 
+@pytest.mark.slow
 def test_c_host_without_python(unzipped, md, tmp_path):
     """tests/c_host/host.c, no LD_PRELOAD and no PYTHONPATH: a clean run (every call fmi2OK). Reference: the
     same binary through fmpy in this process with the same inputs, so the outputs must be identical."""
@@ -334,6 +341,7 @@ def test_c_host_without_python(unzipped, md, tmp_path):
     np.testing.assert_array_equal(rows[:, 2:], ref)
 
 
+@pytest.mark.slow
 def test_libcosimpy_master(native, md):
     """libcosim (C++, FMI Library) runs the FMU; reference: fmpy's FMU2Slave with the same inputs. libcosim's
     time is integer nanoseconds (1 ms exact), so agreement must be to round-off: 1e-12 of each output's range."""
@@ -369,6 +377,7 @@ def test_libcosimpy_master(native, md):
     np.testing.assert_allclose(np.array(y), ref, rtol=0, atol=1e-12 * np.abs(ref).max(axis=0).max())
 
 
+@pytest.mark.slow
 def test_sources_compile_and_behave_the_same(unzipped, md, tmp_path):
     """A host compiling sources/ itself (only the listed file, the headers beside it, strict C99 and other flags
     than the build's): the result must give the same outputs as the shipped binary (gcc does not reorder floating-point
@@ -403,6 +412,7 @@ def _fmi_status(call, *args):
     return 0
 
 
+@pytest.mark.slow
 def test_state_get_set_serialize_bit_identical(unzipped, md):
     """Reference: the FMU's own continued run. Restoring a state (in the same instance, and deserialized in a
     fresh one) and repeating the steps gives bit-identical outputs."""
@@ -429,6 +439,7 @@ def test_state_get_set_serialize_bit_identical(unzipped, md):
     f.close()
 
 
+@pytest.mark.slow
 def test_bad_serialized_states_give_error(unzipped, md):
     """Garbage, truncated, wrong-version, damaged and foreign bytes: fmi2Error (3) with a message, and the
     instance keeps working."""
@@ -455,6 +466,7 @@ def test_bad_serialized_states_give_error(unzipped, md):
     s.close()
 
 
+@pytest.mark.slow
 def test_bad_value_references_and_values_give_error(unzipped, md):
     """fmi2Error and a message naming the variable and the value; a rejected call changes nothing; nothing
     stops the host or the instance."""
@@ -485,6 +497,7 @@ def test_bad_value_references_and_values_give_error(unzipped, md):
     s.close()
 
 
+@pytest.mark.slow
 def test_instantiate_refuses_wrong_guid_and_resources(unzipped, md, tmp_path):
     """fmi2Instantiate returns NULL (fmpy raises) with a message for a wrong GUID or a damaged model file."""
     import fmpy.fmi2 as F
@@ -510,6 +523,7 @@ def test_instantiate_refuses_wrong_guid_and_resources(unzipped, md, tmp_path):
     assert "model file" in attempt(d, md.guid)
 
 
+@pytest.mark.slow
 def test_many_instances_threads_and_reset(unzipped, md):
     """Reference: one instance alone. 12 instances stepped interleaved, 4 instances in 4 threads at once
     (ctypes releases the GIL), and a reset instance repeating the run all give identical outputs; 300
@@ -564,6 +578,7 @@ def test_many_instances_threads_and_reset(unzipped, md):
     assert rss[299] - rss[49] < 8e6, rss
 
 
+@pytest.mark.slow
 def test_status_functions(unzipped, md):
     s = Slave(unzipped, md).start(np.zeros(18))
     s.fmu.doStep(0.0, 2e-3)
@@ -584,6 +599,7 @@ def test_model_file_format_version_is_checked():
         check_file(bytes(data))
 
 
+@pytest.mark.slow
 def test_linear_range_warnings_match_the_library(unzipped, md):
     """Reference: the warnings CosimRotor.do_step returns. Fig. 11's case stepped every 10 ms with its stored
     samples (the hold then overshoots far beyond the linear range): the FMU logs the same warnings (status
@@ -605,6 +621,7 @@ def test_linear_range_warnings_match_the_library(unzipped, md):
     assert warnings == lib
 
 
+@pytest.mark.slow
 def test_build_fmu_cli_native(tmp_path):
     """``python build_fmu.py --native --rig FILE --out PATH``: exit status 0 (built, validated, smoke-simulated)
     and the FMU at PATH."""
@@ -618,6 +635,7 @@ def test_build_fmu_cli_native(tmp_path):
     assert out.is_file() and "validate_fmu: no problems" in p.stdout
 
 
+@pytest.mark.slow
 def test_unstable_speed_is_reported_and_agrees(tmp_path):
     """Built above the internal-damping stability threshold (2000 rad/s): the FMU logs CosimRotor's stability
     warning at initialisation (same text) and still follows the library (RTOL) over 0.5 s of growth."""
@@ -678,6 +696,7 @@ def test_hold_table_represents_other_holds(monkeypatch):
         export.hold_table(1e-3)
 
 
+@pytest.mark.slow
 def test_variant_rig_file_of_the_test_data(tmp_path):
     """The second rig file of tests/data (other sensors among other changes) through ``build_fmu.py --native
     --rig``: its outputs are the rig's sensors, and the FMU agrees with CosimRotor on that rig file (RTOL) on
