@@ -113,7 +113,8 @@ def test_model_description_capabilities():
     assert "documentation/index.html" in names
     assert any(n.startswith("resources/rotor_model/") and n.endswith("cosim.py") for n in names)
     bundled = [n for n in names if n.startswith("resources/rotor_model/")]
-    kernel = {"resources/rotor_model/_kernel.c", "resources/rotor_model/_kernel.so"}   # compiled step, prebuilt
+    kernel = {"resources/rotor_model/_kernel.c", "resources/rotor_model/_kernel.h",   # compiled step: source,
+              "resources/rotor_model/_kernel_coeffs.h", "resources/rotor_model/_kernel.so"}   # headers, prebuilt
     assert all(n.endswith(".py") or (n.endswith(".toml") and "/data/" in n) or n in kernel for n in bundled), bundled
     assert kernel <= set(names), "the FMU must carry the prebuilt compiled step (its host needs no compiler)"
     assert not any("__pycache__" in n for n in names)
