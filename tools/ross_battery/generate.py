@@ -15,8 +15,8 @@ no rotating internal damping: the model-form difference is deliberate), changed 
 * ``clean``: nothing;
 * ``crack_gasch`` / ``crack_mayes``: ``ross.faults.Crack`` (breathing crack, Gasch or Mayes law) on one element;
 * ``misalignment_flex``: ``MisalignmentFlex`` (parallel, angular or combined) at the drive-end element;
-* ``misalignment_rigid``: ``MisalignmentRigid`` at the drive-end element (on this rig its lateral forces are
-  constant; its displacement terms act on the free torsional DOFs: expect little or no AC signature);
+* ``misalignment_rigid``: ``MisalignmentRigid`` at the drive-end element (on this rig it changes mainly the 1X,
+  by 1-20 %, most at 400 rpm, and gives no measurable 2X);
 * ``rubbing``: ``ross.faults.Rubbing`` at disk D1 (outside the project's effect list), the stator clearance a
   fraction 0.90-0.98 of the largest radius of D1's gravity-sagged 1X orbit at the top speed (so it rubs on part
   of each turn at 992 rpm only);
@@ -110,7 +110,8 @@ def draw_case(kind: str, rng, rig) -> dict:
     elif kind == "misalignment_rigid":
         R.update(n=0, mis_distance=_u(rng, 0.5e-6, 2e-6))
         T.update(location={"element": 1, "nodes": [1, 2], "node": 1}, size={"mis_distance": R["mis_distance"]},
-                 note="ROSS's rigid-coupling model: constant lateral forces, displacement terms on torsion only")
+                 note="ROSS's rigid-coupling model; on this rig it changes mainly the 1X (by 1-20 %, most at "
+                      "400 rpm) and gives no measurable 2X")
     elif kind == "rubbing":
         R.update(n=rig.disks[0].node - 1, clearance_frac=_u(rng, 0.90, 0.98),
                  contact_stiffness=_u(rng, 2e5, 1e6), contact_damping=_u(rng, 10, 50),
@@ -298,7 +299,17 @@ def run_record(rotor, rig, case, nominal_rpm, true_rpm, rng):
                 def extra(step, **st):
                     return ramp[step] * fault._get_force_over_time(step, y_lin[:, step] + st["disp_resp"],
                                                                    v_lin[:, step] + st["velc_resp"], W)
-            res = rotor.run_time_response(W, np.zeros((t.size, n)), t, method="newmark", add_to_RHS=extra)
+            kw = {}
+            if kind == "rubbing":
+                # the contact law is not in ROSS's Newton Jacobian: iterate to 1e-4 N (3e-6 of the 1X unbalance
+                # force at 992 rpm) instead of 1e-6 N, which the friction switch can keep from converging
+                kw["tol"] = 1e-4
+            try:
+                res = rotor.run_time_response(W, np.zeros((t.size, n)), t, method="newmark", add_to_RHS=extra, **kw)
+            except RuntimeError:          # Newton diverged: ROSS's robust Newmark variant
+                fault.forces[:] = 0.0
+                res = rotor.run_time_response(W, np.zeros((t.size, n)), t, method="newmark", add_to_RHS=extra,
+                                              newmark_type="robust", **kw)
             Y = y_lin + res.yout.T
     rows, _ = _sensor_rows()
     step = round(1.0 / (FS_OUT * dt))
