@@ -86,6 +86,14 @@ COEFFICIENT_TABLE = _TRIG + (
     ("ck9", "wy"))
 #: the base rotates (ck is needed) unless all of these are exactly zero
 ROTATION_TERMS = ("wx", "wy", "wz", "wdx", "wdy", "wdz")
+#: variable spin speed (docs/variable_speed.md): the same table with ``speed`` = Omega(t), the rotor angle
+#: phi(t) = speed_ref t + dphi (dphi = integral of Omega - speed_ref, carried by the stepper's state) in the
+#: unbalance phase, and the spin acceleration ``speed_dot`` in the unbalance's tangential term and in the
+#: (omega_dot_y + Omega_dot) P_psi_theta term of K* (physics.md 5.3 and 6.3). At Omega = speed_ref, speed_dot = 0,
+#: dphi = 0 every value equals the fixed-speed table's bit for bit. Python only: the C kernel keeps the fixed speed.
+VARIABLE_SPEED_CHANGES = (("S", "sin(speed_ref * t + dphi)"), ("C", "cos(speed_ref * t + dphi)"),
+                          ("B", "wdy + speed_dot"), ("ck8", "wdy + speed_dot"))
+VARIABLE_SPEED_TABLE = tuple((n, dict(VARIABLE_SPEED_CHANGES).get(n, e)) for n, e in COEFFICIENT_TABLE)
 _CF = tuple(f"cf{i}" for i in range(10))
 _CK = tuple(f"ck{i}" for i in range(10))
 _KIN = ("wx", "wy", "wz", "wdx", "wdy", "wdz", "gx", "by", "gz", "gsx", "gsy", "gsz")
@@ -103,6 +111,12 @@ def _python_functions():
            f"def kinematic_values(u, t, speed, g, gravity):\n    ({unpack},) = u\n    gg = g if gravity else 0.0\n"
            f"    {coeff}\n    return ({', '.join(_KIN)})\n\n"
            f"def attitude(th, ph, ps):\n    {att}\n    return ({', '.join(f'L{i}' for i in range(9))})\n")
+    vcoeff = "\n    ".join(f"{n} = {e}" for n, e in VARIABLE_SPEED_TABLE)
+    src += (f"\ndef variable_coefficients(u, t, speed, speed_ref, speed_dot, dphi, g, gravity):\n"
+            f"    ({unpack},) = u\n    gg = g if gravity else 0.0\n"
+            f"    {vcoeff}\n    cf = ({', '.join(_CF)})\n"
+            f"    if {rot} and speed == speed_ref and speed_dot == 0.0:\n        return cf, None\n"
+            f"    return cf, ({', '.join(_CK)})\n")
     ns = {"cos": math.cos, "sin": math.sin}
     exec(compile(src, "<rotor_model.base_motion tables>", "exec"), ns)   # noqa: S102 - the module's own constants
     # the same table over arrays of instants (rows of inputs): cf (n, 10) and whether the base rotates (n,)
@@ -113,7 +127,8 @@ def _python_functions():
             f"    return cf, np.broadcast_to({rot_any}, t.shape)\n")
     vns = {"cos": np.cos, "sin": np.sin, "np": np}
     exec(compile(vsrc, "<rotor_model.base_motion tables (arrays)>", "exec"), vns)   # noqa: S102 - as above
-    return ns["coefficients"], ns["kinematic_values"], ns["attitude"], vns["coefficient_arrays"]
+    return (ns["coefficients"], ns["kinematic_values"], ns["attitude"], vns["coefficient_arrays"],
+            ns["variable_coefficients"])
 
 
 def _input_name(i):
@@ -172,7 +187,7 @@ def write_c_header(path=None):
     return path
 
 
-_coefficients, _kinematic_values, _attitude, _coefficient_arrays = _python_functions()
+_coefficients, _kinematic_values, _attitude, _coefficient_arrays, _variable_coefficients = _python_functions()
 
 
 def attitude_matrix(rx: float, ry: float, rz: float) -> np.ndarray:
@@ -301,6 +316,15 @@ def fast_coefficients(u, t: float, speed: float, g: float, gravity: bool):
     ``u`` is a sequence of 18 floats. Evaluated from :data:`COEFFICIENT_TABLE` (the C kernel uses the same table).
     """
     return _coefficients(u, t, speed, g, gravity)
+
+
+def variable_speed_coefficients(u, t: float, speed: float, speed_ref: float, speed_dot: float, dphi: float,
+                                g: float, gravity: bool):
+    """:func:`fast_coefficients` for a variable spin (:data:`VARIABLE_SPEED_TABLE`): ``speed`` = Omega(t) [rad/s],
+    ``speed_dot`` = dOmega/dt [rad/s^2], rotor angle ``speed_ref * t + dphi`` [rad]. ``ck`` is None only when the
+    base does not rotate and the spin is at ``speed_ref`` without acceleration (then the step is the fixed-speed
+    one). The speed-difference terms (Omega - speed_ref) (K_i q + G q') are the stepper's."""
+    return _variable_coefficients(u, t, speed, speed_ref, speed_dot, dphi, g, gravity)
 
 
 def coefficient_arrays(U, t, speed: float, g: float, gravity: bool):

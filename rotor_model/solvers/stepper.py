@@ -18,6 +18,9 @@ Equation in physical (or reduced, q = T z) coordinates::
 * The compiled kernel (:mod:`rotor_model.kernel`) runs the same algorithm when the right-hand side has no
   Python-only terms (effects); otherwise, or when it is not built, numpy does.
 * Optional modal reduction (:func:`reduction_basis`, :mod:`.reduction`).
+* Optional variable spin speed (``variable_speed=True``, docs/variable_speed.md): the inputs carry Omega(t) and
+  dOmega/dt after the 18 base inputs; the discretisation stays at the reference ``speed`` and the speed-difference,
+  spin-acceleration and rotor-angle terms join the right-hand side like the onboard terms (numpy path only).
 """
 from __future__ import annotations
 
@@ -28,7 +31,7 @@ import numpy as np
 
 from .. import kernel
 from ..base_motion import (FastOnboard, OnboardOperator, attitude_matrix, coefficient_arrays, fast_coefficients,
-                           kinematics)
+                           kinematics, variable_speed_coefficients)
 from ..errors import AnalysisError
 from . import state_space
 from .reduction import ritz_basis, unit_loads
@@ -88,7 +91,8 @@ class StepperState:
     t0: float
     h: float
     g: np.ndarray          #: right-hand side at the current time (generalised forces)
-    u: np.ndarray          #: base inputs at the current time
+    u: np.ndarray          #: base inputs at the current time (and Omega, dOmega/dt with a variable speed)
+    dphi: float = 0.0      #: variable speed: rotor angle minus speed_ref * t [rad] (integral of Omega - speed_ref)
 
 
 class Stepper:
@@ -103,15 +107,25 @@ class Stepper:
     corrections : predictor-corrector passes for the onboard terms
     unbalance : include unbalance forces
     use_kernel : use the compiled kernel when it is available
+    variable_speed : the spin is an input: every input vector has 20 values, the 18 base inputs then Omega(t)
+        [rad/s] and dOmega/dt [rad/s^2]; ``speed`` is the reference speed of the discretisation (choose it inside
+        the speed range of the run). Runs on the numpy path; time-domain effects are not supported.
 
     The matrices are read-only; :meth:`clone` gives an independent stepper sharing them.
     """
 
     def __init__(self, model, speed: float, *, dt: float = 1e-3, reduction: float | None = None,
-                 corrections: int = 1, unbalance: bool = True, use_kernel: bool = True):
+                 corrections: int = 1, unbalance: bool = True, use_kernel: bool = True,
+                 variable_speed: bool = False):
         if not (math.isfinite(speed) and speed >= 0):
             raise AnalysisError(f"speed: expected a finite value >= 0 rad/s, got {speed!r}")
         self._check_dt(dt)
+        self.variable_speed = bool(variable_speed)
+        if self.variable_speed and model.extra.get("effects"):
+            raise AnalysisError("variable_speed: expected a model without time-domain effects (their loads assume "
+                                f"a constant speed), got {len(model.extra['effects'])} effect(s): "
+                                f"{', '.join(type(e).__name__ for e in model.extra['effects'])}")
+        self.n_inputs = 20 if self.variable_speed else 18
         self.model = model
         self.speed = float(speed)
         self.unbalance = bool(unbalance)
@@ -123,6 +137,8 @@ class Stepper:
         self.Kr = _frozen(P(model.K0(self.speed)))
         self.Cr = _frozen(P(model.C0(self.speed)))
         self.r = self.Mr.shape[0]
+        # variable speed: (Omega - speed) (K_i q + G q') = (Omega - speed) KG x
+        self._KG = _frozen(np.hstack([P(model.Ki), P(model.G)])) if self.variable_speed else None
         self.op = OnboardOperator(model, T)
         for a in vars(self.op).values():
             if isinstance(a, np.ndarray):
@@ -161,7 +177,7 @@ class Stepper:
         """Use the compiled kernel (when it is available and no effect is Python-only) or the numpy path."""
         self._want_kernel = bool(enabled)
         self._use_kernel = (self._want_kernel and not self._eff_force and not self._eff_state
-                            and kernel.available())
+                            and not self.variable_speed and kernel.available())
         self._kernel_fresh = False
 
     def clone(self) -> "Stepper":
@@ -210,8 +226,14 @@ class Stepper:
         return state_space.eigenvalues(self.Mr, self.Kr, self.Cr)
 
     # ---- forcing ---------------------------------------------------------------------------------------------
-    def rhs(self, t: float, u, x) -> np.ndarray:
-        """Generalised right-hand side g = f(t) - D* q' - K* q at time t, inputs u (18), state x."""
+    def rhs(self, t: float, u, x, dphi: float | None = None) -> np.ndarray:
+        """Generalised right-hand side g = f(t) - D* q' - K* q at time t, inputs u (18, or 20 with a variable
+        speed), state x; ``dphi``: rotor angle minus speed t (variable speed; default the current state's)."""
+        if self.variable_speed:
+            u = self._check_inputs(u)
+            cf, B = self._variable_terms(u, t, self.state.dphi if dphi is None else dphi)
+            g = np.asarray(cf) @ self.fast.F
+            return g if B is None else g - B @ x
         cf, ck = fast_coefficients(tuple(map(float, u)), t, self.speed, self._g, self._grav)
         g = np.asarray(cf) @ self.fast.F
         for fn in self._eff_force:
@@ -222,9 +244,41 @@ class Stepper:
             g = g + fn(t, x[:self.r], x[self.r:])
         return g
 
+    def _check_inputs(self, u) -> np.ndarray:
+        u = np.array(u, dtype=float).reshape(-1)
+        if u.size != self.n_inputs:
+            what = ("the 18 base inputs, then Omega [rad/s] and dOmega/dt [rad/s2]" if self.variable_speed
+                    else "the base inputs")
+            raise AnalysisError(f"inputs: expected {self.n_inputs} values ({what}), got {u.size}")
+        if self.variable_speed and not np.isfinite(u[18:]).all():
+            raise AnalysisError(f"inputs: expected a finite spin speed [rad/s] and acceleration [rad/s2], got "
+                                f"{u[18]!r} and {u[19]!r}")
+        return u
+
+    def _variable_terms(self, u, t, dphi):
+        """Variable speed: load coefficients cf and the operator B (r x 2r) of K* q + D* q' + the speed-difference
+        terms at time t (None when the base does not rotate and the spin is at the reference speed, unaccelerated).
+        """
+        cf, ck = variable_speed_coefficients(tuple(u[:18].tolist()), t, float(u[18]), self.speed, float(u[19]),
+                                             dphi, self._g, self._grav)
+        if ck is None:
+            return cf, None
+        B = (np.asarray(ck) @ self._KAflat).reshape(self.r, 2 * self.r)
+        d = float(u[18]) - self.speed
+        if d != 0.0:
+            B = B + d * self._KG
+        return cf, B
+
     def equilibrium(self, t: float, u) -> np.ndarray:
-        """Static equilibrium state at time t under the base inputs u (no unbalance, zero velocity)."""
-        kin = kinematics(u, self._g, self._grav)
+        """Static equilibrium state at time t under the base inputs u (no unbalance, zero velocity); with a
+        variable speed at the stiffness of Omega(t), dOmega/dt in u."""
+        kin = kinematics(u[:18], self._g, self._grav)
+        if self.variable_speed:
+            u = self._check_inputs(u)
+            sp, sd = float(u[18]), float(u[19])
+            f = self.op.external_force(t, kin, sp, unbalance=False)
+            K = self.Kr + (sp - self.speed) * self._KG[:, :self.r] + self.op.K_star(kin, sp, sd)
+            return np.concatenate([np.linalg.solve(K, f), np.zeros(self.r)])
         f = self.op.external_force(t, kin, self.speed, unbalance=False)
         K = self.Kr + self.op.K_star(kin, self.speed)
         z = np.linalg.solve(K, f)
@@ -247,11 +301,19 @@ class Stepper:
         return np.concatenate([z, np.zeros(self.r)])
 
     # ---- state -----------------------------------------------------------------------------------------------
-    def initialize(self, t0: float, u, x0=None) -> None:
-        """Start at time t0 [s] from x0 (default: static equilibrium) with base inputs u (18 values)."""
-        u = np.array(u, dtype=float)
+    def initialize(self, t0: float, u, x0=None, *, angle0: float | None = None) -> None:
+        """Start at time t0 [s] from x0 (default: static equilibrium) with inputs u (18 values, or 20 with a
+        variable speed). ``angle0``: variable speed, rotor angle at t0 [rad] (the unbalance phase adds to it);
+        default speed * t0, the fixed-speed stepper's angle."""
+        u = self._check_inputs(u)
+        if angle0 is not None and not self.variable_speed:
+            raise AnalysisError("angle0: expected only with variable_speed=True (the fixed speed's angle is speed t)")
+        if angle0 is not None and not math.isfinite(angle0):
+            raise AnalysisError(f"angle0: expected a finite rotor angle [rad], got {angle0!r}")
+        dphi = 0.0 if angle0 is None else float(angle0) - self.speed * float(t0)
         x = self.equilibrium(t0, u) if x0 is None else np.array(x0, dtype=float)
-        self.state = StepperState(x=x, k=0, t0=float(t0), h=self.h, g=self.rhs(t0, u, x), u=u)
+        g = self.rhs(t0, u, x, dphi) if self.variable_speed else self.rhs(t0, u, x)
+        self.state = StepperState(x=x, k=0, t0=float(t0), h=self.h, g=g, u=u, dphi=dphi)
         self._prev = None
         self._kernel_fresh = False
 
@@ -262,10 +324,10 @@ class Stepper:
 
     def get_state(self) -> StepperState:
         s = self.state
-        return StepperState(s.x.copy(), s.k, s.t0, s.h, s.g.copy(), s.u.copy())
+        return StepperState(s.x.copy(), s.k, s.t0, s.h, s.g.copy(), s.u.copy(), s.dphi)
 
     def set_state(self, s: StepperState) -> None:
-        self.state = StepperState(s.x.copy(), s.k, s.t0, s.h, s.g.copy(), s.u.copy())
+        self.state = StepperState(s.x.copy(), s.k, s.t0, s.h, s.g.copy(), s.u.copy(), float(s.dphi))
         self._kernel_fresh = False
 
     @property
@@ -275,15 +337,26 @@ class Stepper:
 
     @hold_memory.setter
     def hold_memory(self, value):
-        self._prev = None if value is None else (float(value[0]), np.array(value[1], dtype=float).reshape(18))
+        self._prev = None if value is None else (float(value[0]),
+                                                 np.array(value[1], dtype=float).reshape(self.n_inputs))
 
     # ---- stepping --------------------------------------------------------------------------------------------
     def step(self, u_next, h: float | None = None) -> None:
-        """Advance one step of ``h`` (default the current step) to inputs ``u_next`` (18) at the new time."""
+        """Advance one step of ``h`` (default the current step) to inputs ``u_next`` (18, or 20 with a variable
+        speed) at the new time. A variable speed's rotor angle grows by the cubic-Hermite integral of Omega from
+        its values and derivatives at both ends (exact for a speed cubic in time)."""
         s = self.state
         if h is not None and abs(h - s.h) > 1e-12 * s.h:
             # restart the counter at the current time with the new step
             s.t0, s.k, s.h = s.t0 + s.k * s.h, 0, float(h)
+        if self.variable_speed:
+            u1 = self._check_inputs(u_next)
+            t1 = s.t0 + (s.k + 1) * s.h
+            d0, d1 = s.u[18] - self.speed, u1[18] - self.speed
+            dphi1 = s.dphi + s.h * (d0 + d1) / 2 + s.h * s.h * (s.u[19] - u1[19]) / 12
+            cf, B = self._variable_terms(u1, t1, dphi1)
+            self._numpy_step(u1, cf, B, t1, dphi1)
+            return
         u1 = np.array(u_next, dtype=float)
         t1 = s.t0 + (s.k + 1) * s.h
         cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
@@ -295,7 +368,11 @@ class Stepper:
             s.u, s.k = u1, s.k + 1
             self._kernel_fresh = True
             return
-        self._numpy_step(u1, cf, ck, t1)
+        self._numpy_step(u1, cf, self._operator(ck), t1)
+
+    def _operator(self, ck):
+        """B (r x 2r) with K* q + D* q' = B x, from the coefficients ck (None: the base does not rotate)."""
+        return None if ck is None else (np.asarray(ck) @ self._KAflat).reshape(self.r, 2 * self.r)
 
     def run(self, U) -> np.ndarray:
         """:meth:`step` to each row of ``U`` (n x 18, the inputs at the new times) in turn; returns the states after
@@ -305,7 +382,7 @@ class Stepper:
         n = U.shape[0]
         X = np.empty((n, 2 * self.r))
         s = self.state
-        linear = n > 1 and not self._eff_force and not self._eff_state
+        linear = n > 1 and not self._eff_force and not self._eff_state and not self.variable_speed
         if linear:
             t = s.t0 + (s.k + 1 + np.arange(n)) * s.h
             cf, rot = coefficient_arrays(U, t, self.speed, self._g, self._grav)
@@ -358,11 +435,15 @@ class Stepper:
                 A, state_space.input_matrix(self._Minv, self.fast.F), h))
         return d
 
-    def _numpy_step(self, u1, cf, ck, t1):
+    def _numpy_step(self, u1, cf, B, t1, dphi1=None):
+        """One step to time t1: inputs u1, load coefficients cf, onboard operator B (or None) there; ``dphi1``
+        the variable speed's angle at t1."""
         s = self.state
         self._kernel_fresh = False
+        if dphi1 is not None:
+            s.dphi = dphi1
         d = self.discretization(s.h)
-        if ck is None and not self._eff_state and not self._eff_force:
+        if B is None and not self._eff_state and not self._eff_force:
             # linear, time-invariant step: x1 = Phi x + (G1 - G2) g + G2 F^T cf1 in one product
             cfv = np.asarray(cf)
             S = self._stacked.get(d.h)
@@ -375,14 +456,12 @@ class Stepper:
         for fn in self._eff_force:
             f1 = f1 + fn(t1)
         base = d.Phi @ s.x + d.G1mG2 @ s.g
-        if ck is None and not self._eff_state:
+        if B is None and not self._eff_state:
             g1 = f1
             x = base + d.G2 @ g1
         else:
             r = self.r
             eff = self._eff_state
-            # onboard operator of this instant, formed once: K* q + D* q' = B x
-            B = None if ck is None else (np.asarray(ck) @ self._KAflat).reshape(r, 2 * r)
 
             def g_of(x):
                 g = f1 if B is None else f1 - B @ x
@@ -409,7 +488,7 @@ class Stepper:
         elif abs(hs - s.h) > 1e-12 * s.h:
             s.t0, s.k, s.h = s.t0 + s.k * s.h, 0, hs
         t0 = s.t0 + s.k * s.h
-        u = np.array(u, dtype=float)
+        u = self._check_inputs(u)
         prev = self._prev
         dtp = t0 - prev[0] if prev is not None and t0 - prev[0] > 0 and np.count_nonzero(u) else None
         key = (s.h, n_sub, dtp)
@@ -420,7 +499,7 @@ class Stepper:
             W = hold_weights(s.h, n_sub, dtp)
             hold = self._holds[key] = (W, None if self._kb is None else self._kb.hold_address(W, n_sub))
         W = hold[0]
-        u_prev = prev[1] if prev is not None else np.zeros(18)
+        u_prev = prev[1] if prev is not None else np.zeros(self.n_inputs)
         if self._use_kernel:
             kb = self._kernel(s.h)
             if hold[1] is None:
@@ -432,12 +511,24 @@ class Stepper:
             self._kernel_fresh = True
         else:
             s.g, s.u = self.rhs(t0, u, s.x), u
-            Z = np.hstack([u.reshape(6, 3), u_prev.reshape(6, 3)])
+            Z = np.hstack([u[:18].reshape(6, 3), u_prev[:18].reshape(6, 3)])
+            if self.variable_speed:
+                # the rotor angle as a seventh axis: (angle - speed tau, Omega - speed, dOmega/dt) now and before,
+                # held like the base axes, so that the angle is the integral of the held speed
+                Z = np.vstack([Z, [0.0, u[18] - self.speed, u[19], 0.0, u_prev[18] - self.speed, u_prev[19]]])
+                dphi0 = s.dphi
             for j in range(n_sub):
-                u1 = (Z @ W[j].T).ravel()
+                v = Z @ W[j].T
                 t1 = s.t0 + (s.k + 1) * s.h
+                if self.variable_speed:
+                    u1 = np.concatenate([v[:6].ravel(), [self.speed + v[6, 1], v[6, 2]]])
+                    dphi1 = dphi0 + v[6, 0]
+                    cf, B = self._variable_terms(u1, t1, dphi1)
+                    self._numpy_step(u1, cf, B, t1, dphi1)
+                    continue
+                u1 = v.ravel()
                 cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
-                self._numpy_step(u1, cf, ck, t1)
+                self._numpy_step(u1, cf, self._operator(ck), t1)
         self._prev = (t0, u)
 
     # ---- compiled kernel -----------------------------------------------------------------------------------
