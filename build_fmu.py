@@ -13,6 +13,7 @@ Usage::
 
     python build_fmu.py                      # dist/OnboardRotor.fmu, validated and smoke-simulated
     python build_fmu.py --rig FILE --out X.fmu   # an FMU for another rig file
+    python build_fmu.py --variable-speed     # dist/OnboardRotorVariableSpeed.fmu: spin speed and acceleration inputs
     python build_fmu.py --dest /tmp/x        # elsewhere
     python build_fmu.py --package DIR        # bundle the rotor_model package found in DIR/rotor_model
 
@@ -317,7 +318,7 @@ def finish_fmu(fmu: Path, table, rig_text: str, export_so: Path, keep=("linux64"
 
 
 def build(dest: Path, package_root: Path, write_docs: bool = True, rig_file: Path | None = None,
-          out: Path | None = None) -> Path:
+          out: Path | None = None, variable_speed: bool = False) -> Path:
     """Build the FMU from the slave script, the package in ``package_root`` and a rig file.
 
     rig_file : the rig TOML (default: the packaged rig); its sensors become the outputs, its parameters the FMU
@@ -343,8 +344,11 @@ def build(dest: Path, package_root: Path, write_docs: bool = True, rig_file: Pat
             raise BuildError(f"rig file {rig_file}: {exc}") from None
         rig_text, rig_source = rig_file.read_text(encoding="utf-8"), rig_file.name
         write_docs = False
-    table = cosim.interface_table(rig)
-    out = Path(out).resolve() if out is not None else Path(dest).resolve() / f"{MODEL_NAME}.fmu"
+    # variable_speed: inputs rotor_speed_in, rotor_accel_in (docs/variable_speed.md), an option file in resources/
+    write_docs = write_docs and not variable_speed
+    table = cosim.interface_table(rig, variable_speed=variable_speed)
+    name = f"{MODEL_NAME}VariableSpeed" if variable_speed else MODEL_NAME
+    out = Path(out).resolve() if out is not None else Path(dest).resolve() / f"{name}.fmu"
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="onboard_rotor_build_") as tmp:
         tmp = Path(tmp)
@@ -369,11 +373,14 @@ def build(dest: Path, package_root: Path, write_docs: bool = True, rig_file: Pat
         script = script_dir / SLAVE_SCRIPT.name
         shutil.copy2(SLAVE_SCRIPT, script)
         (script_dir / "rig.toml").write_text(rig_text, encoding="utf-8")
+        options = [script_dir / cosim.OPTIONS_FILE] if variable_speed else []
+        for path in options:
+            path.write_text("variable_speed = true\n", encoding="utf-8")
         export_so = compile_export(tmp / f"{MODEL_NAME}.so")
         for name in [m for m in sys.modules if m == script.stem]:
             del sys.modules[name]
         fmu = FmuBuilder.build_FMU(script, dest=tmp / f"{MODEL_NAME}.fmu",
-                                   project_files=[staged, script_dir / "rig.toml"],
+                                   project_files=[staged, script_dir / "rig.toml", *options],
                                    documentation_folder=doc_dir, **FMU_OPTIONS)
         finish_fmu(Path(fmu), table, rig_text, export_so)
         shutil.move(str(fmu), out)
@@ -418,6 +425,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--package", type=Path, default=HERE,
                     help="directory containing the rotor_model package to bundle (default: this repo)")
     ap.add_argument("--no-simulate", action="store_true", help="skip the fmpy smoke simulation")
+    ap.add_argument("--variable-speed", action="store_true",
+                    help="spin speed and acceleration as inputs rotor_speed_in, rotor_accel_in "
+                         "(docs/variable_speed.md)")
     ap.add_argument("--no-write-docs", action="store_true",
                     help="do not regenerate docs/fmu.md and fmu_src/documentation/index.html in the repository")
     return ap.parse_args(argv)
@@ -433,7 +443,8 @@ def build_python_fmu(args: argparse.Namespace) -> int:
     from fmpy.validation import validate_fmu
 
     try:
-        fmu = build(args.dest, args.package, write_docs=not args.no_write_docs, rig_file=args.rig, out=args.out)
+        fmu = build(args.dest, args.package, write_docs=not args.no_write_docs, rig_file=args.rig, out=args.out,
+                    variable_speed=args.variable_speed)
     except Exception as exc:
         print(f"build failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1

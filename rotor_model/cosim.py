@@ -46,14 +46,43 @@ def _load(rig):
     return rig if isinstance(rig, Rig) else load_rig(rig)
 
 
-class CosimRotor:
-    """The rotor as a co-simulation slave (library side). See the module docstring for the semantics."""
+#: build options of an FMU, beside its rig file in resources/ (written by ``build_fmu.py --variable-speed``)
+OPTIONS_FILE = "fmu_options.toml"
 
-    def __init__(self, rig: Rig | str | None = None):
+
+def build_options(rig) -> dict:
+    """The FMU build options beside a rig file path (:data:`OPTIONS_FILE`; absent: none)."""
+    from pathlib import Path
+    if not isinstance(rig, (str, Path)):
+        return {}
+    path = Path(rig).with_name(OPTIONS_FILE)
+    if not path.is_file():
+        return {}
+    import tomllib
+    opts = tomllib.loads(path.read_text(encoding="utf-8"))
+    if set(opts) - {"variable_speed"} or not isinstance(opts.get("variable_speed", False), bool):
+        raise CosimError(f"{path.name}: expected only 'variable_speed = true|false', got {opts!r}")
+    return opts
+
+
+class CosimRotor:
+    """The rotor as a co-simulation slave (library side). See the module docstring for the semantics.
+
+    ``variable_speed``: the spin speed and acceleration are inputs 19-20 (docs/variable_speed.md); default: the
+    FMU build option beside a rig file path, else False (fixed speed)."""
+
+    def __init__(self, rig: Rig | str | None = None, *, variable_speed: bool | None = None):
+        self.variable_speed = bool(build_options(rig).get("variable_speed", False) if variable_speed is None
+                                   else variable_speed)
         self.rig0 = _load(rig)
         from .rig import rig_to_dict
         self._rig_key = repr(rig_to_dict(self.rig0))     # content, not identity, keys the model cache
-        self.table = interface_table(self.rig0)
+        if self.variable_speed and self.rig0.effects:
+            raise CosimError(f"variable_speed: expected a rig without model extensions (their loads assume a "
+                             f"constant speed), got {[e.key for e in self.rig0.effects]}")
+        self.n_inputs = 20 if self.variable_speed else 18
+        self._acc = list(range(2, 18, 3)) + ([19] if self.variable_speed else [])   # accelerations in the inputs
+        self.table = interface_table(self.rig0, variable_speed=self.variable_speed)
         self.vars = {v.name: v for v in self.table}
         self.output_names = tuple(v.name for v in self.table if v.causality == "output")
         self.params = {v.name: v.start for v in self.table if v.causality == "parameter"}
@@ -102,14 +131,14 @@ class CosimRotor:
         self.stepper.set_unbalance([u.md for u in ub], [u.phase for u in ub])
 
     # ---- run ---------------------------------------------------------------------------------------------
-    @staticmethod
-    def _inputs(u):
+    def _inputs(self, u):
         a = np.asarray(u, dtype=float).reshape(-1)
-        if a.size != 18:
-            raise CosimError(f"inputs: expected 18 values ({', '.join(INPUT_NAMES)}), got {a.size}")
+        names = [v.name for v in self.table if v.causality == "input"] if self.variable_speed else INPUT_NAMES
+        if a.size != self.n_inputs:
+            raise CosimError(f"inputs: expected {self.n_inputs} values ({', '.join(names)}), got {a.size}")
         if not np.isfinite(a).all():
             i = int(np.nonzero(~np.isfinite(a))[0][0])
-            raise CosimError(f"input {INPUT_NAMES[i]}: expected a finite value, got {float(a[i])!r}")
+            raise CosimError(f"input {names[i]}: expected a finite value, got {float(a[i])!r}")
         return a
 
     def initialize(self, t0: float, inputs) -> list:
@@ -118,7 +147,7 @@ class CosimRotor:
             raise CosimError(f"start time: expected a finite value [s], got {t0!r}")
         u = self._inputs(inputs)
         rig = self._rig()
-        key = (self._rig_key, tuple(sorted(self.params.items())))
+        key = (self._rig_key, tuple(sorted(self.params.items())), self.variable_speed)
         if key not in _STEPPERS:
             model = build_model(rig)
             for a in vars(model).values():          # shared by every instance: read-only
@@ -126,7 +155,7 @@ class CosimRotor:
                     a.setflags(write=False)
             red = self.params["reduction_f_max"]
             template = Stepper(model, self.params["rotor_speed"], dt=self.params["dt_internal"],
-                               reduction=red if red > 0 else None)
+                               reduction=red if red > 0 else None, variable_speed=self.variable_speed)
             template.discretization(self.params["dt_internal"])
             if len(_STEPPERS) >= 8:
                 _STEPPERS.pop(next(iter(_STEPPERS)))
@@ -252,7 +281,7 @@ class CosimRotor:
         st = self.stepper
         prev = None if st is None else st.hold_memory
         return {"params": dict(self.params), "t": self._t, "prev": None if prev is None else
-                (prev[0], prev[1][2::3].copy()), "flags": set(self._flags), "pending": list(self._pending),
+                (prev[0], prev[1][self._acc].copy()), "flags": set(self._flags), "pending": list(self._pending),
                 "stepper": None if st is None else st.get_state()}
 
     def set_state(self, state: dict) -> None:
@@ -269,8 +298,8 @@ class CosimRotor:
             if prev is None:
                 self.stepper.hold_memory = None
             else:                        # the hold remembers the accelerations (rows 2, 5, ... of the inputs)
-                u = np.zeros(18)
-                u[2::3] = prev[1]
+                u = np.zeros(self.n_inputs)
+                u[self._acc] = prev[1]
                 self.stepper.hold_memory = (prev[0], u)
         self._t = state["t"]
         self._flags = set(state["flags"])

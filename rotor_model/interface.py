@@ -63,15 +63,27 @@ def _parameter_variable(p: registry.Parameter) -> Variable:
                     f"{p.description} [{p.unit or '-'}]", lo, hi)
 
 
-def interface_table(rig: Rig | None = None) -> tuple:
-    """All FMU variables: 18 inputs, outputs, parameters (names, causality, variability, units, ranges).
+#: the spin inputs of a variable-speed FMU, after the 18 base inputs (docs/variable_speed.md)
+SPEED_INPUTS = (("rotor_speed_in", "rad/s", "spin speed of the rotor relative to the base, imposed by the drive "
+                 "(variable-speed FMU) [rad/s]"),
+                ("rotor_accel_in", "rad/s2", "spin acceleration d(rotor_speed_in)/dt (variable-speed FMU) [rad/s2]"))
+
+
+def interface_table(rig: Rig | None = None, *, variable_speed: bool = False) -> tuple:
+    """All FMU variables: 18 inputs (20 with ``variable_speed``: then the spin speed and acceleration), outputs,
+    parameters (names, causality, variability, units, ranges).
 
     The rig parameters exposed are those of the study's Table 3 the rig has (with Table 3's ranges), the effects'
     fields, and the bearings' cross terms (:mod:`rotor_model.registry`)."""
     rig = load_rig(None) if rig is None else rig
     out = [Variable(n, "input", "continuous", "Real", 0.0, u, d) for n, u, d in _input_descriptions()]
+    if variable_speed:
+        out += [Variable(n, "input", "continuous", "Real", rpm_to_rad_s(rig.speed_rpm) if u == "rad/s" else 0.0,
+                         u, d) for n, u, d in SPEED_INPUTS]
     out += _output_variables(rig)
     out.append(Variable("rotor_speed", "parameter", "fixed", "Real", rpm_to_rad_s(rig.speed_rpm), "rad/s",
+                        "reference spin speed of the discretisation; choose it inside the run's speed range "
+                        "(the speed itself is the input rotor_speed_in) [rad/s]" if variable_speed else
                         "spin speed of the rotor relative to the base, held by the drive [rad/s]", 0.0, 5000.0))
     out.append(Variable("gravity_on", "parameter", "fixed", "Boolean", bool(rig.gravity_enabled), "",
                         "include gravity (re-projected into the moving base frame) [-]"))

@@ -248,3 +248,95 @@ def test_constant_acceleration_from_rest_follows_quasi_static_unbalance_force():
         damping_term = max(damping_term, np.abs(corr[[iu, iw]]).max() / scale)
     assert 1e-3 < damping_term < 1e-2          # the first correction matters at this tolerance
     assert err < 5e-4, err
+
+
+# ------------------------------------------------------------------------------------------------- the FMU side
+def test_default_interface_keeps_the_fixed_speed_and_the_option_adds_two_inputs():
+    """Reference: the interface table. The default FMU's inputs are the 18 base inputs; the variable-speed table
+    appends rotor_speed_in [rad/s] and rotor_accel_in [rad/s2] and keeps every other row."""
+    from rotor_model.base_motion import INPUT_NAMES
+    from rotor_model.interface import interface_table
+
+    fixed, var = interface_table(), interface_table(variable_speed=True)
+    assert tuple(v.name for v in fixed if v.causality == "input") == INPUT_NAMES
+    ins = [(v.name, v.unit) for v in var if v.causality == "input"]
+    assert ins[18:] == [("rotor_speed_in", "rad/s"), ("rotor_accel_in", "rad/s2")]
+    assert [v.name for v in var if v.causality != "input"] == [v.name for v in fixed if v.causality != "input"]
+
+
+def test_cosim_variable_speed_at_constant_speed_equals_the_fixed_slave():
+    """Reference: the fixed-speed CosimRotor (compiled kernel where built). At rotor_speed_in = rotor_speed and
+    rotor_accel_in = 0 the variable-speed slave (numpy path) gives the same outputs to round-off (1e-12 of the
+    largest output); its state round trip through the binary format carries the angle and the speed's hold."""
+    from rotor_model import cosim_state
+    from rotor_model.cosim import CosimRotor
+
+    a, b = CosimRotor(), CosimRotor(variable_speed=True)
+    sp = a.params["rotor_speed"]
+    a.initialize(0.0, yaw(0.0))
+    b.initialize(0.0, inputs(sp, 0.0, yaw(0.0)))
+    for k in range(60):
+        a.do_step(k * 1e-3, 1e-3, yaw(k * 1e-3))
+        b.do_step(k * 1e-3, 1e-3, inputs(sp, 0.0, yaw(k * 1e-3)))
+    assert np.abs(a.outputs() - b.outputs()).max() <= 1e-12 * np.abs(a.outputs()).max()
+    blob = cosim_state.encode_cosim_state(b.get_state())
+    b.do_step(0.06, 1e-3, inputs(sp + 1.0, 40.0, yaw(0.06)))
+    b.do_step(0.061, 1e-3, inputs(sp + 1.04, 40.0, yaw(0.061)))
+    y = b.outputs()
+    b.set_state(cosim_state.decode_cosim_state(blob))
+    b.do_step(0.06, 1e-3, inputs(sp + 1.0, 40.0, yaw(0.06)))
+    b.do_step(0.061, 1e-3, inputs(sp + 1.04, 40.0, yaw(0.061)))
+    assert np.array_equal(b.outputs(), y)
+    with pytest.raises(Exception, match="expected 20 values"):
+        b.do_step(0.062, 1e-3, np.zeros(18))
+
+
+@pytest.mark.slow
+def test_variable_speed_fmu_run_up_through_fmpy_equals_the_library(tmp_path):
+    """``build_fmu.py --variable-speed``: the FMU has the two speed inputs with units, passes fmpy's validation,
+    and a run-up of the default rig (600 -> 1400 rpm in 0.4 s, the inputs given as fmpy signals, which fmpy
+    interpolates linearly: exact for a linear speed) equals CosimRotor(variable_speed=True) stepped the same way
+    to 1e-9 of each output's range (the FMU runs the same package; fmpy's time jitter is ~1e-16)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import fmpy
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    from rotor_model.cosim import CosimRotor
+    repo = Path(__file__).resolve().parents[1]
+    out = tmp_path / "VarSpeed.fmu"
+    p = subprocess.run([sys.executable, str(repo / "build_fmu.py"), "--variable-speed", "--out", str(out),
+                        "--package", str(repo), "--no-write-docs", "--no-simulate"], capture_output=True, text=True,
+                       timeout=1200)
+    assert p.returncode == 0 and out.is_file(), p.stdout + p.stderr
+    assert validate_fmu(str(out)) == []
+    md = read_model_description(str(out))
+    units = {v.name: v.unit for v in md.modelVariables}
+    assert units["rotor_speed_in"] == "rad/s" and units["rotor_accel_in"] == "rad/s2"
+    H, n = 1e-3, 401
+    t = np.arange(n) * H
+    w0, w1 = 2 * math.pi * 600 / 60, 2 * math.pi * 1400 / 60
+    acc = (w1 - w0) / t[-1]
+    names = [v.name for v in md.modelVariables if v.causality == "input"]
+    sig = np.zeros(n, dtype=[("time", float)] + [(nm, float) for nm in names])
+    sig["time"] = t
+    sig["rotor_speed_in"] = w0 + acc * t
+    sig["rotor_accel_in"] = acc
+    outs = [v.name for v in md.modelVariables if v.causality == "output"]
+    r = fmpy.simulate_fmu(str(out), stop_time=t[-1], output_interval=H, input=sig, output=outs, validate=False,
+                          start_values={"rotor_speed": 2 * math.pi * 1000 / 60})
+    y = np.column_stack([r[o] for o in outs])[1:]
+    rotor = CosimRotor(variable_speed=True)
+    rotor.set_parameter("rotor_speed", 2 * math.pi * 1000 / 60)
+    rotor.initialize(0.0, inputs(w0, acc))
+    ref = []
+    for k in range(n - 1):
+        rotor.do_step(k * H, H, inputs(w0 + acc * k * H, acc))
+        ref.append(rotor.outputs())
+    ref = np.array(ref)
+    assert np.ptp(ref[:, 0]) > 0
+    err = np.max(np.abs(y - ref), axis=0) / np.maximum(np.ptp(ref, axis=0), 1e-9 * np.abs(ref).max(axis=0) + 1e-30)
+    assert err.max() <= 1e-9, err
