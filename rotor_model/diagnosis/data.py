@@ -1,13 +1,18 @@
-"""Measured records reduced to what the diagnosis compares: FRFs with their noise level, and runs reduced to
+"""Measured records reduced to what the diagnosis compares: FRFs with their noise model, and runs reduced to
 harmonics 1X..NX by a joint least-squares fit (pipeline: measurements -> **data reduction** -> engine).
 
-Runs: y(t) = c + sum_{n=1..n_fit} (a_n cos n Omega t + b_n sin n Omega t) + e(t) fitted jointly (one fit per
+Runs: y(t) = c + sum_{n=1..n_fit} (a_n cos n phi(t) + b_n sin n phi(t)) + e(t) fitted jointly (one fit per
 channel: single-frequency fits leak when the window is not an integer number of revolutions), with the one-sided
-complex amplitude Y_n = a_n - i b_n so that y = Re(Y_n e^{i n Omega t}). The mean c is a free probe offset (the
-format says means carry no information unless ``dc_valid``), so it is never compared. The standard deviation of
-a_n and b_n is sigma sqrt(diag((X^T X)^-1)) with sigma the record's ``noise_std`` or, if absent, the RMS of
-e(t). Harmonics above N (``n_fit`` > N) are fitted only so that they do not leak into 1X..NX; what is left in
+complex amplitude Y_n = a_n - i b_n so that y = Re(Y_n e^{i n phi}). phi(t) is the rotor angle: speed_rpm x t
+unless the speed estimated from the probe signals (offset and linear drift, :mod:`speed`) differs significantly
+from it. The mean c is a free probe offset (the format says means carry no information unless ``dc_valid``), so
+it is never compared. The standard deviation of a_n and b_n is sigma_ch sqrt(diag((X^T X)^-1)) with sigma_ch the
+record's ``noise_std`` or, if absent, the residual RMS of e(t) per channel (:func:`noise.time_noise`), plus the
+phase uncertainty of an estimated speed in quadrature. Harmonics above N (``n_fit`` > N) are fitted only so that they do not leak into 1X..NX; what is left in
 e(t) beyond the noise is reported as non-synchronous content.
+
+FRFs: noise std per line sigma = sqrt(floor^2 + (p |H|)^2) per channel, estimated from the data
+(:mod:`noise`), or the record's ``noise_std`` (white) when the file gives it.
 
 Comparison scale: sqrt(sigma^2 + (rho |data|)^2) per number, with rho = ``model_tolerance`` (default 3e-4): the
 diagnosis does not claim discrepancies below 0.03 % of the signal. What a different discretisation of the same
@@ -26,25 +31,17 @@ import numpy as np
 
 from ..errors import AnalysisError
 from ..measurements import MeasurementSet
-from ..updating.objective import sigma_frf      # noise of an FRF without noise_std: the updating's estimator
+from .noise import FrfNoise, band_check, estimate_frf_noise, time_noise, uniform_frf_noise
+from .speed import SpeedEstimate, estimate_speed, harmonic_fit_phase, harmonic_std
 
 DEFAULT_MODEL_TOLERANCE = 3e-4
 
 
 def harmonic_fit(t, Y, speed, n_fit):
-    """Joint fit of mean + n = 1..n_fit harmonics per row of Y: (amplitudes (n_ch, n_fit) complex, std of the
-    real/imaginary parts (n_fit,) per unit noise, residual (n_ch, n_t))."""
-    cols = [np.ones_like(t)]
-    for n in range(1, n_fit + 1):
-        cols += [np.cos(n * speed * t), np.sin(n * speed * t)]
-    X = np.column_stack(cols)
-    coef, *_ = np.linalg.lstsq(X, Y.T, rcond=None)
-    resid = Y - (X @ coef).T
-    cov = np.linalg.inv(X.T @ X)
-    a, b = coef[1::2], coef[2::2]
-    amp = (a - 1j * b).T                                        # (n_ch, n_fit)
-    std = np.sqrt(0.5 * (np.diag(cov)[1::2] + np.diag(cov)[2::2]))
-    return amp, std, resid
+    """Joint fit of mean + n = 1..n_fit harmonics per row of Y at the rotor angle speed x t: (amplitudes
+    (n_ch, n_fit) complex, std of the real/imaginary parts (n_fit,) per unit noise, residual (n_ch, n_t)).
+    :func:`speed.harmonic_fit_phase` takes the rotor angle phi(t) itself."""
+    return harmonic_fit_phase(speed * np.asarray(t, float), Y, n_fit)
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,7 +54,26 @@ class FrfItem:
     out_dofs: tuple
     f: np.ndarray
     data: np.ndarray             #: (n_ch, n_f) complex
-    sigma: float
+    sigma: np.ndarray            #: (n_ch, n_f) noise std of the real/imaginary part at each line
+    noise: FrfNoise = None       #: the noise model sigma^2 = floor^2 + (p |H|)^2 per channel
+    noise_source: str = ""       #: "noise_std" (the file's) or "estimated" (from the data's roughness)
+    noise_bands: tuple = ()      #: (band edges Hz, (n_ch, n_bands) roughness / model noise): the model's check
+
+    @property
+    def sigma_level(self):
+        """One number for the record: RMS of sigma over channels and lines."""
+        return float(np.sqrt(np.mean(self.sigma ** 2)))
+
+    def noise_summary(self):
+        """The noise model for the report: source, per-channel floor and p with standard errors, band check."""
+        out = {"source": self.noise_source, "rms_sigma": self.sigma_level,
+               "channels": self.noise.as_dict(self.names) if self.noise is not None else {}}
+        if self.noise_bands:
+            edges, r = self.noise_bands
+            out["band_edges_hz"] = [float(e) for e in edges]
+            out["band_ratio"] = {n: [None if not np.isfinite(v) else float(v) for v in r[i]]
+                                 for i, n in enumerate(self.names)}
+        return out
 
     @property
     def n_data(self):
@@ -75,9 +91,17 @@ class RunItem:
     y: np.ndarray                #: (n_ch, n_t) measured, window used
     amp: np.ndarray              #: (n_ch, n_fit) complex harmonic amplitudes
     std: np.ndarray              #: (n_ch, n_fit) std of their real/imaginary parts [m]
-    sigma_t: float
+    sigma_t: float               #: RMS over channels of the per-channel noise
     residual: np.ndarray         #: (n_ch, n_t) after the harmonic fit
     harmonics: int               #: N compared
+    sigma_ch: np.ndarray = None  #: (n_ch,) noise std per channel (the file's noise_std, else residual RMS)
+    noise_source: str = ""       #: "noise_std" or "residual"
+    speed_estimate: SpeedEstimate = None   #: speed from the data (used for the fit when ``.used``)
+    phi: np.ndarray = None       #: (n_t,) rotor angle the harmonics were fitted at [rad]
+
+    def speed_summary(self):
+        """Speed and drift for the report (nominal, estimated, offset, drift over the window, used or not)."""
+        return None if self.speed_estimate is None else self.speed_estimate.as_dict()
 
     @property
     def data(self):
@@ -88,8 +112,14 @@ class RunItem:
         return 2 * self.data.size
 
 
-def reduce_set(mset: MeasurementSet, model, *, harmonics: int = 3, n_fit: int = 6):
-    """(frf items, run items, skipped [(id, reason)]) of a measurement set against an assembled model."""
+def reduce_set(mset: MeasurementSet, model, *, harmonics: int = 3, n_fit: int = 6, estimate_speeds: bool = True):
+    """(frf items, run items, skipped [(id, reason)]) of a measurement set against an assembled model.
+
+    FRF noise: the record's ``noise_std`` (white) if given, else the model floor^2 + (p |H|)^2 per channel fitted
+    from the data (:mod:`noise`). Runs: the speed and its drift estimated from the probe signals
+    (:mod:`speed`; used when it differs significantly from ``speed_rpm``), the harmonics fitted at that rotor
+    angle, ``RunItem.speed`` the estimated speed at the window centre (the forward model's speed); the noise per
+    channel from ``noise_std`` or the residual."""
     frfs, runs, skipped = [], [], []
     for rec in mset.records:
         if hasattr(rec, "frequency_hz"):
@@ -99,9 +129,15 @@ def reduce_set(mset: MeasurementSet, model, *, harmonics: int = 3, n_fit: int = 
             names = tuple(rec.channels)
             out = tuple(model.station_dof(n[:-1], n[-1]) for n in names)
             data = np.array([rec.channels[n] for n in names])
-            sig = float(rec.noise_std) if rec.noise_std else sigma_frf(data)
+            f = np.asarray(rec.frequency_hz, float)
+            if rec.noise_std:
+                nm, src, bands = uniform_frf_noise(float(rec.noise_std), *data.shape), "noise_std", ()
+            else:
+                nm, src = estimate_frf_noise(data), "estimated"
+                bands = band_check(data, nm, f)
+            sig = np.maximum(nm.sigma(data), 1e-30)
             frfs.append(FrfItem(rec.id, rec.station, rec.direction, model.station_dof(rec.station, rec.direction),
-                                names, out, np.asarray(rec.frequency_hz, float), data, sig))
+                                names, out, f, data, sig, nm, src, bands))
         else:
             if rec.base_motion is not None and not rec.base_motion.is_zero:
                 skipped.append((rec.id, "base motion: the diagnosis uses fixed-base constant-speed runs"))
@@ -121,10 +157,18 @@ def reduce_set(mset: MeasurementSet, model, *, harmonics: int = 3, n_fit: int = 
                 skipped.append((rec.id, f"window of {revs:.1f} revolutions / {t.size} samples: too short for a "
                                         f"harmonic fit (>= 4 revolutions)"))
                 continue
-            amp, std1, resid = harmonic_fit(t, Y, w, n_fit)
-            sig = float(rec.noise_std) if rec.noise_std else float(np.sqrt(np.mean(resid ** 2)))
-            runs.append(RunItem(rec.id, w, float(rec.speed_rpm), names, out, t, Y, amp,
-                                np.broadcast_to(std1 * sig, amp.shape).copy(), sig, resid, harmonics))
+            est = estimate_speed(t, Y, w, n_fit=min(n_fit, 3)) if estimate_speeds else None
+            phi = est.phi(t) if est is not None else w * t
+            amp, std1, resid = harmonic_fit_phase(phi, Y, n_fit)
+            if rec.noise_std:
+                sig_ch, src = np.full(len(names), float(rec.noise_std)), "noise_std"
+            else:
+                sig_ch, src = time_noise(resid, 2 * n_fit + 1), "residual"
+            std = (harmonic_std(std1, sig_ch, amp, est) if est is not None
+                   else np.broadcast_to(std1, amp.shape) * sig_ch[:, None])
+            w_fit = est.speed if (est is not None and est.used) else w
+            runs.append(RunItem(rec.id, w_fit, float(rec.speed_rpm), names, out, t, Y, amp, std,
+                                float(np.sqrt(np.mean(sig_ch ** 2))), resid, harmonics, sig_ch, src, est, phi))
     if not frfs and not runs:
         raise AnalysisError("measurement set: no record the diagnosis can use (impact FRFs at rest, fixed-base "
                             "runs at constant speed); skipped: " + "; ".join(f"{i}: {r}" for i, r in skipped))

@@ -49,9 +49,10 @@ def characterise(P, fit) -> dict:
              "max_sigma": float(r[k]), "at_hz": float(it.f[k[1]]), "channel": it.names[k[0]]}
         d["bands"] = _bands(it.f, r)
         if cross:
-            lev = np.sqrt(np.mean(np.abs(it.data[cross]) ** 2)) / it.sigma
+            lev = np.sqrt(np.mean((np.abs(it.data[cross]) / it.sigma[cross]) ** 2))
             d["cross_channels_rms_sigma"] = float(lev)
-            d["cross_channels_model_rms_sigma"] = float(np.sqrt(np.mean(np.abs(pred[cross]) ** 2)) / it.sigma)
+            d["cross_channels_model_rms_sigma"] = float(np.sqrt(np.mean((np.abs(pred[cross])
+                                                                        / it.sigma[cross]) ** 2)))
         d["peaks_measured_hz"] = _peaks(it.f, np.abs(it.data[[i for i in range(len(it.names)) if i not in cross]
                                                          or [0]]).max(axis=0))
         d["peaks_model_hz"] = _peaks(it.f, np.abs(pred[[i for i in range(len(it.names)) if i not in cross]
@@ -212,7 +213,7 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                  "held_out_records": held},
         "records": {k: {"kind": "frf" if k in {i.id for i in P.frfs} else "run",
                         "use": "held out" if k in held else "training", "n_numbers": P.n_data[k],
-                        "noise": float(P.items[k].sigma if hasattr(P.items[k], "sigma") else P.items[k].sigma_t)}
+                        "noise": float(P.items[k].sigma_level if hasattr(P.items[k], "sigma") else P.items[k].sigma_t)}
                     for k in P.items},
         "skipped_records": [{"id": i, "reason": r} for i, r in P.skipped],
         "method": {"selection": d.stats["selection_on"], "penalty_per_parameter": 2.0,

@@ -1,0 +1,119 @@
+"""Speed and phase of a run from its data (rotor_model.diagnosis.speed).
+
+Reference: synthetic probe signals y_c = Re(Y1_c e^{i phi} + Y2_c e^{2 i phi}) + white noise, phi(t) the closed-form
+angle of a speed that is offset and drifts linearly (phi(0) = 0 at the keyphasor mark), nominal 992 rpm.
+
+Closed form of the nominal-speed fit's error: on a window [t_a, t_b] a fit at the nominal angle Omega_0 t of a
+signal at Omega_0 t + dphi(t) returns Y1 times the window mean of e^{i dphi(t)} (to first order in the leakage of
+a 0.1 rpm offset, which is 0.1 rpm / (60 / 2 s) = 0.3 % of a lobe). For dphi = d Omega t on [10, 12] s and
+d Omega = 0.1 rpm: |1 - mean e^{i dphi}| = 0.115, the 11 % of the issue; the test adds a drift of 0.3 rpm
+over the 12 s since the mark (10 % then).
+
+Tolerances: the estimated fit must recover Y1 within 4 of its stated standard deviations (noise part
+sigma sqrt(2 / N) per part, and the propagated speed part); the stated speed standard deviation is checked
+against 40 noise draws.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rotor_model.diagnosis.speed import RPM, estimate_speed, harmonic_fit_phase, harmonic_std, phase_angle
+from rotor_model.errors import AnalysisError
+
+NOM = 992.0 * RPM
+Y1 = np.array([1e-4 * np.exp(0.3j), 0.7e-4 * np.exp(-1.1j)])
+Y2 = np.array([5e-6, 3e-6j])
+
+
+def signals(t, phi, noise, rng):
+    return np.vstack([(Y1[c] * np.exp(1j * phi) + Y2[c] * np.exp(2j * phi)).real
+                      + noise * rng.standard_normal(t.size) for c in range(2)])
+
+
+def test_offset_and_drift_at_10_12_s_are_recovered_where_the_nominal_fit_loses_11_percent():
+    rng = np.random.default_rng(992)
+    # the run from the keyphasor mark at 0 to 12 s: 992.1 rpm at 6 s, drifting +0.3 rpm over the 12 s; the
+    # window is the last 2 s (a record that is not steady), 0.05 rpm of drift inside it
+    t = np.arange(10.0, 12.0, 1 / 4000.0)
+    w_6, alpha = 992.1 * RPM, 0.3 * RPM / 12.0
+    phi = phase_angle(t, w_6, alpha, 6.0)
+    drift_rpm = alpha * (t[-1] - t[0]) / RPM
+    noise = 1e-6                                          # 1 % of |Y1|
+    y = signals(t, phi, noise, rng)
+    # the nominal fit and its closed form
+    a0, _, _ = harmonic_fit_phase(NOM * t, y, 6)
+    closed = np.abs(1 - np.mean(np.exp(1j * (phi - NOM * t))))
+    err0 = np.abs(a0[:, 0] - Y1) / np.abs(Y1)
+    assert err0 == pytest.approx(closed, rel=0.01)        # 1 %: the leakage neglected in the closed form
+    assert 0.09 < closed < 0.13
+    # the estimate
+    est = estimate_speed(t, y, NOM)
+    assert est.used
+    s = est.as_dict()
+    assert abs(s["speed_rpm"] - (992.1 + 0.3 * (est.t_c - 6.0) / 12.0)) <= 4 * s["std_rpm"]
+    assert abs(s["drift_rpm_over_window"] - drift_rpm) <= 4 * s["drift_std_rpm"]
+    a, std1, r = harmonic_fit_phase(est.phi(t), y, 6)
+    std = harmonic_std(std1, np.full(2, noise), a, est)
+    assert np.all(np.abs(a[:, 0] - Y1) <= 4 * np.sqrt(2) * std[:, 0])     # complex error: 2 parts
+    # the keyphasor is 10 s before the window: the drift estimated on 2 s and extrapolated over 11 s
+    # (phi(t_c) moves by t_c^2 / 2 x d alpha) dominates the 1X's uncertainty (3.8 % measured), below the
+    # 10 % the nominal fit loses; records that start at the keyphasor mark do not pay it (next test)
+    assert np.all(std[:, 0] / np.abs(Y1) < 0.05)
+    assert np.all(std[:, 0] > std1[0] * noise)
+
+
+def test_record_from_the_keyphasor_mark_recovers_1x_within_the_noise():
+    """A steady record from t = 0 (the realistic family's and ROSS's layout), 4 s at 500 Hz, 992.1 rpm with
+    +0.3 rpm of drift: the 1X within 4 standard deviations, the speed part of it below the noise part x 3."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 4.0, 1 / 500.0)
+    phi = phase_angle(t, 992.1 * RPM, 0.3 * RPM / 4.0, 2.0)
+    y = signals(t, phi, 1e-6, rng)
+    est = estimate_speed(t, y, NOM)
+    a, std1, _ = harmonic_fit_phase(est.phi(t), y, 6)
+    std = harmonic_std(std1, np.full(2, 1e-6), a, est)
+    assert np.all(np.abs(a[:, 0] - Y1) <= 4 * np.sqrt(2) * std[:, 0])
+    assert np.all(std[:, 0] < 3 * std1[0] * 1e-6)
+    a0, _, _ = harmonic_fit_phase(NOM * t, y, 6)
+    assert np.all(np.abs(a0[:, 0] - Y1) > 6 * np.sqrt(2) * std[:, 0])       # the nominal fit is off (1 %)
+
+
+def test_record_at_exactly_nominal_speed_keeps_the_nominal_angle():
+    rng = np.random.default_rng(1)
+    t = np.arange(0.0, 2.0, 1 / 2000.0)
+    y = signals(t, NOM * t, 1e-6, rng)
+    est = estimate_speed(t, y, NOM)
+    # chi^2 (2 dof) of the estimate against the nominal is below the 1e-3 quantile with probability 0.999
+    assert not est.used and est.chi2 < 13.8
+    np.testing.assert_array_equal(est.phi(t), NOM * t)
+
+
+def test_stated_speed_std_matches_the_spread_over_draws():
+    """40 draws of a 2 s record at 500 Hz (the realistic family's sampling): the spread of the estimated
+    speed within 40 % of the stated std (relative standard error of a std from 40 draws: 11 %)."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 2.0, 1 / 500.0)
+    phi = phase_angle(t, 992.3 * RPM, 0.0, 1.0)
+    out = [estimate_speed(t, signals(t, phi, 3e-6, rng), NOM).as_dict() for _ in range(40)]
+    sp = np.array([o["speed_rpm"] for o in out])
+    st = np.mean([o["std_rpm"] for o in out])
+    assert abs(sp.mean() - 992.3) < 4 * st / np.sqrt(40) + 1e-9
+    assert sp.std(ddof=1) == pytest.approx(st, rel=0.4)
+
+
+def test_a_large_tachometer_offset_is_found_by_the_scan():
+    """3 rpm off on a 2 s record: 0.1 of a lobe (30 rpm), outside a purely local start only if the lobe
+    were narrow; a 10 s record makes the lobe 6 rpm and the offset half of it."""
+    rng = np.random.default_rng(2)
+    t = np.arange(0.0, 10.0, 1 / 500.0)
+    y = signals(t, 995.0 * RPM * t, 1e-6, rng)
+    est = estimate_speed(t, y, NOM)
+    assert est.used and abs(est.speed_rpm - 995.0) <= 4 * est.as_dict()["std_rpm"]
+
+
+def test_bad_input_names_the_quantity():
+    with pytest.raises(AnalysisError, match="nominal speed"):
+        estimate_speed(np.arange(100.0), np.zeros((1, 100)), 0.0)
+    with pytest.raises(AnalysisError, match="samples"):
+        estimate_speed(np.arange(10.0), np.zeros((1, 10)), NOM)
