@@ -6,12 +6,12 @@ superposition: H = sum_r 1 / (w_r^2 - w^2 + 2 i zeta_r w_r w), 40 Hz / 3 % and 1
 Gaussian, real and imaginary parts each of std sqrt(floor^2 + (p |H|)^2) (p = 1 %, floor = 0.2 % of max |H|).
 
 Tolerances. The estimator's own standard errors (inverse Fisher information of the exponential model of
-|second difference|^2, times the correlation inflation 1.944 of adjacent second differences) are checked
+|fourth difference|^2, times the correlation inflation 2.627 of adjacent fourth differences) are checked
 against the spread of the estimates over 60 noise draws (not optimistic by more than 25 %: the relative standard error of a std from
 60 draws is 1/sqrt(2 x 59) = 9 %, so 25 % is 2.7 of those); each single-draw estimate must then lie within 4 of
-its standard errors of the truth (two-sided normal tail 6e-5 per check). For N = 2000 lines the floor of a floor-
-only channel has a relative standard error sqrt(1.944 / 1998) / 2 = 1.6 %, p of a proportional-only channel
-about 1.9 % (measured below, not assumed). The curvature of H (H'' df^2) is not noise: its contribution is
+its standard errors of the truth (two-sided normal tail 6e-5 per check). For N = 1996 fourth differences the
+floor of a floor-only channel has a relative standard error sqrt(2.627 / 1996) / 2 = 1.8 %, p of a
+proportional-only channel about 2 % (measured below, not assumed). The curvature of H (H'' df^2) is not noise: its contribution is
 bounded below (it biases p by about 0.5 of its standard error on this grid).
 """
 from __future__ import annotations
@@ -19,7 +19,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rotor_model.diagnosis.noise import INFLATION, band_check, estimate_frf_noise, fit_channel, time_noise
+from rotor_model.diagnosis.noise import (DEFAULT_ORDER, INFLATION, _inflation, band_check, difference_filter,
+                                        estimate_frf_noise, fit_channel, time_noise)
 from rotor_model.errors import AnalysisError
 
 F = np.linspace(0.5, 250.0, 2000)
@@ -52,18 +53,28 @@ def record(rng):
                       H0 + cnoise(rng, P_TRUE * np.abs(H0))])
 
 
-def test_inflation_of_second_difference_sums_is_the_closed_form():
-    """Correlation of adjacent second differences: -4/6 at lag 1, 1/6 at lag 2; |rho|^2 sums to 4/9 + 1/36."""
+C = difference_filter(DEFAULT_ORDER)
+KAPPA = _inflation(C)                       # variance inflation of the default (fourth) difference
+N_LINES = F.size - DEFAULT_ORDER
+
+
+def test_inflation_of_difference_sums_is_the_closed_form():
+    """Correlation of adjacent second differences: -4/6 at lag 1, 1/6 at lag 2; |rho|^2 sums to 4/9 + 1/36.
+    Fourth differences (taps 1, -4, 6, -4, 1, sum of squares 70): -56/70, 28/70, -8/70, 1/70."""
     assert INFLATION == pytest.approx(1 + 2 * (4 / 9 + 1 / 36), rel=1e-12)
+    assert DEFAULT_ORDER == 4
+    assert KAPPA == pytest.approx(1 + 2 * ((56 / 70) ** 2 + (28 / 70) ** 2 + (8 / 70) ** 2 + (1 / 70) ** 2),
+                                  rel=1e-12)
 
 
 def test_curvature_of_the_reference_receptance_is_small_against_the_noise():
-    """The noise-free H's own second difference over the noise it is compared with: the estimate is only
-    meaningful where this is small. Closed form of the bias on u_k: |d2 H0|^2 / 12 over m_k."""
-    d2 = H0[2:] - 2 * H0[1:-1] + H0[:-2]
-    m = FLOOR_TRUE ** 2 + (P_TRUE * np.abs(H0[1:-1])) ** 2
-    ratio = np.abs(d2) ** 2 / 12 / m
-    assert np.mean(ratio) < 0.005          # 0.5 % of the mean roughness: below the 1.6 % standard error
+    """The noise-free H's own fourth difference over the noise it is compared with: the estimate is only
+    meaningful where this is small. Closed form of the bias on u_k: |d H0|^2 / (2 sum c^2) over m_k."""
+    d = np.convolve(H0, C[::-1], mode="valid")
+    h = DEFAULT_ORDER // 2
+    m = FLOOR_TRUE ** 2 + (P_TRUE * np.abs(H0[h:-h])) ** 2
+    ratio = np.abs(d) ** 2 / (2 * np.sum(C * C)) / m
+    assert np.mean(ratio) < 0.005          # 0.5 % of the mean roughness: below the 1.8 % standard error
 
 
 @pytest.fixture(scope="module")
@@ -78,15 +89,15 @@ def test_standard_errors_match_the_spread_over_noise_draws(draws):
     se_fl = np.mean([d.se_floor for d in draws], axis=0)
     se_p = np.mean([d.se_p for d in draws], axis=0)
     # floor of channels 0 and 1, p of channels 0 and 2 (the identified ones). The quoted errors may be
-    # conservative where the weights 1/m_k^2 vary (the inflation 1.944 is that of equal weights: measured up to
+    # conservative where the weights 1/m_k^2 vary (the inflation 2.627 is that of equal weights: measured up to
     # 1.45 x the spread on channel 0), never optimistic by more than the draws' 25 %
     for emp, pred in ((fl[:, 0].std(ddof=1), se_fl[0]), (fl[:, 1].std(ddof=1), se_fl[1]),
                       (pp[:, 0].std(ddof=1), se_p[0]), (pp[:, 2].std(ddof=1), se_p[2])):
         assert pred / 1.6 <= emp <= 1.25 * pred, (emp, pred)
-    # the floor-only channel: at least the one-parameter closed form sqrt(1.944 / 1998) / 2 = 1.6 % (p is
-    # fitted too, which can only widen it), at most 1.3 x that
-    one = np.sqrt(INFLATION / 1998) / 2
-    assert one <= se_fl[1] / FLOOR_TRUE <= 1.3 * one
+    # the floor-only channel (p dropped as not significant): the one-parameter closed form
+    # sqrt(2.627 / 1996) / 2 = 1.8 %, at most 1.3 x that (the weights vary a little with the clipped a_k)
+    one = np.sqrt(KAPPA / N_LINES) / 2
+    assert 0.97 * one <= se_fl[1] / FLOOR_TRUE <= 1.3 * one      # 0.97: the estimated floor (1.8 %) vs the true
 
 
 def test_floor_and_p_come_back_within_their_standard_errors():
@@ -110,7 +121,7 @@ def test_floor_and_p_come_back_within_their_standard_errors():
 
 def test_sigma_follows_the_resonance_and_the_band_check_is_one():
     """sigma at the 40 Hz peak against 200 Hz (a decade lower |H|): the model's ratio; the roughness over the
-    model's noise per quarter band is 1 within 4 x its standard error sqrt(1.944 / 500) / 2 = 3.1 %."""
+    model's noise per quarter band is 1 within 4 x its standard error sqrt(2.627 / 500) / 2 = 3.6 % (+2 %)."""
     rng = np.random.default_rng(11)
     Hm = record(rng)
     nm = estimate_frf_noise(Hm)
@@ -121,7 +132,7 @@ def test_sigma_follows_the_resonance_and_the_band_check_is_one():
     assert s == pytest.approx(s_true, rel=4 * nm.se_p[0] / nm.p[0] + 0.01)
     assert s_true[0] / s_true[1] > 5            # the check is meaningful: sigma varies along the record
     edges, r = band_check(Hm, nm, F)
-    assert np.all(np.abs(r[[0, 2]] - 1) < 4 * np.sqrt(INFLATION / 500) / 2 + 0.02)
+    assert np.all(np.abs(r[[0, 2]] - 1) < 4 * np.sqrt(KAPPA / 500) / 2 + 0.02)
 
 
 def test_white_noise_alone_gives_the_old_single_level():
@@ -132,11 +143,11 @@ def test_white_noise_alone_gives_the_old_single_level():
     fl, p, se_fl, se_p, n = fit_channel(h)
     assert abs(fl - FLOOR_TRUE) <= 4 * se_fl
     assert sigma_frf(h) == pytest.approx(fl, rel=0.1)     # the median estimator's own spread is ~3 %
-    # the curvature of the peaks (H'' df^2 up to 2 x the floor's roughness here) reads as a little
-    # proportional noise: away from them (curvature roughness below 10 % of the floor's) sigma is the floor
-    # within 4 of its standard errors at the median line
-    d2 = np.abs(H0[2:] - 2 * H0[1:-1] + H0[:-2])
-    away = np.r_[False, d2 ** 2 / 12 < 0.1 * FLOOR_TRUE ** 2, False]
+    # the curvature of the peaks can read as a little proportional noise: away from them (curvature roughness
+    # below 10 % of the floor's) sigma is the floor within 4 of its standard errors at the median line
+    hw = DEFAULT_ORDER // 2
+    d = np.abs(np.convolve(H0, C[::-1], mode="valid"))
+    away = np.r_[[False] * hw, d ** 2 / (2 * np.sum(C * C)) < 0.1 * FLOOR_TRUE ** 2, [False] * hw]
     assert away.mean() > 0.8
     sig = np.sqrt(fl ** 2 + (p * np.abs(h)) ** 2)
     assert abs(np.median(sig[away]) - FLOOR_TRUE) <= 4 * se_fl

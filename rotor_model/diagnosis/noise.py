@@ -7,28 +7,37 @@ and quantisation noise; all that the cross channels of a symmetric rotor carry).
     sigma(f)^2 = floor^2 + (p |H(f)|)^2
 
 sigma is the standard deviation of the real and of the imaginary part of the measured H at one line (circular
-complex noise). It is fitted from the local roughness of H: the second difference d_k = H_{k+1} - 2 H_k + H_{k-1}
-of a smooth H is small (H'' df^2), that of the noise has E|d_k|^2 = 2 (sigma_{k-1}^2 + 4 sigma_k^2 +
-sigma_{k+1}^2). So u_k = |d_k|^2 / 12 has the mean
+complex noise). It is fitted from the local roughness of H. The q-th centred difference d_k = sum_j c_j H_{k+j}
+(c: binomial taps with alternating signs; q = 4 by default: 1, -4, 6, -4, 1) of a smooth H is small (H^(q)
+df^q), that of the noise has E|d_k|^2 = 2 sum_j c_j^2 sigma_{k+j}^2. So u_k = |d_k|^2 / (2 sum c_j^2) has the
+mean
 
-    m_k = floor^2 + p^2 (|H_{k-1}|^2 + 4 |H_k|^2 + |H_{k+1}|^2) / 6 ~ floor^2 + p^2 a_k
+    m_k ~ floor^2 + p^2 a_k,    a_k = Re(H_{k-q/2-1} conj(H_{k+q/2+1})), clipped at 0,
 
-with a_k = Re(H_{k-2} conj(H_{k+2})), clipped at 0: |H_k|^2 up to the curvature, and free of the noise of
-H_{k-1}, H_k, H_{k+1} (a_k from |H_k|^2 itself would correlate with u_k: on a channel of pure noise the fit would
-then read the noise as proportional noise, p = 0.71). Given a_k, u_k has, the noise being Gaussian, an exponential distribution about it (chi^2 with 2 degrees of freedom). The fit is
-the maximum-likelihood one of that model (Fisher scoring = weighted non-negative least squares with weights
-1/m_k^2), made robust by trimming: lines with u_k > 6.91 m_k (the exponential's 1e-3 tail: resonance peaks where
-the curvature H'' df^2 is not small, spikes) are left out and the estimate is corrected for the trimmed tail
-(factor 1 / (1 - c e^-c / (1 - e^-c)) = 1.0069 for c = 6.91).
+a_k being |H_k|^2 up to the curvature and free of the noise inside the stencil (a_k from |H_k|^2 itself would
+correlate with u_k: on a channel of pure noise the fit would then read the noise as proportional noise, p =
+0.71). Given a_k, u_k has, the noise being Gaussian, an exponential distribution about m_k (chi^2 with 2
+degrees of freedom). The fit is the maximum-likelihood one of that model (Fisher scoring = weighted
+non-negative least squares with weights 1/m_k^2), made robust by trimming: lines with u_k > 6.91 m_k (the
+exponential's 1e-3 tail: resonance peaks where the curvature is not small, spikes) are left out and the
+estimate is corrected for the trimmed tail (factor 1 / (1 - c e^-c / (1 - e^-c)) = 1.0069 for c = 6.91). p is
+dropped (set to 0, the floor refitted alone) when it is below 3 of its standard errors: where |H| is itself at
+the noise level (cross channels) p is not identified.
+
+Why q = 4: the second difference leaves H^(2) df^2 of a resonance, which near the peaks of an FRF sampled at a
+few lines per half-power band is as large as the noise and reads as proportional noise (on the realistic
+family's 0.5 Hz grid p came out about 2 x too high, 1.6 x with q = 4); the fourth difference leaves H^(4) df^4.
+The price is a larger variance (below).
 
 Standard errors: the inverse Fisher information sum_k a_k a_k^T / m_k^2 (a_k = (1, a_k)) times the variance
-inflation of correlated terms: adjacent second differences share samples (correlation -2/3 at lag 1, 1/6 at lag
-2), so the |d_k|^2 are correlated (|rho|^2 = 4/9 and 1/36) and the variance of their sums is 1 + 2 (4/9 + 1/36)
-= 1.944 times that of independent terms. For one level (p = 0) from N lines the relative standard error of the
-floor is sqrt(1.944 / N) / 2: 1.6 % for N = 2000.
+inflation of correlated terms: differences at adjacent lines share samples (correlations rho_j = sum c_i
+c_{i+j} / sum c_i^2: -4/5, 2/5, -4/35, 1/70 for q = 4; -2/3, 1/6 for q = 2), so the |d_k|^2 are correlated
+(|rho_j|^2) and the variance of their sums is 1 + 2 sum |rho_j|^2 = 2.627 (q = 4; 1.944 for q = 2) times that
+of independent terms. For one level (p = 0) from N lines the relative standard error of the floor is
+sqrt(2.627 / N) / 2: 1.8 % for N = 2000.
 
 What the estimate does not see: a smooth systematic error of the model (it is not noise), and noise correlated
-over adjacent lines (windowing), which the second difference partly cancels.
+over adjacent lines (windowing), which the difference partly cancels.
 
 Runs: the noise of each channel is the RMS of the residual after the harmonic fit, with the degrees of freedom of
 the fit taken off (:func:`time_noise`).
@@ -54,7 +63,8 @@ def _inflation(c):
     return 1.0 + 2.0 * float(np.sum(np.square(rho)))
 
 
-INFLATION = _inflation(_D2)                  # 1.944
+INFLATION = _inflation(_D2)                  # 1.944 (second differences)
+DEFAULT_ORDER = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,29 +89,61 @@ class FrfNoise:
                     "lines_used": int(self.n_used[i]), "lines": int(self.n_lines)} for i, n in enumerate(names)}
 
 
-def _roughness(h):
-    """u_k (mean floor^2 + p^2 a_k) and a_k of one channel, k = 1..n-2 (a_k at the two end lines from the
-    nearest interior neighbours)."""
-    d = h[2:] - 2.0 * h[1:-1] + h[:-2]
-    u = np.abs(d) ** 2 / 12.0
+def difference_filter(order: int):
+    """Taps of the ``order``-th difference (binomial coefficients with alternating signs)."""
+    from math import comb
+    return np.array([(-1.0) ** (order - j) * comb(order, j) for j in range(order + 1)])
+
+
+def _roughness(h, order: int = 2):
+    """u_k (mean floor^2 + p^2 a_k) and a_k of one channel at the lines k = h .. n-1-h (h = order / 2) where the
+    centred difference of ``order`` (even) is defined; a_k = Re(H_{k-h-1} conj(H_{k+h+1})) (outside the stencil;
+    at the two end lines from the nearest interior neighbours)."""
+    c = difference_filter(order)
+    hw = order // 2
+    d = np.convolve(h, c[::-1], mode="valid")
+    u = np.abs(d) ** 2 / (2.0 * np.sum(c * c))
     a = np.empty(u.size)
-    a[1:-1] = np.maximum((h[:-4] * np.conj(h[4:])).real, 0.0)      # lines k-2, k+2: noise-free mean |H_k|^2
+    a[1:-1] = np.maximum((h[:-order - 2] * np.conj(h[order + 2:])).real, 0.0)
     a[0], a[-1] = a[1], a[-2]
+    assert u.size == h.size - 2 * hw
     return u, a
 
 
-def fit_channel(h, *, iterations: int = 30):
-    """(floor, p, se_floor, se_p, n_used) of one complex FRF channel ``h`` (n_f,), n_f >= 8."""
-    from scipy.optimize import nnls
+def fit_channel(h, *, order: int = 2, iterations: int = 30):
+    """(floor, p, se_floor, se_p, n_used) of one complex FRF channel ``h`` (n_f,), n_f >= 8, from its
+    ``order``-th differences (2 or 4). p is dropped (0) when it is not significant (below 3 of its standard
+    errors): on a channel where |H| is itself at the noise level p is not identified."""
     h = np.asarray(h, complex)
     if h.ndim != 1 or h.size < 8:
         raise AnalysisError(f"FRF noise: expected a channel of at least 8 lines, got shape {h.shape}")
-    u, a = _roughness(h)
+    if order not in (2, 4):
+        raise AnalysisError(f"FRF noise: difference order must be 2 or 4, got {order}")
+    u, a = _roughness(h, order)
+    inflation = _inflation(difference_filter(order))
     scale_u = float(np.median(u)) or float(np.max(u)) or 1e-300
     scale_a = float(np.median(a)) or float(np.max(a)) or 1e-300
     A = np.column_stack([np.ones_like(a), a / scale_a])
     y = u / scale_u
-    theta = np.array([np.median(y) / np.log(2.0), 0.0])       # start: one level (the exponential's median)
+    theta, keep, cov = _fit_exponential(A, y, iterations, inflation)
+    if theta[1] < 3.0 * np.sqrt(max(cov[1, 1], 0.0)):          # p not significant: floor only
+        th1, keep, cov1 = _fit_exponential(A[:, :1], y, iterations, inflation)
+        theta, cov = np.array([th1[0], 0.0]), np.array([[cov1[0, 0], 0.0], [0.0, cov[1, 1]]])
+    F, P = theta[0] * scale_u, theta[1] * scale_u / scale_a
+    sF = np.sqrt(max(cov[0, 0], 0.0)) * scale_u
+    sP = np.sqrt(max(cov[1, 1], 0.0)) * scale_u / scale_a
+    floor, p = np.sqrt(F), np.sqrt(P)
+    se_floor = sF / (2 * floor) if floor > 0.5 * np.sqrt(sF) else np.sqrt(sF)   # delta method away from 0
+    se_p = sP / (2 * p) if p > 0.5 * np.sqrt(sP) else np.sqrt(sP)
+    return float(floor), float(p), float(se_floor), float(se_p), int(keep.sum())
+
+
+def _fit_exponential(A, y, iterations, inflation):
+    """Trimmed maximum likelihood of y_k ~ exponential with mean A_k theta, theta >= 0: (theta, kept lines,
+    covariance of theta)."""
+    from scipy.optimize import nnls
+    theta = np.zeros(A.shape[1])
+    theta[0] = np.median(y) / np.log(2.0)                     # start: one level (the exponential's median)
     keep = np.ones(y.size, bool)
     for _ in range(iterations):
         m = np.maximum(A @ theta, 1e-12 * max(theta[0], 1e-300) + 1e-300)
@@ -116,26 +158,19 @@ def fit_channel(h, *, iterations: int = 30):
             break
     m = np.maximum(A @ theta, 1e-300)
     Ak = A[keep] / m[keep, None]
-    info = Ak.T @ Ak
     try:
-        cov = INFLATION * np.linalg.inv(info)
+        cov = inflation * np.linalg.inv(Ak.T @ Ak)
     except np.linalg.LinAlgError:         # pragma: no cover - |H| constant over the record: p not separable
-        cov = np.full((2, 2), np.inf)
-    F, P = theta[0] * scale_u, theta[1] * scale_u / scale_a
-    sF = np.sqrt(max(cov[0, 0], 0.0)) * scale_u
-    sP = np.sqrt(max(cov[1, 1], 0.0)) * scale_u / scale_a
-    floor, p = np.sqrt(F), np.sqrt(P)
-    se_floor = sF / (2 * floor) if floor > 0.5 * np.sqrt(sF) else np.sqrt(sF)   # delta method away from 0
-    se_p = sP / (2 * p) if p > 0.5 * np.sqrt(sP) else np.sqrt(sP)
-    return float(floor), float(p), float(se_floor), float(se_p), int(keep.sum())
+        cov = np.full((A.shape[1], A.shape[1]), np.inf)
+    return theta, keep, cov
 
 
-def estimate_frf_noise(H) -> FrfNoise:
+def estimate_frf_noise(H, *, order: int = DEFAULT_ORDER) -> FrfNoise:
     """Noise model of an FRF record, ``H`` (n_ch, n_f) complex (or (n_f,)), fitted per channel."""
     H = np.atleast_2d(np.asarray(H, complex))
     if H.ndim != 2:
         raise AnalysisError(f"FRF noise: expected H of shape (channels, lines), got {H.shape}")
-    rows = [fit_channel(h) for h in H]
+    rows = [fit_channel(h, order=order) for h in H]
     col = [np.array([r[i] for r in rows]) for i in range(5)]
     return FrfNoise(col[0], col[1], col[2], col[3], col[4].astype(int), H.shape[1])
 
@@ -146,17 +181,18 @@ def uniform_frf_noise(sigma: float, n_ch: int, n_lines: int) -> FrfNoise:
     return FrfNoise(np.full(n_ch, float(sigma)), z, z.copy(), z.copy(), np.full(n_ch, n_lines), n_lines)
 
 
-def band_check(H, noise: FrfNoise, f, n_bands: int = 4):
+def band_check(H, noise: FrfNoise, f, n_bands: int = 4, *, order: int = DEFAULT_ORDER):
     """Per channel and frequency band (``n_bands`` equal bands): the noise std seen in the roughness over the one
     the model predicts there (1 where the model holds; trimmed lines excluded as in the fit). Bands with fewer
     than 8 lines give NaN. Returns (band edges [Hz] (n_bands+1,), ratios (n_ch, n_bands))."""
     H = np.atleast_2d(np.asarray(H, complex))
     f = np.asarray(f, float)
     edges = np.linspace(f[0], f[-1], n_bands + 1)
-    fk = f[1:-1]
+    hw = order // 2
+    fk = f[hw:f.size - hw]
     out = np.full((H.shape[0], n_bands), np.nan)
     for c, h in enumerate(H):
-        u, a = _roughness(h)
+        u, a = _roughness(h, order)
         m = noise.floor[c] ** 2 + noise.p[c] ** 2 * a
         ok = u <= TRIM * m
         for b in range(n_bands):

@@ -1,0 +1,110 @@
+"""Benchmark of the diagnosis on measurement sets this code did not fit with (issue 11): runs
+``onboard-rotor diagnose`` as a user would (a subprocess per set, ``--workers 2``), scores every report against
+its truth (cause, location, size; :mod:`rotor_model.diagnosis.scoring`) and prints the confusion matrix, the hit
+rates with Wilson 95 % intervals, the held-out J of the extended models and the time per diagnosis.
+
+Run from the repository root::
+
+    OPENBLAS_NUM_THREADS=1 python bench/bench_foreign.py tests/data/ross_battery [--only ross_002,ross_016] \
+        [--workers 2] [--out DIR] [--results bench/results/bench_foreign_ross.txt]
+
+A battery folder holds ``sets/<name>/`` (measurement sets) and ``truth/<name>.json`` (outside the sets, read only
+after the diagnosis). The table goes to stdout and to ``--results`` (default
+``bench/results/bench_foreign_<battery>.txt``), the per-set rows as JSON beside it. The machine is shared:
+timings fluctuate. Targets (issue 11): ROSS >= 80 % cause, >= 70 % location; realistic family >= 90 % cause,
+>= 80 % location, both effects named on >= 60 % of the two-effect sets; no false cause on clean sets; held-out J
+<= 2 on >= 80 % of the effect sets; <= 2 min per diagnosis.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from rotor_model.diagnosis.scoring import confusion_table, rate_text, score, summarise  # noqa: E402
+
+
+def diagnose(set_dir: Path, out: Path, workers: int):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "rotor_model.cli", "diagnose", str(set_dir), "--out", str(out), "--workers",
+           str(workers), "--no-figures"]
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True)
+    return time.perf_counter() - t0, p
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("battery", help="folder with sets/<name>/ and truth/<name>.json")
+    ap.add_argument("--only", default=None, help="comma-separated set names")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default=None, help="where the reports go (default: a temporary folder)")
+    ap.add_argument("--results", default=None, help="table file (default bench/results/bench_foreign_<name>.txt)")
+    a = ap.parse_args(argv)
+    bat = Path(a.battery)
+    sets = sorted(p for p in (bat / "sets").iterdir() if (p / "measurement.json").is_file())
+    if a.only:
+        want = set(a.only.split(","))
+        sets = [s for s in sets if s.name in want]
+    if not sets:
+        print(f"no measurement sets under {bat / 'sets'}", file=sys.stderr)
+        return 2
+    out_root = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="bench_foreign_"))
+    rows, lines = [], []
+
+    def say(s=""):
+        print(s, flush=True)
+        lines.append(s)
+
+    say(f"battery {bat} ({len(sets)} sets), onboard-rotor diagnose --workers {a.workers}, reports in {out_root}")
+    for sd in sets:
+        truth = bat / "truth" / f"{sd.name}.json"
+        dt, p = diagnose(sd, out_root / sd.name, a.workers)
+        rp = out_root / sd.name / "report.json"
+        if p.returncode != 0 or not rp.is_file():
+            tail = (p.stderr or p.stdout).strip().splitlines()[-1:] or ["?"]
+            say(f"{sd.name}: diagnose failed (exit {p.returncode}) after {dt:.0f} s: {tail[0]}")
+            rows.append({"set": sd.name, "truth": "?", "cause": "error", "cause_hit": False, "seconds": dt,
+                         "location_hit": None, "size_hit": None, "both_named": None})
+            continue
+        r = score(rp, truth)
+        r.update({"set": sd.name, "seconds": dt})
+        rows.append(r)
+        say(f"{sd.name}: truth {r['truth']}, named {r['cause']} ({'right' if r['cause_hit'] else 'WRONG'}); "
+            f"location {r['location_hit']}, size {r['size_hit']}, explained {r['explained']}, held-out J "
+            f"{r['J_held_out'] if r['J_held_out'] is None else format(r['J_held_out'], '.3g')}, {dt:.0f} s")
+    sm = summarise([r for r in rows if r["truth"] != "?"])
+    say()
+    say("confusion matrix (rows: truth, columns: named cause)")
+    say(confusion_table(sm["confusion"]))
+    say()
+    for name in ("cause", "location", "size", "both_named"):
+        say(rate_text(name, sm[name]))
+    say(f"false cause on clean sets: {sm['false_cause_on_clean']} of {sm['clean_sets']}")
+    eff = [r for r in rows if r["truth"] not in ("none", "?") and r.get("J_held_out") is not None]
+    if eff:
+        k = sum(r["J_held_out"] <= 2.0 for r in eff)
+        say(f"extended model's held-out J <= 2: {k}/{len(eff)} effect sets")
+    errors = sum(r["cause"] == "error" for r in rows)
+    if errors:
+        say(f"failed diagnoses: {errors}")
+    ts = sorted(r["seconds"] for r in rows)
+    say(f"time per diagnosis (workers {a.workers}, subprocess wall clock): median {ts[len(ts) // 2]:.0f} s, max "
+        f"{ts[-1]:.0f} s, mean {sum(ts) / len(ts):.0f} s")
+    res = Path(a.results) if a.results else ROOT / "bench" / "results" / f"bench_foreign_{bat.name}.txt"
+    res.parent.mkdir(parents=True, exist_ok=True)
+    res.write_text("\n".join(lines) + "\n")
+    res.with_suffix(".json").write_text(json.dumps({"summary": sm, "rows": rows}, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
