@@ -172,3 +172,27 @@ def test_time_noise_per_channel():
 def test_bad_input_is_rejected_with_its_shape():
     with pytest.raises(AnalysisError, match="at least 8 lines"):
         fit_channel(np.ones(5, complex))
+
+
+def test_floor_of_the_realistic_family_records_comes_back():
+    """Independent data: the realistic family's generator (tools/realistic_family) adds to each FRF channel a
+    floor of circular complex noise, std ``frf_floor_rel`` x max |H| of the driving-point channel per part
+    (stated in the truth file, never in the set). The estimated floor of every channel within 4 of its
+    standard errors (about 3.6 % for 496 lines). The generator's proportional noise (0.8 % of |H|) exceeds the
+    floor only near the peaks, so p is mostly dropped as not significant; where it is kept, the curvature of
+    the 0.5 Hz grid's peaks inflates it (1.0-1.6 x measured), which is not checked here."""
+    import json
+    from pathlib import Path
+
+    from rotor_model.measurements import read_measurement_set
+    root = Path(__file__).parent / "data" / "realistic_family"
+    for name in ("rf_003", "rf_010"):
+        tr = json.loads((root / "truth" / f"{name}.json").read_text())
+        for rec in read_measurement_set(root / "sets" / name).records:
+            if not hasattr(rec, "frequency_hz"):
+                continue
+            names = list(rec.channels)
+            H = np.array([rec.channels[n] for n in names])
+            nm = estimate_frf_noise(H)
+            floor = tr["noise"]["frf_floor_rel"] * np.abs(H[names.index(rec.station + rec.direction)]).max()
+            assert np.all(np.abs(nm.floor - floor) <= 4 * nm.se_floor), (name, rec.id, nm.floor / floor)

@@ -117,3 +117,31 @@ def test_bad_input_names_the_quantity():
         estimate_speed(np.arange(100.0), np.zeros((1, 100)), 0.0)
     with pytest.raises(AnalysisError, match="samples"):
         estimate_speed(np.arange(10.0), np.zeros((1, 10)), NOM)
+
+
+def test_speeds_of_the_realistic_family_runs_come_back():
+    """Independent data: the realistic family's generator (tools/realistic_family) turns the rotor at the set
+    point + an offset (up to +-0.4 rpm) + a slow sinusoidal drift (0.1-0.3 rpm, period 3-12 s), stated in the
+    truth file (true mean, min and max over each record), never in the set. The estimate over the steady
+    records (the whole record is the window) must lie within the true speed's range over the record widened
+    by 4 of its standard deviations (the linear model of a sinusoidal drift gives the speed at the window
+    centre, anywhere in that range), and be used (the offsets are far above the estimation noise)."""
+    import json
+    from pathlib import Path
+
+    from rotor_model.measurements import read_measurement_set
+    root = Path(__file__).parent / "data" / "realistic_family"
+    n = 0
+    for name in ("rf_003", "rf_007", "rf_010", "rf_030"):
+        tr = {r["record"]: r for r in json.loads((root / "truth" / f"{name}.json").read_text())["runs"]}
+        for rec in read_measurement_set(root / "sets" / name).records:
+            if hasattr(rec, "frequency_hz") or not tr[rec.id]["steady"]:
+                continue
+            t = np.asarray(rec.time_s, float)
+            y = np.array([np.asarray(rec.channels[c], float) for c in rec.channels])
+            est = estimate_speed(t, y, rec.speed_rpm * RPM, n_fit=3)
+            s, r = est.as_dict(), tr[rec.id]
+            assert est.used
+            assert r["true_min_rpm"] - 4 * s["std_rpm"] <= s["speed_rpm"] <= r["true_max_rpm"] + 4 * s["std_rpm"]
+            n += 1
+    assert n >= 10
