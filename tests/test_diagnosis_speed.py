@@ -145,3 +145,44 @@ def test_speeds_of_the_realistic_family_runs_come_back():
             assert r["true_min_rpm"] - 4 * s["std_rpm"] <= s["speed_rpm"] <= r["true_max_rpm"] + 4 * s["std_rpm"]
             n += 1
     assert n >= 10
+
+
+def test_reduce_set_carries_speed_and_noise_and_keeps_the_old_reduction_at_nominal_speed():
+    """The wiring (data.reduce_set): on a realistic-family set the runs are fitted at the estimated angle (the
+    forward model's speed is the estimate), FRF weights come from the per-line noise model; on an in-memory
+    set with ``noise_std`` at exactly the nominal speed, the reduction is the nominal one (the same amplitudes
+    as data.harmonic_fit, to rounding, and a uniform sigma)."""
+    from pathlib import Path
+
+    from rotor_model.assembly import build_model
+    from rotor_model.diagnosis.data import harmonic_fit, reduce_set
+    from rotor_model.measurements import FrfRecord, MeasurementSet, TimeRecord, read_measurement_set
+    from rotor_model.rig import default_rig
+    model = build_model(default_rig(), with_split=False)
+    root = Path(__file__).parent / "data" / "realistic_family" / "sets" / "rf_003"
+    frfs, runs, _ = reduce_set(read_measurement_set(root), model)
+    for it in frfs:
+        assert it.noise_source == "estimated" and it.sigma.shape == it.data.shape
+        assert set(it.noise_summary()["channels"]) == set(it.names)
+    for it in runs:
+        s = it.speed_summary()
+        assert s["used"] and it.speed == pytest.approx(s["speed_rpm"] * RPM, rel=1e-12)
+        assert it.sigma_ch.shape == (len(it.names),) and it.noise_source == "residual"
+        assert np.all(it.std[:, 0] > 0)
+    # exactly nominal, noise_std given
+    rng = np.random.default_rng(8)
+    t = np.arange(0.0, 2.0, 1 / 2000.0)
+    y = signals(t, NOM * t, 1e-6, rng)
+    f = np.linspace(1.0, 200.0, 400)
+    h = 1e-6 / (1 - (f / 80.0) ** 2 + 0.05j * f / 80.0)
+    ms = MeasurementSet(records=(
+        TimeRecord(id="run", speed_rpm=992.0, time_s=t, channels={"D1x": y[0], "D1z": y[1]}, steady=True,
+                   noise_std=1e-6),
+        FrfRecord(id="frf", speed_rpm=0.0, station="D2", direction="x", frequency_hz=f,
+                  channels={"D2x": h, "D2z": 0 * h + 1e-9}, noise_std=2e-9)))
+    frfs, runs, _ = reduce_set(ms, model)
+    assert not runs[0].speed_estimate.used and runs[0].speed == NOM
+    a, std1, _ = harmonic_fit(t, y, NOM, 6)
+    np.testing.assert_allclose(runs[0].amp, a, rtol=0, atol=1e-12 * np.abs(a).max())
+    np.testing.assert_allclose(runs[0].std, np.broadcast_to(std1 * 1e-6, a.shape), rtol=1e-12)
+    assert frfs[0].noise_source == "noise_std" and np.all(frfs[0].sigma == 2e-9)
