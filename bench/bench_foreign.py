@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -97,7 +98,7 @@ def main(argv=None):
     if errors:
         say(f"failed diagnoses: {errors}")
     ts = sorted(r["seconds"] for r in rows)
-    say(f"time per diagnosis (workers {a.workers}, subprocess wall clock): median {ts[len(ts) // 2]:.0f} s, max "
+    say(f"time per diagnosis (workers {a.workers}, subprocess wall clock): median {statistics.median(ts):.0f} s, max "
         f"{ts[-1]:.0f} s, mean {sum(ts) / len(ts):.0f} s")
     res = Path(a.results) if a.results else ROOT / "bench" / "results" / f"bench_foreign_{bat.name}.txt"
     res.parent.mkdir(parents=True, exist_ok=True)
