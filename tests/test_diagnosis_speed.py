@@ -186,3 +186,29 @@ def test_reduce_set_carries_speed_and_noise_and_keeps_the_old_reduction_at_nomin
     np.testing.assert_allclose(runs[0].amp, a, rtol=0, atol=1e-12 * np.abs(a).max())
     np.testing.assert_allclose(runs[0].std, np.broadcast_to(std1 * 1e-6, a.shape), rtol=1e-12)
     assert frfs[0].noise_source == "noise_std" and np.all(frfs[0].sigma == 2e-9)
+
+
+def test_speeds_of_the_ross_battery_runs_come_back():
+    """Independent data: the ROSS battery (tools/ross_battery) runs each record at a constant speed drawn
+    around the nominal, stated per run in the truth file (``true_speed_rpm``), never in the set; the records
+    start at the keyphasor mark. Where the estimate is used it lies within 4 of its standard deviations of the
+    truth; where it is not, the truth is within 4 standard deviations of the nominal."""
+    import json
+    from pathlib import Path
+
+    from rotor_model.measurements import read_measurement_set
+    root = Path(__file__).parent / "data" / "ross_battery"
+    n_used = 0
+    for name in ("ross_016", "ross_023"):
+        true = json.loads((root / "truth" / f"{name}.json").read_text())["true_speed_rpm"]
+        for rec in read_measurement_set(root / "sets" / name).records:
+            if hasattr(rec, "frequency_hz"):
+                continue
+            t = np.asarray(rec.time_s, float)
+            y = np.array([np.asarray(rec.channels[c], float) for c in rec.channels])
+            est = estimate_speed(t, y, rec.speed_rpm * RPM, n_fit=3)
+            s, truth = est.as_dict(), true[str(int(round(rec.speed_rpm)))]
+            ref = s["speed_rpm"] if est.used else rec.speed_rpm
+            assert abs(ref - truth) <= 4 * s["std_rpm"], (name, rec.id, s, truth)
+            n_used += est.used
+    assert n_used >= 3
