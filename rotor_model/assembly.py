@@ -107,12 +107,12 @@ class Model:
         return self.dof(int(station), direction)
 
     def K0(self, speed: float) -> np.ndarray:
-        """Fixed-base stiffness K_s + K_b + Omega K_i (+ extensions) at spin ``speed`` [rad/s]."""
-        return self.Ks + self.Kb + speed * self.Ki + self.extra.get("K_add", 0.0)
+        """Fixed-base stiffness K_s + K_b + Omega K_i at spin ``speed`` [rad/s]."""
+        return self.Ks + self.Kb + speed * self.Ki
 
     def C0(self, speed: float) -> np.ndarray:
         """Fixed-base damping D_b + Omega G + D_i at spin ``speed`` [rad/s]."""
-        return self.Db + speed * self.G + self.Di + self.extra.get("D_add", 0.0)
+        return self.Db + speed * self.G + self.Di
 
     def rigid_vectors(self) -> dict:
         """Rigid-body base-mode vectors e_u, e_w, e_theta, e_psi (physics.md 6.3; y from O_s)."""
@@ -256,9 +256,10 @@ def build_model(rig, *, with_split: bool = True) -> Model:
     """Assemble the :class:`Model` of a :class:`~rotor_model.rig.Rig` (``with_split=False``: fixed-base only).
 
     Model-level effects of the rig (added masses, flexible bearing housings) change the matrices; the other
-    effects become time-domain operators in ``model.extra['effects']`` (see :mod:`rotor_model.effect_ops`).
+    effects become time-domain operators in ``model.extra['effects']`` (both from the effect registry,
+    :mod:`rotor_model.effects`).
     """
-    from . import effect_ops as ops
+    from .effects import model_parts, operators
     sec = rig.beam_section()
     disks = []
     unb = []
@@ -267,13 +268,8 @@ def build_model(rig, *, with_split: bool = True) -> Model:
         disks.append((d.node, m, Ip, Id))
         if d.unbalance > 0:
             unb.append(Unbalance(d.node, d.unbalance, math.radians(d.unbalance_phase_deg)))
-    by_key = {b.key: b for b in rig.bearings}
-    supports = []
-    for e in rig.effects:
-        if e.type == "added_mass":
-            disks.append((e.node, e.mass, e.Ip, e.Id))
-        elif e.type == "base_flexibility":
-            supports.append((by_key[e.bearing].station, e.mass, np.diag([e.kxx, e.kzz]), np.diag([e.dxx, e.dzz])))
+    parts = model_parts(rig)
+    disks += parts["disks"]
     brg = [(b.station, b.node, [[b.kxx, b.kxz], [b.kzx, b.kzz]], [[b.dxx, b.dxz], [b.dzx, b.dzz]])
            for b in rig.bearings]
     stations = {c.station: c.node for c in rig.disks + rig.bearings}
@@ -281,29 +277,8 @@ def build_model(rig, *, with_split: bool = True) -> Model:
                      sensors=[(s.name, s.station, s.direction) for s in rig.sensors], y_origin=rig.base_origin_y,
                      g=rig.g, gravity_enabled=rig.gravity_enabled,
                      full_timoshenko_mass=rig.model.full_timoshenko_mass, with_split=with_split,
-                     supports=supports)
-    effects = []
-    disk_by_key = {d.key: d for d in rig.disks}
-    for e in rig.effects:
-        if e.type == "shaft_bow":
-            effects.append(ops.ShaftBowOp(model, e, rig.shaft.length))
-        elif e.type == "disk_skew":
-            d = disk_by_key[e.disk]
-            _, Ip, Id = d.inertia
-            effects.append(ops.DiskSkewOp(model, e, d.node, Id, Ip))
-        elif e.type == "stiffness_asymmetry":
-            effects.append(ops.asymmetry_op(model, sec, e))
-        elif e.type == "breathing_crack":
-            q = np.linalg.solve(model.K0(0.0), model.gravity_force((0.0, 0.0, -1.0)))
-            k = e.element - 1
-            curv = q[4 * (k + 1) + 2] - q[4 * k + 2]       # d theta over the element ~ w'' L
-            effects.append(ops.crack_op(model, sec, e, 1.0 if curv >= 0 else -1.0))
-        elif e.type == "bearing_nonlinearity":
-            effects.append(ops.CubicBearingOp(model, e, by_key[e.bearing].node))
-        elif e.type == "misalignment":
-            effects.append(ops.MisalignmentOp(model, e))
-    for op, e in zip(effects, [e for e in rig.effects if e.type not in ("added_mass", "base_flexibility")]):
-        op.key = e.key          # the rig-file key of the effect (names its loads in harmonic solves)
+                     supports=parts["supports"])
+    effects = operators(model, rig, sec)
     if effects:
-        model.extra["effects"] = tuple(effects)
+        model.extra["effects"] = effects
     return model

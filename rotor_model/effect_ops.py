@@ -1,10 +1,19 @@
-"""Time-domain operators of the forcing / time-varying / nonlinear effects (pipeline: assembly -> **effect
-operators** -> solvers). Formulas in :mod:`rotor_model.effects`.
+"""Time-domain effect operators: the protocol and the parts the effects share (pipeline: assembly -> **effect
+operators** -> solvers). Each effect's own operator lives in its module of :mod:`rotor_model.effects`.
 
-Each operator is built once from the assembled model and offers ``prepare(T, speed)``, returning
-``(kind, fn)`` with ``kind`` 'forcing' (``fn(t) -> generalised force``) or 'state' (``fn(t, z, zd) -> force``),
-in the coordinates of the basis ``T`` (None: physical). The stepper adds forcing terms to the load and iterates
-state terms with the onboard terms in its predictor-corrector.
+Operator protocol. An operator is built once from the assembled model (``EffectType.operator``) and offers
+
+* ``prepare(T, speed)`` -> ``(kind, fn)``, ``kind`` 'forcing' (``fn(t) -> generalised force``) or 'state'
+  (``fn(t, z, zd) -> force``), in the coordinates of the basis ``T`` (None: physical). The stepper adds forcing
+  terms to the load and iterates state terms with the onboard terms in its predictor-corrector;
+* ``basis_loads(model)`` -> load vectors whose static deflections a Ritz basis must contain;
+* a state effect that acts at rest: ``tangent_stiffness(q)`` and ``restoring_force(q)`` (frozen at rest:
+  :func:`rest_equilibrium`, :func:`frozen_stiffness`);
+* one harmonic-space form, for the periodic steady state of the diagnosis' forward model:
+  ``harmonic_load(speed)`` -> (order, V), the load Re(V e^{i order speed t}) (forcing effects); or the attributes
+  of :class:`StiffnessVariationOp` (``S, A, B, beta, fourier()``: a stiffness varying with the rotor angle); or
+  ``local_dofs`` and ``local_force(u)`` (a nonlinear force that depends on a few DOFs only: harmonic balance
+  condensed on them).
 """
 from __future__ import annotations
 
@@ -15,7 +24,7 @@ import numpy as np
 from .elements import shape_functions
 
 
-def _unit(n, i):
+def unit(n, i):
     e = np.zeros(n)
     e[i] = 1.0
     return e
@@ -30,15 +39,15 @@ def effect_basis_loads(model) -> list:
     return out
 
 
-def _proj(T, v):
+def project(T, v):
     return v if T is None else T.T @ v
 
 
-def _projm(T, A):
+def project_matrix(T, A):
     return A if T is None else T.T @ A @ T
 
 
-def _rotating(v_sin, v_cos, speed, beta, order=1):
+def rotating(v_sin, v_cos, speed, beta, order=1):
     """Forcing fn(t) = sin(n phi) v_sin + cos(n phi) v_cos with phi = speed t + beta (n = ``order``)."""
     def fn(t):
         ph = order * speed * t + beta
@@ -83,70 +92,6 @@ def _global_curvature(model, section, elements):
     return S, A, B
 
 
-class ShaftBowOp:
-    def __init__(self, model, effect, length):
-        n = model.n_dof
-        P = np.zeros(n); Q = np.zeros(n)
-        a = effect.amplitude
-        y = model.y
-        b = np.sin(np.pi * y / length)
-        db = np.pi / length * np.cos(np.pi * y / length)
-        P[0:model.n_shaft_dof:4] = a * b           # u = a b sin(phi)
-        P[3:model.n_shaft_dof:4] = -a * db         # psi = -du/dy
-        Q[1:model.n_shaft_dof:4] = a * b           # w = a b cos(phi)
-        Q[2:model.n_shaft_dof:4] = a * db          # theta = dw/dy
-        self.model, self.P, self.Q = model, P, Q
-        self.beta = math.radians(effect.phase_deg)
-
-    def bow(self, t, speed):
-        """The bow shape q_b(t) [m, rad] (physical)."""
-        ph = speed * t + self.beta
-        return math.sin(ph) * self.P + math.cos(ph) * self.Q
-
-    def _vectors(self, speed):
-        m = self.model
-        K = m.Ks + speed * m.Ki
-        return K @ self.P - speed * (m.Di @ self.Q), K @ self.Q + speed * (m.Di @ self.P)
-
-    def prepare(self, T, speed):
-        As, Bc = self._vectors(speed)
-        return "forcing", _rotating(_proj(T, As), _proj(T, Bc), speed, self.beta)
-
-    def basis_loads(self, model):
-        """Load vectors whose static deflections a reduced basis needs to represent this effect."""
-        m = self.model
-        return [m.Ks @ self.P, m.Ks @ self.Q, m.Ki @ self.P, m.Ki @ self.Q, m.Di @ self.P, m.Di @ self.Q]
-
-    def harmonic_load(self, speed):
-        """(order, V): the forcing is Re(V e^{i order speed t}) (physical DOFs, complex)."""
-        As, Bc = self._vectors(speed)
-        return 1, (Bc - 1j * As) * np.exp(1j * self.beta)
-
-
-class DiskSkewOp:
-    def __init__(self, model, effect, disk_node, Id, Ip):
-        self.i_t, self.i_p = model.dof(disk_node, "theta"), model.dof(disk_node, "psi")
-        self.amp = (Id - Ip) * effect.angle
-        self.beta = math.radians(effect.phase_deg)
-        self.n = model.n_dof
-
-    def prepare(self, T, speed):
-        vc = np.zeros(self.n); vs = np.zeros(self.n)
-        vc[self.i_t] = self.amp * speed ** 2          # theta: cos(phi)
-        vs[self.i_p] = -self.amp * speed ** 2         # psi: -sin(phi)
-        return "forcing", _rotating(_proj(T, vs), _proj(T, vc), speed, self.beta)
-
-    def basis_loads(self, model):
-        return [_unit(self.n, self.i_t), _unit(self.n, self.i_p)]
-
-    def harmonic_load(self, speed):
-        """(order, V): the forcing is Re(V e^{i order speed t}) (physical DOFs, complex)."""
-        V = np.zeros(self.n, complex)
-        V[self.i_t] = self.amp * speed ** 2
-        V[self.i_p] = 1j * self.amp * speed ** 2      # Re(i e^{i phi}) = -sin(phi)
-        return 1, V * np.exp(1j * self.beta)
-
-
 class StiffnessVariationOp:
     """Delta K(t) = c0(phi) S + c_c(phi) A + c_s(phi) B on some elements (asymmetry and breathing crack)."""
 
@@ -166,11 +111,11 @@ class StiffnessVariationOp:
         base = [np.linalg.solve(K0, model.gravity_force((0.0, 0.0, -1.0)))]
         for ub in model.unbalances:
             for d in ("u", "w"):
-                base.append(np.linalg.solve(K0, _unit(model.n_dof, model.dof(ub.node, d))))
+                base.append(np.linalg.solve(K0, unit(model.n_dof, model.dof(ub.node, d))))
         out = [X @ v for X in (self.S, self.A, self.B) for v in base]
         rows = np.flatnonzero(np.abs(self.S).sum(axis=1) + np.abs(self.A).sum(axis=1))
         if rows.size <= 16:
-            out += [_unit(model.n_dof, i) for i in rows]
+            out += [unit(model.n_dof, i) for i in rows]
         return out
 
     def tangent_stiffness(self, q):
@@ -190,7 +135,7 @@ class StiffnessVariationOp:
         return {k: tuple(F[k % n_samples]) for k in range(-n_max, n_max + 1)}
 
     def prepare(self, T, speed):
-        S, A, B = _projm(T, self.S), _projm(T, self.A), _projm(T, self.B)
+        S, A, B = project_matrix(T, self.S), project_matrix(T, self.A), project_matrix(T, self.B)
         r = S.shape[0]
         stack = np.vstack([S, A, B])
         coeffs, beta = self.coeffs, self.beta
@@ -200,84 +145,6 @@ class StiffnessVariationOp:
             y = (stack @ z).reshape(3, r)
             return -(c0 * y[0] + cc * y[1] + cs * y[2])
         return "state", fn
-
-
-def asymmetry_op(model, section, effect):
-    eps = effect.ratio
-    return StiffnessVariationOp(model, section, range(model.n_nodes - 1),
-                                lambda ph: (0.0, eps * math.cos(2 * ph), -eps * math.sin(2 * ph)), effect.phase_deg)
-
-
-def crack_op(model, section, effect, sag_sign):
-    """Breathing (Mayes & Davies): open fraction f = (1 - s cos phi)/2 with s the sign of the static curvature
-    (s = +1: sagging, bottom fibres in tension, the crack opens when it is at the bottom, phi = 180 deg)."""
-    kap = effect.depth
-
-    def coeffs(ph):
-        f = 0.5 * (1.0 - sag_sign * math.cos(ph))
-        c = -0.5 * kap * f
-        return c, c * math.cos(2 * ph), -c * math.sin(2 * ph)
-    return StiffnessVariationOp(model, section, [effect.element - 1], coeffs, effect.phase_deg)
-
-
-class CubicBearingOp:
-    def __init__(self, model, effect, node):
-        self.iu, self.iw = model.dof(node, "u"), model.dof(node, "w")
-        self.k3 = effect.k3
-        self.n = model.n_dof
-
-    def basis_loads(self, model):
-        return [_unit(self.n, self.iu), _unit(self.n, self.iw)]
-
-    def restoring_force(self, q):
-        """k3 (u^2 + w^2) (u, w) on the bearing DOFs (the force on the shaft is minus this)."""
-        f = np.zeros(self.n)
-        u, w = q[self.iu], q[self.iw]
-        r2 = u * u + w * w
-        f[self.iu], f[self.iw] = self.k3 * r2 * u, self.k3 * r2 * w
-        return f
-
-    def tangent_stiffness(self, q):
-        """d(restoring force)/dq: k3 [[3u^2 + w^2, 2uw], [2uw, u^2 + 3w^2]] on (u, w)."""
-        Kt = np.zeros((self.n, self.n))
-        u, w = q[self.iu], q[self.iw]
-        iu, iw = self.iu, self.iw
-        Kt[iu, iu] = self.k3 * (3 * u * u + w * w)
-        Kt[iw, iw] = self.k3 * (u * u + 3 * w * w)
-        Kt[iu, iw] = Kt[iw, iu] = 2 * self.k3 * u * w
-        return Kt
-
-    def prepare(self, T, speed):
-        rows = [self.iu, self.iw]
-        C = np.eye(self.n)[rows] if T is None else T[rows]
-        k3 = self.k3
-
-        def fn(t, z, zd):
-            u, w = C @ z
-            r2 = u * u + w * w
-            return -k3 * r2 * (C[0] * u + C[1] * w)
-        return "state", fn
-
-
-class MisalignmentOp:
-    def __init__(self, model, effect):
-        v = np.zeros(model.n_dof)
-        a = math.radians(effect.angle_deg)
-        v[model.dof(effect.node, "u")] = effect.force * math.sin(a)
-        v[model.dof(effect.node, "w")] = effect.force * math.cos(a)
-        self.v = v
-        self.beta = math.radians(effect.phase_deg)
-
-    def prepare(self, T, speed):
-        v = _proj(T, self.v)
-        return "forcing", _rotating(np.zeros_like(v), v, speed, self.beta, order=2)
-
-    def basis_loads(self, model):
-        return [self.v]
-
-    def harmonic_load(self, speed):
-        """(order, V): the forcing is Re(V e^{i order speed t}) (physical DOFs, complex)."""
-        return 2, self.v * np.exp(1j * self.beta)
 
 
 # ---- the effects frozen at rest (impact FRFs at zero speed) ------------------------------------------------------

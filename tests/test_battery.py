@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from rotor_model.assembly import build_model
-from rotor_model.diagnosis.battery import (EFFECT_IDS, RANGES, battery, draw_case, make_set, refine_rig, truth_rig,
-                                           with_effect)
+from rotor_model.diagnosis.battery import RANGES, battery, draw_case, make_set, refine_rig, truth_rig, with_effect
+from rotor_model.effects import EFFECT_IDS
 from rotor_model.errors import AnalysisError
 from rotor_model.measurements import read_measurement_set
 from rotor_model.rig import load_rig

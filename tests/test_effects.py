@@ -8,12 +8,16 @@ import pytest
 import scipy.linalg as sla
 
 from rotor_model.assembly import Model, assemble, build_model
-from rotor_model.effect_ops import DiskSkewOp, asymmetry_op, crack_op, curvature_matrices
-from rotor_model.effects import BearingNonlinearity, BreathingCrack, DiskSkew, StiffnessAsymmetry
+from rotor_model.effect_ops import curvature_matrices, project, rotating
+from rotor_model.effects import CANDIDATE_KEY, Candidate, EffectType, effect_ids, phase_deg, register, unregister
+from rotor_model.effects.bearing_nonlinearity import BearingNonlinearity, CubicBearingOp
+from rotor_model.effects.breathing_crack import BreathingCrack, crack_op
+from rotor_model.effects.disk_skew import DiskSkew, DiskSkewOp
+from rotor_model.effects.stiffness_asymmetry import StiffnessAsymmetry, asymmetry_op
 from rotor_model.elements import R_NODE, disk_element, shaft_element
+from rotor_model.errors import RigError, check_range
 from rotor_model.rig import rig_from_dict, rig_to_dict
 from rotor_model.sections import BeamSection
-from rotor_model.solvers.frequency import modal
 from rotor_model.solvers.stepper import Stepper
 from rotor_model.solvers.time_response import simulate
 
@@ -266,7 +270,6 @@ def test_cubic_bearing_circular_orbit_is_exact():
     """An isotropic radial cubic spring admits exact circular orbits: m w^2 A = k A + k3 A^3. A point mass on a
     linear + cubic spring started on the circle of radius A with that speed stays on it (radius within 1e-4)
     and completes its turns at that w (phase within 2e-3 rad per turn at 0.1 ms steps)."""
-    from rotor_model.effect_ops import CubicBearingOp
     mass, k, k3, A = 1.0, 1e4, 2e9, 2e-3
     d = disk_element(mass, 1e-3, 0.0)
     z = np.zeros((4, 4))
@@ -382,3 +385,121 @@ def test_frf_at_speed_with_a_time_varying_effect_is_an_error(rig):
     m = build_model(with_effects(rig, e={"type": "stiffness_asymmetry", "ratio": 0.02, "phase_deg": 0.0}))
     with pytest.raises(AnalysisError, match="speed"):
         frf(m, 50.0, [10.0, 20.0, 30.0], ("D2", "x"))
+
+
+# ---- the effect registry: an effect is one module ------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class ProbeLoad:
+    """A throwaway effect for the registry test: a vertical load F cos(Omega t + beta) at a node."""
+    key: str
+    node: int
+    force: float                #: [N]
+    phase_deg: float = 0.0
+    type: str = "probe_load"
+
+    def __post_init__(self):
+        check_range(f"effects.{self.key}.force", self.force, 0.0, 1e3, "N")
+
+
+class ProbeLoadOp:
+    def __init__(self, model, effect):
+        self.v = np.zeros(model.n_dof)
+        self.v[model.dof(effect.node, "w")] = effect.force
+        self.beta = math.radians(effect.phase_deg)
+
+    def prepare(self, T, speed):
+        v = project(T, self.v)
+        return "forcing", rotating(np.zeros_like(v), v, speed, self.beta)
+
+    def basis_loads(self, model):
+        return [self.v]
+
+    def harmonic_load(self, speed):
+        return 1, self.v * np.exp(1j * self.beta)
+
+
+def _probe_candidates(rig):
+    return [Candidate("probe_load", {"node": n}, {CANDIDATE_KEY: {"type": "probe_load", "node": n, "force": 1.0}},
+                      linear_effects=True, n_linear=2) for n in range(1, rig.n_nodes + 1)]
+
+
+def _probe_report(fit):
+    z = fit.coefficients.get(CANDIDATE_KEY, 0j)
+    return {"force_N": float(abs(z)), "phase_deg": phase_deg(z)}
+
+
+PROBE = EffectType(id="probe_load", rank=1000, summary="a test load", spec=ProbeLoad,
+                   operator=lambda model, e, rig, section: ProbeLoadOp(model, e),
+                   candidates=_probe_candidates, report=_probe_report,
+                   fitted_table=lambda p: {"force": p["force_N"], "phase_deg": p["phase_deg"]},
+                   signature="a 1X vertical load", evidence=("departure_1x",),
+                   ranges={"force": (1.0, 2.0)},
+                   draw=lambda ctx: ({}, {"type": "probe_load", "node": 5, "force": ctx.uniform("force")}))
+
+
+@pytest.fixture
+def probe_registered():
+    register(PROBE)
+    yield PROBE
+    unregister(PROBE.id)
+
+
+def test_a_registered_effect_reaches_every_stage(rig, probe_registered):
+    """One registration (what one effect module does) is all the rig loader, the assembly, the stepper, the
+    diagnosis (forward model, candidates, report, extended rig) and the battery need. Physics reference: the steady
+    1X of the time response to the load equals the frequency-domain solution [K0 - Omega^2 M + i Omega C0]^-1 F
+    (5e-3: FOH at 0.25 ms, as for the misalignment), and the diagnosis' forward model equals it to 1e-6 (Ritz
+    basis with the load's static correction)."""
+    from rotor_model.diagnosis import engine, job
+    from rotor_model.diagnosis.battery import draw_case, truth_rig
+    from rotor_model.diagnosis.candidates import candidates
+    from rotor_model.diagnosis.extended import effect_parameters, extended_rig
+    from rotor_model.diagnosis.forward import Forward, RunSpec
+    r = with_effects(rig, pl={"type": "probe_load", "station": "D1", "force": 2.0, "phase_deg": 30.0})
+    assert r.effects == (ProbeLoad("pl", r.station_node("D1"), 2.0, 30.0),)
+    assert "pl.force" in r.parameter_names() and r.with_params({"pl.force": 1.5}).get("pl.force") == 1.5
+    assert rig_from_dict(rig_to_dict(r)).effects == r.effects
+    with pytest.raises(RigError, match="pl.force"):
+        with_effects(rig, pl={"type": "probe_load", "station": "D1", "force": -1.0})
+    m = dataclasses.replace(build_model(r), unbalances=())
+    (op,) = m.extra["effects"]
+    assert isinstance(op, ProbeLoadOp) and op.key == "pl"
+    F = op.v * np.exp(1j * op.beta)
+    X = np.linalg.solve(m.K0(W) - W * W * m.M + 1j * W * m.C0(W), F)
+    out = simulate(m, W, 8.0, dt=2.5e-4, reduction=1000.0, output_every=4)
+    sel = out.time > 6.0
+    for name, i in m.sensors:
+        assert harmonic(out.time[sel], out.channels[name][sel], W, 1) == pytest.approx(X[i], abs=5e-3 * abs(X[i]))
+    outs = tuple(i for _, i in m.sensors)
+    fw = Forward([], [RunSpec("run", W, outs)])
+    Y0 = fw.evaluate(rig, linear_unbalance=False).runs["run"].fixed[:, 0]
+    Y = fw.evaluate(r, linear_unbalance=False).runs["run"].fixed[:, 0]
+    np.testing.assert_allclose(Y - Y0, X[list(outs)], atol=1e-6 * np.max(np.abs(X[list(outs)])))
+    # diagnosis: searched, its candidates, its report fields and its extended rig
+    assert "probe_load" in engine.EFFECTS and "probe_load" in job.effect_ids()
+    cands = candidates(rig, "probe_load")
+    assert len(cands) == rig.n_nodes and cands[4].label == "probe_load (node 5)"
+    fit = engine.Fit("probe", "probe_load", cands[4], {}, {CANDIDATE_KEY: 3.0j}, {}, 2)
+    p = effect_parameters(fit, rig)
+    assert p["location"]["node"] == 5 and p["force_N"] == pytest.approx(3.0) and p["phase_deg"] == 90.0
+    ext = {e.key: e for e in extended_rig(fit, rig).effects}[CANDIDATE_KEY]
+    assert ext == ProbeLoad(CANDIDATE_KEY, 5, 3.0, 90.0)
+    # battery
+    case = draw_case("probe_load", np.random.default_rng(1), rig)
+    assert 1.0 <= case["effect_table"]["force"] <= 2.0
+    assert truth_rig(rig, case, factor=1).effects[0].type == "probe_load"
+
+
+def test_the_registry_checks_what_it_is_given(rig):
+    """Unregistered ids are refused by name; a second effect of the same id, a spec whose type is not its id and
+    a searched effect without candidate forms are refused at registration."""
+    with pytest.raises(RigError, match="probe_load"):
+        with_effects(rig, pl={"type": "probe_load", "node": 3, "force": 1.0})
+    assert "probe_load" not in effect_ids()
+    with pytest.raises(ValueError, match="already registered"):
+        register(dataclasses.replace(PROBE, id="misalignment", spec=None))
+    with pytest.raises(ValueError, match="type"):
+        dataclasses.replace(PROBE, id="other_load")
+    with pytest.raises(ValueError, match="candidates"):
+        dataclasses.replace(PROBE, candidates=None)
+    assert effect_ids()[:2] == ("none", "parameter_drift") and len(effect_ids()) == 11

@@ -12,77 +12,42 @@ Records of a set: ``frf_d2x``, ``frf_d2z`` (impact FRFs at rest, all four probes
 support the start-up transient still leaves 9e-4 of the 1X at 6-8 s (1.4e-4 at 10-12 s), which a fit to
 harmonics reads as a model error.
 
-Ranges of the hidden effects (33-element numbering; refined by :func:`refine_rig`)
---------------------------------------------------------------------------------------
-Numbers: noise-free truth records with and without the effect at the low end of its range, the difference in
-units of the 1 % noise sigma of its record (FRF: RMS / max over the 400 lines x 4 channels; runs: 1X/2X/3X
+Ranges of the hidden effects
+----------------------------
+Each effect module of :mod:`rotor_model.effects` holds its draw (``EffectType.draw``), its ranges (collected in
+:data:`RANGES`; node/element numbers of the 33-element rig, refined by :func:`refine_rig`) and their
+detectability: noise-free truth records with and without the effect at the low end of its range, the difference
+in units of the 1 % noise sigma of its record (FRF: RMS / max over the 400 lines x 4 channels; runs: 1X/2X/3X
 amplitudes of a joint harmonic fit over the 8000 samples, whose own uncertainty is sigma sqrt(2/8000) = 0.016).
 
-* ``bearing_cross_coupling``: one bearing; kxz = kzx = rho sqrt(kxx kzz), |rho| in [0.2, 0.5], random sign
-  (rotated principal axes: about 6-15 deg at B1, 45 deg with k(1 +- rho) at the isotropic B2). Raised from
-  0.15: at B1 rho = 0.15 gives only 0.18 sigma RMS (max 5.4) in frf_d2z and 0.1 sigma 1X in the runs.
-* ``added_mass``: node in 2..33, mass in [0.03, 0.15] kg (disks 0.75 kg, shaft 0.19 kg). Weakest: at the B2
-  node (28), 0.28 sigma RMS / max 7.9 in frf_d2z; at B1's neighbour node 2, 2.2 sigma RMS; mid-span 66 sigma.
-* ``base_flexibility``: one bearing; housing mass [0.5, 3] kg, support frequency sqrt(k/m)/2pi in [40, 150] Hz
-  (x, z independent; inside the 250 Hz FRF band), damping ratio [0.02, 0.05]. Even the stiffest case is 23-80
-  sigma RMS in the FRFs.
-* ``shaft_bow``: amplitude [20, 100] um at mid-span, phase U(0, 360). 20 um: 1X 14 sigma at 400 rpm.
-* ``disk_skew``: disk1 or disk2, angle [0.01, 0.03] rad, phase U(0, 360). 0.01 rad: 1X 0.1-0.9 sigma (disk1),
-  2-3 sigma (disk2); the evidence is the moment signature of the 1X, not its size.
-* ``stiffness_asymmetry``: ratio [0.02, 0.08], phase U(0, 360). 0.02: 2X 2 sigma at 400 rpm; the frozen
-  asymmetry at rest makes cross FRFs of ~80 sigma RMS.
-* ``breathing_crack``: element 8..30, depth [0.3, 0.6], phase U(0, 360). Narrowed from 2..31: the static bending
-  moment vanishes at the free drive end and over B1 (elements 1..4 give < 0.01 sigma in every harmonic), and
-  grows to 0.1 sigma 2X at element 7 (depth 0.3, refined mesh: the crack spans half a 33-element); element 31
-  gives 0.08 sigma 2X (plus FRF evidence only if open at rest). Elements 9..30: 0.2-1 sigma in 2X or 3X.
-* ``bearing_nonlinearity``: one bearing; k3 such that 3 k3 w_s^2 (w_s: static sag at the bearing) is a fraction
-  [0.2, 0.5] of its kzz. Raised from [0.1, 0.4]: at 0.1 the at-rest signature is a 10 % kzz change, which a drift
-  reproduces, and the distinguishing 2X is only 0.02-0.03 sigma at B2 (0.1 sigma at B1).
-* ``misalignment``: node 1 (drive-end coupling) or a bearing node, force [1, 5] N, angle and phase U(0, 360).
-  1 N at B1: 2X 1.1 sigma at 400 rpm; at node 1 or B2: 4-17 sigma.
-
-Drift: for every effect other than ``none`` and ``parameter_drift``, with probability 0.5 a small drift is added
-as well (kxx, kzz, dxx, dzz of both bearings x exp(N(0, 0.03)), unbalance magnitudes x U(0.97, 1.03)), so that
-the diagnosis must separate drift from new physics. ``parameter_drift``: kxx, kzz, dxx, dzz of both bearings
-x exp(U(-0.35, 0.35)) with at least two of the eight moved by more than 15 %, unbalance magnitudes x
-U(0.8, 1.25), phases + U(-20, 20) deg. ``none``: nothing changed.
+Drift (:mod:`rotor_model.effects.parameter_drift`): for every effect other than ``none`` and
+``parameter_drift``, with probability 0.5 a small drift is added as well, so that the diagnosis must separate
+drift from new physics.
 """
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from ..assembly import build_model
-from ..effects import EFFECT_IDS, effect_to_dict
+from ..effects import DrawContext, effect_to_dict, effect_type, effect_types
+from ..effects import effect_ids as registered_ids
+from ..effects.parameter_drift import SMALL_DRIFT, small_drift
 from ..errors import AnalysisError
 from ..measurements import MeasurementSet, write_measurement_set
 from ..rig import rig_from_dict, rig_to_dict, save_rig
 from ..solvers.frequency import static
 from ..updating.synth import synth_records
 
-__all__ = ["EFFECT_IDS", "RANGES", "refine_rig", "with_effect", "draw_case", "truth_rig", "make_set", "battery",
+__all__ = ["RANGES", "refine_rig", "with_effect", "draw_case", "truth_rig", "make_set", "battery",
            "DEFAULT_SPEEDS_RPM"]
 
 DEFAULT_SPEEDS_RPM = (400, 700, 992)
-BEARING_FIELDS = ("kxx", "kzz", "dxx", "dzz")
-
-#: Documented ranges of draw_case (checked by the tests). Node/element numbers are of the 33-element rig.
-RANGES = {
-    "bearing_cross_coupling": {"rho_abs": (0.2, 0.5)},
-    "added_mass": {"node": (2, 33), "mass": (0.03, 0.15)},
-    "base_flexibility": {"mass": (0.5, 3.0), "f_support_hz": (40.0, 150.0), "zeta": (0.02, 0.05)},
-    "shaft_bow": {"amplitude": (20e-6, 100e-6), "phase_deg": (0.0, 360.0)},
-    "disk_skew": {"angle": (0.01, 0.03), "phase_deg": (0.0, 360.0)},
-    "stiffness_asymmetry": {"ratio": (0.02, 0.08), "phase_deg": (0.0, 360.0)},
-    "breathing_crack": {"element": (8, 30), "depth": (0.3, 0.6), "phase_deg": (0.0, 360.0)},
-    "bearing_nonlinearity": {"frac": (0.2, 0.5)},
-    "misalignment": {"force": (1.0, 5.0), "angle_deg": (0.0, 360.0), "phase_deg": (0.0, 360.0)},
-    "parameter_drift": {"log_factor": (-0.35, 0.35), "unbalance_factor": (0.8, 1.25), "phase_shift_deg": (-20.0, 20.0)},
-    "small_drift": {"log_sigma": 0.03, "unbalance_factor": (0.97, 1.03)},
-}
+#: Documented ranges of draw_case per effect id (checked by the tests; the home of each is its effect module) and
+#: of the small drift. Node/element numbers are of the 33-element rig.
+RANGES = {**{k.id: k.ranges for k in effect_types() if k.ranges}, "small_drift": SMALL_DRIFT}
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -138,45 +103,6 @@ def truth_rig(baseline, case: dict, factor: int = 2):
 # --------------------------------------------------------------------------------------------------------------
 # hidden truths
 # --------------------------------------------------------------------------------------------------------------
-def _u(rng, lo_hi):
-    lo, hi = lo_hi
-    return float(rng.uniform(lo, hi))
-
-
-def _phase(rng):
-    return float(rng.uniform(0.0, 360.0))
-
-
-def _small_drift(rng, baseline) -> dict:
-    s = RANGES["small_drift"]
-    v = {}
-    for b in baseline.bearings:
-        for f in BEARING_FIELDS:
-            x = getattr(b, f)
-            if x > 0:
-                v[f"{b.key}.{f}"] = x * math.exp(rng.normal(0.0, s["log_sigma"]))
-    for d in baseline.disks:
-        if d.unbalance > 0:
-            v[f"{d.key}.unbalance"] = d.unbalance * _u(rng, s["unbalance_factor"])
-    return v
-
-
-def _big_drift(rng, baseline) -> dict:
-    r = RANGES["parameter_drift"]
-    names = [(b, f) for b in baseline.bearings for f in BEARING_FIELDS if getattr(b, f) > 0]
-    while True:
-        logs = rng.uniform(*r["log_factor"], size=len(names))
-        if np.sum(np.abs(np.expm1(logs)) > 0.15) >= 2:
-            break
-    v = {f"{b.key}.{f}": getattr(b, f) * math.exp(float(lg)) for (b, f), lg in zip(names, logs)}
-    for d in baseline.disks:
-        if d.unbalance > 0:
-            v[f"{d.key}.unbalance"] = d.unbalance * _u(rng, r["unbalance_factor"])
-        ph = d.unbalance_phase_deg + _u(rng, r["phase_shift_deg"])
-        v[f"{d.key}.unbalance_phase_deg"] = (ph + 360.0) % 360.0
-    return v
-
-
 def _static_w(baseline, node):
     m = build_model(baseline)
     return float(static(m).displacement[m.dof(node, "w")])
@@ -187,57 +113,23 @@ def draw_case(effect_id: str, rng, baseline) -> dict:
 
     ``values``: rig-vocabulary parameter changes (absolute values, e.g. ``{"bearing1.kzz": 1.9e5}``);
     ``effect_table``: the ``[effects.hidden]`` table (``type`` and fields, 33-element node/element numbers) or
-    None; ``drift``: whether a drift was added to the effect. Ranges: :data:`RANGES` and the module docstring.
+    None; ``drift``: whether a drift was added to the effect (for ``parameter_drift``: always; ``none``: never).
+    Ranges: :data:`RANGES` and the effect modules.
     """
-    if effect_id not in EFFECT_IDS:
-        raise AnalysisError(f"effect_id: expected one of {list(EFFECT_IDS)}, got {effect_id!r}")
-    R = RANGES.get(effect_id, {})
+    if effect_id not in registered_ids():
+        raise AnalysisError(f"effect_id: expected one of {list(registered_ids())}, got {effect_id!r}")
+    kind = effect_type(effect_id)
     values, table, drift = {}, None, False
-    if effect_id == "parameter_drift":
-        values = _big_drift(rng, baseline)
-        drift = True
-    elif effect_id != "none":
+    if kind.small_drift:
         drift = bool(rng.uniform() < 0.5)
         if drift:
-            values = _small_drift(rng, baseline)
-        cur = baseline.with_params(values)
-        bkeys = [b.key for b in baseline.bearings]
-        if effect_id == "bearing_cross_coupling":
-            b = {x.key: x for x in cur.bearings}[bkeys[int(rng.integers(len(bkeys)))]]
-            rho = _u(rng, R["rho_abs"]) * (1.0 if rng.uniform() < 0.5 else -1.0)
-            k = rho * math.sqrt(b.kxx * b.kzz)
-            values.update({f"{b.key}.kxz": k, f"{b.key}.kzx": k})
-        elif effect_id == "added_mass":
-            table = {"type": "added_mass", "node": int(rng.integers(R["node"][0], R["node"][1] + 1)),
-                     "mass": _u(rng, R["mass"])}
-        elif effect_id == "base_flexibility":
-            key = bkeys[int(rng.integers(len(bkeys)))]
-            m = _u(rng, R["mass"])
-            zeta = _u(rng, R["zeta"])
-            kx = m * (2 * math.pi * _u(rng, R["f_support_hz"])) ** 2
-            kz = m * (2 * math.pi * _u(rng, R["f_support_hz"])) ** 2
-            table = {"type": "base_flexibility", "bearing": key, "mass": m, "kxx": kx, "kzz": kz,
-                     "dxx": 2 * zeta * math.sqrt(kx * m), "dzz": 2 * zeta * math.sqrt(kz * m)}
-        elif effect_id == "shaft_bow":
-            table = {"type": "shaft_bow", "amplitude": _u(rng, R["amplitude"]), "phase_deg": _phase(rng)}
-        elif effect_id == "disk_skew":
-            dk = [d.key for d in baseline.disks]
-            table = {"type": "disk_skew", "disk": dk[int(rng.integers(len(dk)))], "angle": _u(rng, R["angle"]),
-                     "phase_deg": _phase(rng)}
-        elif effect_id == "stiffness_asymmetry":
-            table = {"type": "stiffness_asymmetry", "ratio": _u(rng, R["ratio"]), "phase_deg": _phase(rng)}
-        elif effect_id == "breathing_crack":
-            table = {"type": "breathing_crack", "element": int(rng.integers(R["element"][0], R["element"][1] + 1)),
-                     "depth": _u(rng, R["depth"]), "phase_deg": _phase(rng)}
-        elif effect_id == "bearing_nonlinearity":
-            b = {x.key: x for x in baseline.bearings}[bkeys[int(rng.integers(len(bkeys)))]]
-            ws = _static_w(baseline, b.node)
-            frac = _u(rng, R["frac"])
-            table = {"type": "bearing_nonlinearity", "bearing": b.key, "k3": frac * b.kzz / (3.0 * ws * ws)}
-        elif effect_id == "misalignment":
-            nodes = sorted({1} | {b.node for b in baseline.bearings})
-            table = {"type": "misalignment", "node": nodes[int(rng.integers(len(nodes)))],
-                     "force": _u(rng, R["force"]), "angle_deg": _phase(rng), "phase_deg": _phase(rng)}
+            values = small_drift(rng, baseline)
+    if kind.draw is not None:
+        ctx = DrawContext(rng, baseline, baseline.with_params(values), kind.ranges, _static_w)
+        more, table = kind.draw(ctx)
+        values.update(more)
+    if not kind.small_drift:
+        drift = bool(values)
     return {"effect": effect_id, "values": {k: float(v) for k, v in values.items()}, "effect_table": table,
             "drift": drift}
 
@@ -301,8 +193,8 @@ def battery(effect_ids, n_per_effect: int, root, *, seed: int, baseline=None, re
     baseline = default_rig() if baseline is None else baseline
     ids = [e for e in effect_ids for _ in range(int(n_per_effect))]
     for e in ids:
-        if e not in EFFECT_IDS:
-            raise AnalysisError(f"effect_ids: expected ids from {list(EFFECT_IDS)}, got {e!r}")
+        if e not in registered_ids():
+            raise AnalysisError(f"effect_ids: expected ids from {list(registered_ids())}, got {e!r}")
     rng = np.random.default_rng(seed)
     order = rng.permutation(len(ids))
     root = Path(root)
@@ -348,7 +240,7 @@ def evaluate_battery(pairs, *, workers: int = 1, progress=None) -> list:
 
 def confusion(results) -> tuple:
     """(ids, matrix) with matrix[i][j] = number of sets whose truth is ids[i] and reported cause ids[j]."""
-    ids = list(EFFECT_IDS)
+    ids = list(registered_ids())
     M = [[0] * len(ids) for _ in ids]
     for r in results:
         M[ids.index(r["truth"])][ids.index(r["cause"])] += 1

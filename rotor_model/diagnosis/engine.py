@@ -24,21 +24,20 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from ..assembly import build_model
-from ..effects import EFFECT_IDS
+from ..effects import searched_ids
 from ..errors import AnalysisError
 from ..rig import rig_from_dict, rig_to_dict
-from .candidates import (BOW_UNIT, KEY, MISALIGNMENT_UNIT, SKEW_UNIT, Candidate, candidates, drift_params)
+from .candidates import Candidate, Param, candidates, drift_params
 from .data import DEFAULT_MODEL_TOLERANCE, reduce_set, split_held_out
-from .forward import UNBALANCE_UNIT, Forward, FrfSpec, RunSpec
+from .extended import unbalance_values
+from .forward import Forward, FrfSpec, RunSpec
 
-#: effects the engine looks for (every id but the two verdicts)
-EFFECTS = tuple(e for e in EFFECT_IDS if e not in ("none", "parameter_drift"))
 PENALTY_PER_PARAMETER = 2.0
 #: false-alarm probability of the likelihood-ratio test that admits an extension (per extension and set)
 SIGNIFICANCE = 1e-4
@@ -47,7 +46,13 @@ MAX_ITERATIONS = 30
 SCREEN_ITERATIONS = 15
 
 
-@dataclass
+def __getattr__(name):
+    if name == "EFFECTS":       # the effects the engine looks for: every registered id but the two verdicts
+        return searched_ids()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+@dataclass(frozen=True, eq=False)
 class Fit:
     label: str
     effect: str
@@ -58,12 +63,17 @@ class Fit:
     n_params: int
     rig: object = None
     nfev: int = 0
+    basis: object = None             #: the Ritz basis it was fitted with (None once sent between processes)
+    prediction: dict | None = None   #: record id -> prediction
+    params: tuple = ()               #: the fitted nonlinear Params (restart points of a refit)
+    fixed: dict = field(default_factory=dict)   #: values set, not fitted
+    cv: dict | None = None           #: held-out record -> chi^2 of the model fitted without it
 
     def total(self, ids):
         return float(sum(self.chi2[i] for i in ids))
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Diagnosis:
     cause: str
     findings: list
@@ -78,7 +88,7 @@ class Diagnosis:
     runs: list
     skipped: list
     stats: dict = field(default_factory=dict)
-    predictions: dict = field(default_factory=dict)     #: 'baseline' / 'extended' -> per record predictions
+    problem: object = None                              #: the Problem (records, scales, forward model)
 
     @property
     def extended(self) -> Fit:
@@ -97,7 +107,7 @@ class Diagnosis:
         (cross-validation); training records when nothing is held out."""
         if not self.held_out:
             return float(np.mean([fit.chi2[k] / self.n_data[k] for k in self.train]))
-        cv = getattr(fit, "cv", None) or {k: fit.chi2[k] for k in self.held_out}
+        cv = fit.cv or {k: fit.chi2[k] for k in self.held_out}
         return float(np.mean([v / self.n_data[k] for k, v in cv.items()]))
 
 
@@ -247,14 +257,9 @@ class Problem:
         pred, coef, _ = self.predict(rig, basis=basis, linear=not nonlin_unb, linear_effects=lin_eff, train=train)
         values = {p.name: p.from_x(xi) for p, xi in zip(params, x)}
         n_par = len(params) + (0 if nonlin_unb else 2 * len(self.rig0.disks)) + (cand.n_linear if cand else 0)
-        f = Fit(label, effect, cand, {**fixed_values, **values}, coef, self.chi2(pred), n_par, rig,
-                self.nfev - n0)
-        f.basis = basis
-        f.prediction = pred
-        f.params = tuple(params)
-        f.fixed = {k: v for k, v in fixed_values.items() if k not in values}
-        f.train = train
-        return f
+        return Fit(label, effect, cand, {**fixed_values, **values}, coef, self.chi2(pred), n_par, rig,
+                   self.nfev - n0, basis=basis, prediction=pred, params=tuple(params),
+                   fixed={k: v for k, v in fixed_values.items() if k not in values})
 
     def refit(self, fit, train):
         """The same model refitted on other training records, started from ``fit``'s values."""
@@ -266,15 +271,14 @@ class Problem:
             fixed = dict(fit.fixed)
         return self.fit(fit.label, fit.effect, fit.candidate, params, fixed, basis=fit.basis, train=train)
 
-    def cross_validate(self, fit):
-        """chi^2 of every held-out record predicted by the model fitted without it (fold by fold); stored as
-        ``fit.cv``. The first fold's fit is ``fit`` itself (it was fitted on the first fold's training)."""
+    def cross_validate(self, fit) -> Fit:
+        """``fit`` with ``cv``: the chi^2 of every held-out record predicted by the model fitted without it (fold
+        by fold). The first fold's fit is ``fit`` itself (it was fitted on the first fold's training)."""
         cv = {}
         for k, (train, held) in enumerate(self.folds):
             f = fit if (k == 0 or fit.n_params == 0) else self.refit(fit, train)
             cv.update({h: f.chi2[h] for h in held})
-        fit.cv = cv
-        return cv
+        return replace(fit, cv=cv)
 
     def _grid_start(self, params, rig_s, fixed_values, basis, nonlin_unb, lin_eff, train):
         """Evaluate the training chi^2 on the grid of the parameters that have one (the others at their start)
@@ -300,7 +304,6 @@ class Problem:
         return [_restart(p, new[p.name]) if p.name in new else p for p in params]
 
     def _unbalance_params(self, fixed_values):
-        from .candidates import Param
         out = []
         for d in self.rig0.disks:
             md = max(fixed_values.get(f"{d.key}.unbalance", d.unbalance), 1e-7)
@@ -311,97 +314,21 @@ class Problem:
 
     def baseline(self) -> Fit:
         pred, _, basis = self.predict(self.rig0, linear=False)
-        f = Fit("baseline (rig as given)", "none", None, {}, {}, self.chi2(pred), 0, self.rig0, 1)
-        f.basis, f.prediction = basis, pred
-        return f
+        return Fit("baseline (rig as given)", "none", None, {}, {}, self.chi2(pred), 0, self.rig0, 1,
+                   basis=basis, prediction=pred)
 
 
-def unbalance_values(coef, rig):
-    """Rig-vocabulary unbalance values from fitted linear coefficients (magnitude [kg m], phase [deg])."""
-    out = {}
-    for d in rig.disks:
-        if d.key in coef:
-            c = coef[d.key] * UNBALANCE_UNIT
-            out[f"{d.key}.unbalance"] = float(abs(c))
-            out[f"{d.key}.unbalance_phase_deg"] = float(math.degrees(math.atan2(c.imag, c.real)) % 360.0)
-    return out
-
-
-def effect_parameters(fit: Fit, rig) -> dict:
-    """Location and SI size of a fitted effect, for the report (and the extended rig's effect table)."""
-    c = fit.candidate
-    if c is None:
-        return {}
-    loc = {k: v for k, v in c.location.items() if not k.startswith("start")}
-    out = {"location": loc}
-    if "node" in loc:
-        out["location"]["y_m"] = float(rig.node_positions[loc["node"] - 1])
-        st = [k for k, n in rig.stations().items() if n == loc["node"] and not k.startswith("N")]
-        if st:
-            out["location"]["station"] = st[0]
-    if "element" in loc:
-        e = loc["element"]
-        out["location"]["y_m"] = [float(rig.node_positions[e - 1]), float(rig.node_positions[e])]
-    v = fit.values
-    if fit.effect == "bearing_cross_coupling":
-        b = loc["bearing"]
-        out.update({"kxz_N_per_m": v[f"{b}.kxz"], "kzx_N_per_m": v[f"{b}.kzx"]})
-    elif fit.effect == "added_mass":
-        out["mass_kg"] = v[f"{KEY}.mass"]
-    elif fit.effect == "base_flexibility":
-        m, kx, kz = v[f"{KEY}.mass"], v[f"{KEY}.kxx"], v[f"{KEY}.kzz"]
-        out.update({"mass_kg": m, "kxx_N_per_m": kx, "kzz_N_per_m": kz, "dxx_N_s_per_m": v[f"{KEY}.dxx"],
-                    "dzz_N_s_per_m": v[f"{KEY}.dzz"], "support_frequency_x_hz": math.sqrt(kx / m) / (2 * math.pi),
-                    "support_frequency_z_hz": math.sqrt(kz / m) / (2 * math.pi)})
-    elif fit.effect in ("shaft_bow", "disk_skew"):
-        z = fit.coefficients.get(KEY, 0j) * (BOW_UNIT if fit.effect == "shaft_bow" else SKEW_UNIT)
-        out["amplitude_m" if fit.effect == "shaft_bow" else "angle_rad"] = float(abs(z))
-        out["phase_deg"] = float(math.degrees(math.atan2(z.imag, z.real)) % 360.0)
-    elif fit.effect == "stiffness_asymmetry":
-        out.update({"ratio": v[f"{KEY}.ratio"], "phase_deg": v[f"{KEY}.phase_deg"] % 180.0})
-    elif fit.effect == "breathing_crack":
-        out.update({"depth": v[f"{KEY}.depth"], "phase_deg": v[f"{KEY}.phase_deg"] % 360.0})
-    elif fit.effect == "bearing_nonlinearity":
-        out["k3_N_per_m3"] = v[f"{KEY}.k3"]
-    elif fit.effect == "misalignment":
-        z = fit.coefficients.get(KEY, 0j) * MISALIGNMENT_UNIT
-        out.update({"force_N": float(abs(z)), "angle_deg": float(v[f"{KEY}.angle_deg"] % 360.0),
-                    "phase_deg": float(math.degrees(math.atan2(z.imag, z.real)) % 360.0)})
-    return out
-
-
-def extended_rig(fit: Fit, rig0):
-    """The extended rig: the fitted drift values, unbalances and the effect with its fitted size."""
-    vals = {k: v for k, v in fit.values.items() if not k.startswith(KEY)}
-    vals.update(unbalance_values(fit.coefficients, rig0))
-    d = rig_to_dict(rig0.with_params(vals))
-    c = fit.candidate
-    if c is not None and c.tables:
-        p = effect_parameters(fit, rig0)
-        eff = dict(d.get("effects", {}))
-        t = dict(c.tables[KEY])
-        for k, v in fit.values.items():
-            if k.startswith(KEY + "."):
-                t[k.split(".", 1)[1]] = v
-        if fit.effect == "shaft_bow":
-            t.update(amplitude=p["amplitude_m"], phase_deg=p["phase_deg"])
-        elif fit.effect == "disk_skew":
-            t.update(angle=p["angle_rad"], phase_deg=p["phase_deg"])
-        elif fit.effect == "misalignment":
-            t.update(force=p["force_N"], angle_deg=p["angle_deg"], phase_deg=p["phase_deg"])
-        eff[KEY] = t
-        d["effects"] = eff
-    return rig_from_dict(d)
-
-
-def diagnose(rig, mset, *, held_out=None, effects=EFFECTS, n_joint: int = 3,
+def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
              model_tolerance: float = DEFAULT_MODEL_TOLERANCE, workers: int = 1, progress=None) -> Diagnosis:
-    """Diagnose a measurement set against a baseline rig (see the module docstring)."""
+    """Diagnose a measurement set against a baseline rig (see the module docstring). ``effects``: the ids to look
+    for (default: every searched id of the effect registry)."""
     t0 = time.perf_counter()
     say = progress or (lambda msg: None)
-    unknown = [e for e in effects if e not in EFFECTS]
+    searched = searched_ids()
+    effects = searched if effects is None else tuple(effects)
+    unknown = [e for e in effects if e not in searched]
     if unknown:
-        raise AnalysisError(f"effects: expected ids among {list(EFFECTS)}, got {unknown}")
+        raise AnalysisError(f"effects: expected ids among {list(searched)}, got {unknown}")
     P = Problem(rig, mset, held_out=held_out, model_tolerance=model_tolerance)
     base = P.baseline()
     say(f"baseline: J train {_J(P, base, P.train):.3g}, held-out {_J(P, base, P.held):.3g}")
@@ -461,9 +388,10 @@ def diagnose(rig, mset, *, held_out=None, effects=EFFECTS, n_joint: int = 3,
         say(f"joint {eff}: J train {_J(P, f, P.train):.4g}, held-out {_J(P, f, P.held):.4g} ({f.nfev} evaluations)")
     # cross-validation: each held-out record predicted by the model fitted without it
     models = {"none": base, "parameter_drift": drift, **fits}
-    for f in models.values():
-        if P.held:
-            P.cross_validate(f)
+    if P.held:
+        models = {k: P.cross_validate(f) for k, f in models.items()}
+        base, drift = models["none"], models["parameter_drift"]
+        fits = {k: models[k] for k in fits}
     t3 = time.perf_counter()
     # selection
     ids = P.held if P.held else P.train
@@ -474,8 +402,7 @@ def diagnose(rig, mset, *, held_out=None, effects=EFFECTS, n_joint: int = 3,
     findings = _findings(P, models, score, screening, ids, accepted)
     # the extended model: the chosen one refitted on every record (its held-out gain is the cross-validated one)
     if best != "none":
-        final = P.refit(models[best], P.all_ids)
-        final.cv = models[best].cv if P.held else None
+        final = replace(P.refit(models[best], P.all_ids), cv=models[best].cv if P.held else None)
         models[best] = final
         if best == "parameter_drift":
             drift = final
@@ -485,14 +412,12 @@ def diagnose(rig, mset, *, held_out=None, effects=EFFECTS, n_joint: int = 3,
             if entry["effect"] == best:
                 entry["fit"] = final
     say(f"cause {best}: {time.perf_counter() - t0:.1f} s")
-    d = Diagnosis(best, findings, base, drift, fits, screening, P.train, P.held, P.n_data, P.frfs, P.runs,
-                  P.skipped)
-    d.stats = {"seconds": time.perf_counter() - t0, "screening_s": t2 - t1, "joint_s": t3 - t2,
-               "evaluations": P.nfev, "selection_records": ids,
-               "selection_on": "held-out records" if P.held else "training records (nothing held out)",
-               "model_tolerance": P.rho, "score": score}
-    d.problem = P
-    return d
+    stats = {"seconds": time.perf_counter() - t0, "screening_s": t2 - t1, "joint_s": t3 - t2,
+             "evaluations": P.nfev, "selection_records": ids,
+             "selection_on": "held-out records" if P.held else "training records (nothing held out)",
+             "model_tolerance": P.rho, "score": score}
+    return Diagnosis(best, findings, base, drift, fits, screening, P.train, P.held, P.n_data, P.frfs, P.runs,
+                     P.skipped, stats, P)
 
 
 def significant(P, ref: Fit, ext: Fit) -> tuple:
@@ -539,7 +464,6 @@ def _accepted(P, base, drift, fits):
 
 def _restart(p, value):
     """The parameter restarted at ``value`` (clipped to its bounds), without a grid."""
-    from .candidates import Param
     v = min(max(value, p.lo), p.hi)
     return Param(p.name, v, p.lo, p.hi, p.log)
 
@@ -570,10 +494,7 @@ def _screen_one(args):
     if cand.nonlinear_unbalance:
         fx.update(fixed_unb)
     f = P.fit(cand.label, eff, cand, cand.params, fx, max_nfev=SCREEN_ITERATIONS)
-    f.basis = None          # keep what travels between processes small
-    f.prediction = None
-    f.nfev_total = P.nfev
-    return f
+    return replace(f, basis=None, prediction=None)      # keep what travels between processes small
 
 
 class _Pool:

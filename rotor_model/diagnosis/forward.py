@@ -17,8 +17,8 @@ Runs (fixed base, constant speed Omega, keyphasor time t, rotor angle phi = Omeg
 * stiffness variation (asymmetry, crack): Delta K(t) = sum_k e^{i k (Omega t + beta)} (a_k S + b_k A + c_k B)
   couples the harmonics: Z_n Q_n + sum_k D_k Q_{n-k} = F_n, one solve of size (2 Ns + 1) r (exact for the
   truncated harmonic set; Ns = harmonics + 1 so that the reported harmonics are converged);
-* cubic bearing: harmonic balance condensed on the bearing DOFs (alternating frequency-time, Newton), the rest
-  by the linear receptances.
+* local nonlinearity (the cubic bearing): harmonic balance condensed on its DOFs (alternating frequency-time,
+  Newton), the rest by the linear receptances.
 
 Forcing terms that are linear in a complex coefficient (the unbalance m_u d e^{i alpha} of each disk, and the
 bow, skew and misalignment loads when asked with ``linear_effects=True``) are returned as *columns* (responses to
@@ -34,7 +34,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..assembly import build_model
-from ..effect_ops import CubicBearingOp, StiffnessVariationOp, effect_basis_loads, frozen_stiffness
+from ..effect_ops import effect_basis_loads, frozen_stiffness
 from ..errors import AnalysisError
 from ..solvers import reduction
 from ..solvers.reduction import unit_loads
@@ -71,14 +71,6 @@ class Prediction:
     frf: dict                    #: id -> (n_out, n_freq) complex receptance [m/N]
     runs: dict                   #: id -> RunPrediction
     basis: np.ndarray
-
-
-def _op_kind(op):
-    if isinstance(op, CubicBearingOp):
-        return "cubic"
-    if isinstance(op, StiffnessVariationOp):
-        return "variation"
-    return "forcing"
 
 
 def ritz_basis(model, dofs, extra_loads=(), f_max_hz: float = 1000.0) -> np.ndarray:
@@ -125,8 +117,9 @@ class Forward:
         if T.shape[0] != m.n_dof:
             raise AnalysisError(f"basis: expected {m.n_dof} rows for this rig, got {T.shape[0]}")
         ops = m.extra.get("effects", ())
-        cubic = [op for op in ops if isinstance(op, CubicBearingOp)]
-        var = [op for op in ops if isinstance(op, StiffnessVariationOp)]
+        # harmonic-space forms of the operators (protocol: rotor_model.effect_ops)
+        local = [op for op in ops if hasattr(op, "local_force")]
+        var = [op for op in ops if hasattr(op, "fourier")]
         forcing = [op for op in ops if hasattr(op, "harmonic_load")]
         Mr = T.T @ m.M @ T
         dK = frozen_stiffness(m)
@@ -143,15 +136,15 @@ class Forward:
                 w = 2 * np.pi * np.asarray(s.frequency_hz, dtype=float)
                 frf[s.id] = (Cm @ V) @ ((Vi @ B)[:, None] / (1j * w[None, :] - lam[:, None]))
         runs = {}
-        lin_unb = linear_unbalance and not cubic
+        lin_unb = linear_unbalance and not local
         for s in self.runs:
             if records is not None and s.id not in records:
                 continue
-            runs[s.id] = self._run(m, T, Mr, s, var, cubic, forcing, lin_unb, linear_effects,
+            runs[s.id] = self._run(m, T, Mr, s, var, local, forcing, lin_unb, linear_effects,
                                    [(d.key, d.node) for d in rig.disks])
         return Prediction(frf, runs, T)
 
-    def _run(self, m, T, Mr, spec, var, cubic, forcing, lin_unb, lin_eff, disks):
+    def _run(self, m, T, Mr, spec, var, local, forcing, lin_unb, lin_eff, disks):
         W = spec.speed
         Ns, N = self.Ns, self.N
         r = T.shape[1]
@@ -234,20 +227,21 @@ class Forward:
             Q = x.reshape(nh, r)
             return 2 * (C @ Q[Ns + 1:Ns + 1 + N].T)          # (n_out, N)
 
-        if cubic:
-            return RunPrediction(self._cubic(m, T, spec, cubic, solve, rhs, X[:, 0], C), np.zeros((0,)), ())
+        if local:
+            return RunPrediction(self._local_balance(m, T, spec, local, solve, rhs, X[:, 0], C), np.zeros((0,)), ())
         return RunPrediction(one_sided(X[:, 0]), np.array([one_sided(X[:, j + 1]) for j in range(len(cols))]),
                              tuple(c[0] for c in cols))
 
-    def _cubic(self, m, T, spec, cubic, solve, rhs_of, x_lin, C):
-        """Harmonic balance condensed on the cubic bearings' DOFs (AFT, Newton with a finite-difference
-        Jacobian of the small condensed system)."""
+    def _local_balance(self, m, T, spec, local, solve, rhs_of, x_lin, C):
+        """Harmonic balance condensed on the DOFs of the local nonlinearities (AFT, Newton with a
+        finite-difference Jacobian of the small condensed system)."""
         Ns, N, W = self.Ns, self.N, spec.speed
         r = T.shape[1]
         nh = 2 * Ns + 1
-        idx = []
-        for op in cubic:
-            idx += [op.iu, op.iw]
+        idx, rows = [], []
+        for op in local:
+            rows.append(slice(len(idx), len(idx) + len(op.local_dofs)))
+            idx += list(op.local_dofs)
         nb = len(idx)
         # receptances from unit harmonic loads at the nonlinear DOFs (two-sided columns)
         cols = []
@@ -270,10 +264,8 @@ class Forward:
         def nl_force(Ub):
             u = np.real(Ub @ E)                                            # (nb, ns) (Ub two-sided)
             f = np.zeros_like(u)
-            for k, op in enumerate(cubic):
-                uu, ww = u[2 * k], u[2 * k + 1]
-                r2 = uu * uu + ww * ww
-                f[2 * k], f[2 * k + 1] = -op.k3 * r2 * uu, -op.k3 * r2 * ww
+            for op, rw in zip(local, rows):
+                f[rw] = op.local_force(u[rw])
             return (f @ np.conj(E).T) / ns                                 # (nb, nh) two-sided coefficients
 
         def to_real(Ub):                                                   # n >= 0 part, real vector
@@ -304,7 +296,7 @@ class Forward:
                 J[:, j] = (resid(v + e) - resid(v - e)) / (2 * h)
             v = v - np.linalg.solve(J, R0)
         else:
-            raise AnalysisError(f"cubic bearing harmonic balance at {W:.4g} rad/s: Newton did not converge "
+            raise AnalysisError(f"local nonlinearity harmonic balance at {W:.4g} rad/s: Newton did not converge "
                                 f"(residual {np.max(np.abs(R0)) / scale:.2e})")
         G = nl_force(from_real(v))                                         # (nb, nh)
         x = x_lin + H @ G.ravel()                                          # column order j*nh + n

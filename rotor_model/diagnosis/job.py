@@ -12,29 +12,17 @@ from pathlib import Path
 import numpy as np
 
 from .. import io_results as io
+from ..effects import effect_ids, effect_type
 from ..report import JobOutput
 from ..rig import save_rig
-from .engine import EFFECTS, diagnose, effect_parameters, extended_rig, unbalance_values
+from .engine import diagnose
+from .extended import effect_parameters, extended_rig, unbalance_values
 
 FORMAT = "rotor-diagnosis/1"
 GAIN_METRIC = ("mean over the held-out records of J, the mean square of (model - measured)/scale over the record's "
                "numbers (FRF real and imaginary parts per line and channel; 1X..3X harmonic amplitudes of a run); "
                "1 = the noise level. Each held-out record is predicted by the model fitted without it (one fold "
                "per held-out record).")
-
-#: what each effect's signature is (physics.md 9), quoted in the evidence
-SIGNATURE = {
-    "bearing_cross_coupling": "cross FRFs at rest and tilted 1X ellipses",
-    "added_mass": "FRF peaks lowered mode by mode according to the mode shape at the mass",
-    "base_flexibility": "a support mode: an extra FRF peak at a speed-independent frequency",
-    "shaft_bow": "a 1X that does not scale as Omega^2 (runout at low speed)",
-    "disk_skew": "a 1X moment unbalance (scales as Omega^2, with a moment signature unlike a mass unbalance)",
-    "stiffness_asymmetry": "2X with gravity, and cross FRFs at rest from the rotated principal axes",
-    "breathing_crack": "1X, 2X and 3X with gravity, phase tied to the crack",
-    "bearing_nonlinearity": "2X/3X super-harmonics and a gravity-dependent vertical bearing stiffness",
-    "misalignment": "a 2X load fixed in the base frame (no change of the FRFs at rest)",
-}
-
 
 # ---- residual characterisation -------------------------------------------------------------------------------
 def characterise(P, fit) -> dict:
@@ -131,39 +119,63 @@ def _evidence(P, d, entry, char_base):
         if not entry.get("admitted", True):
             txt += (" - not admitted: " + ("not significant on the training records" if not lr["significant"]
                                             else "no better prediction of the held-out records"))
-    if e in SIGNATURE:
-        txt += f". Signature sought: {SIGNATURE[e]}"
-        txt += _signature_numbers(P, e, char_base)
+    kind = effect_type(e)
+    if kind.signature:
+        txt += f". Signature sought: {kind.signature}"
+        txt += _signature_numbers(P, kind, char_base)
     return txt
 
 
-def _signature_numbers(P, e, cb):
+def _cross_frf(P, cb):
+    out = []
+    for it in P.frfs:
+        c = cb[it.id]
+        if "cross_channels_rms_sigma" in c:
+            out.append(f"cross FRFs of {it.id}: {c['cross_channels_rms_sigma']:.3g} sigma RMS measured "
+                       f"(noise alone: 1.41), {c['cross_channels_model_rms_sigma']:.3g} predicted by the baseline")
+    return out
+
+
+def _frf_peaks(P, cb):
+    out = []
+    for it in P.frfs:
+        c = cb[it.id]
+        out.append(f"{it.id}: peaks measured at {', '.join(f'{x:.1f}' for x in c['peaks_measured_hz'])} Hz, "
+                   f"baseline at {', '.join(f'{x:.1f}' for x in c['peaks_model_hz'])} Hz; largest residual "
+                   f"{c['max_sigma']:.3g} sigma at {c['at_hz']:.1f} Hz ({c['channel']})")
+    return out
+
+
+def _harmonics_2x3x(P, cb):
+    out = []
+    for it in P.runs:
+        c = cb[it.id]
+        out.append(f"{it.id}: measured 2X {c['measured_harmonic_sigma']['2X']:.3g} sigma, 3X "
+                   f"{c['measured_harmonic_sigma']['3X']:.3g} sigma of their estimation noise (the baseline has "
+                   f"none)")
+    return out
+
+
+def _departure_1x(P, cb):
+    out = []
+    for it in P.runs:
+        dev = max(cb[it.id]["harmonic_departure_sigma"]["1X"].values())
+        out.append(f"{it.id}: 1X departs from the baseline by up to {dev:.3g} noise units")
+    return out
+
+
+#: the measured quantities an effect's signature can point to (``EffectType.evidence`` names them), in the order
+#: the report quotes them; each gives its sentences from the baseline's residual characterisation
+EVIDENCE = {"cross_frf": _cross_frf, "frf_peaks": _frf_peaks, "harmonics_2x3x": _harmonics_2x3x,
+            "departure_1x": _departure_1x}
+
+
+def _signature_numbers(P, kind, cb):
     """The measured quantities behind an effect's signature (baseline residual, noise units)."""
-    bits = []
-    if e in ("bearing_cross_coupling", "stiffness_asymmetry"):
-        for it in P.frfs:
-            c = cb[it.id]
-            if "cross_channels_rms_sigma" in c:
-                bits.append(f"cross FRFs of {it.id}: {c['cross_channels_rms_sigma']:.3g} sigma RMS measured "
-                            f"(noise alone: 1.41), {c['cross_channels_model_rms_sigma']:.3g} predicted by the "
-                            f"baseline")
-    if e in ("added_mass", "base_flexibility"):
-        for it in P.frfs:
-            c = cb[it.id]
-            bits.append(f"{it.id}: peaks measured at {', '.join(f'{x:.1f}' for x in c['peaks_measured_hz'])} Hz, "
-                        f"baseline at {', '.join(f'{x:.1f}' for x in c['peaks_model_hz'])} Hz; largest residual "
-                        f"{c['max_sigma']:.3g} sigma at {c['at_hz']:.1f} Hz ({c['channel']})")
-    if e in ("stiffness_asymmetry", "breathing_crack", "bearing_nonlinearity", "misalignment"):
-        for it in P.runs:
-            c = cb[it.id]
-            bits.append(f"{it.id}: measured 2X {c['measured_harmonic_sigma']['2X']:.3g} sigma, 3X "
-                        f"{c['measured_harmonic_sigma']['3X']:.3g} sigma of their estimation noise (the baseline "
-                        f"has none)")
-    if e in ("shaft_bow", "disk_skew", "breathing_crack"):
-        for it in P.runs:
-            c = cb[it.id]
-            dev = max(c["harmonic_departure_sigma"]["1X"].values())
-            bits.append(f"{it.id}: 1X departs from the baseline by up to {dev:.3g} noise units")
+    unknown = set(kind.evidence) - set(EVIDENCE)
+    if unknown:
+        raise ValueError(f"{kind.id}.evidence: expected tags among {list(EVIDENCE)}, got {sorted(unknown)}")
+    bits = [b for tag, fn in EVIDENCE.items() if tag in kind.evidence for b in fn(P, cb)]
     return ("; measured: " + "; ".join(bits)) if bits else ""
 
 
@@ -189,7 +201,7 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                          "selection_score": entry["selection_score"], "admitted": entry.get("admitted", False)})
     # every effect id appears once (effects the engine was not asked to look for are listed as such)
     seen = {f["effect"] for f in findings}
-    for e in ("none", "parameter_drift") + EFFECTS:
+    for e in effect_ids():
         if e not in seen:
             findings.append({"effect": e, "score": 0.0, "evidence": "not examined (not in the effects asked for)",
                              "parameters": {}})
@@ -363,7 +375,7 @@ def _flat(d, prefix=""):
     return out
 
 
-def run_diagnose(set_dir, out, *, workers: int = 1, held_out=None, effects=EFFECTS, figures_: bool = True,
+def run_diagnose(set_dir, out, *, workers: int = 1, held_out=None, effects=None, figures_: bool = True,
                  progress=None, model_tolerance=None) -> JobOutput:
     from ..updating.jobs import load_set
     rig, rig_path, mset = load_set(set_dir)
