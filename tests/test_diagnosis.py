@@ -163,9 +163,7 @@ def test_diagnose_command_on_a_synth_set_names_parameter_drift(tmp_path):
     assert doc["format"] == "rotor-diagnosis/1"
     assert doc["cause"] == "parameter_drift"
     assert [f["effect"] for f in doc["findings"]][0] == "parameter_drift"
-    assert sorted(f["effect"] for f in doc["findings"]) == sorted(EFFECT_IDS)
-    scores = [f["score"] for f in doc["findings"]]
-    assert scores == sorted(scores, reverse=True)
+    _check_findings(doc)
     assert set(doc["baseline"]["residual"]) == {"frf_d2x", "frf_d2z", "run_400", "run_700", "run_992"}
     g = doc["gain"]
     assert g["held_out_records"] and g["extended"] < g["baseline"]
@@ -177,6 +175,44 @@ def test_diagnose_command_on_a_synth_set_names_parameter_drift(tmp_path):
         assert rid in md
     for f in doc["figures"]:
         assert (out / f).stat().st_size > 1000
+
+
+def _check_findings(doc):
+    """The findings follow from their own numbers by the documented rules (docs/diagnosis.md, steps 6-7), so that a
+    report whose ranking, admission or weights went wrong fails:
+
+    * every effect id was examined: screened and fitted, with a training J (an id the engine skipped would only
+      appear as a number-less "not examined" entry);
+    * selection score = sum over the n_h held-out records of J + 2 x parameters / n (n the mean held-out record
+      size), i.e. n_h J_held_out + 2 k / n;
+    * an admitted extension predicts the held-out records better than the baseline (and an effect better than the
+      drift-only fit);
+    * the cause is the admitted model with the lowest score, and the weights are the Akaike weights
+      exp(-(s - s_min) n / 2) normalised over the admitted (0 for the others): the cause's weight exceeds the
+      runner-up's by the likelihood ratio of their scores.
+    """
+    held = doc["gain"]["held_out_records"]
+    n = sum(doc["records"][k]["n_numbers"] for k in held) / len(held)
+    by = {f["effect"]: f for f in doc["findings"]}
+    assert set(by) == set(EFFECT_IDS) and len(by) == len(doc["findings"])
+    assert all(f.get("J_train") is not None for f in doc["findings"])
+    scored = [f for f in doc["findings"] if f["selection_score"] is not None]
+    assert {"none", "parameter_drift"} <= {f["effect"] for f in scored}
+    for f in scored:
+        assert f["selection_score"] == pytest.approx(len(held) * f["J_held_out"] + 2 * f["n_params"] / n,
+                                                     rel=1e-9)
+    admitted = [f for f in scored if f["admitted"]]
+    for f in admitted:
+        if f["effect"] != "none":
+            assert f["J_held_out"] < by["none"]["J_held_out"]
+        if f["effect"] not in ("none", "parameter_drift"):
+            assert f["J_held_out"] < by["parameter_drift"]["J_held_out"]
+    best = min(admitted, key=lambda f: f["selection_score"])
+    assert best["effect"] == doc["cause"]
+    w = {f["effect"]: math.exp(max(-0.5 * (f["selection_score"] - best["selection_score"]) * n, -700.0))
+         for f in admitted}
+    for f in doc["findings"]:
+        assert f["score"] == pytest.approx(w.get(f["effect"], 0.0) / sum(w.values()), rel=1e-9, abs=1e-300)
 
 
 def test_diagnose_command_rejects_bad_input_with_a_message(tmp_path):
