@@ -1,7 +1,8 @@
 """``parameter_drift``: the verdict that the baseline's own parameters moved (no table in the rig file).
 
-The drift subset: each bearing's ``kxx, kzz, dxx, dzz`` (those > 0) within a factor 3 of the baseline, log
-scaled; the unbalances (magnitude and phase of each disk) are always fitted, as linear coefficients. The
+The drift subset (:func:`rotor_model.registry.drift_parameters`: the parameter kinds marked ``drift``, each
+bearing's ``kxx, kzz, dxx, dzz`` (those > 0), within a factor ``DRIFT_FACTOR`` = 3 of the baseline, log scaled);
+the unbalances (magnitude and phase of each disk) are always fitted, as linear coefficients. The
 diagnosis fits it first, freezes it while screening the extensions and refits it with each leading extension.
 
 Battery: kxx, kzz, dxx, dzz of both bearings x exp(U(-0.35, 0.35)) with at least two of the eight moved by more
@@ -15,23 +16,18 @@ import math
 
 import numpy as np
 
+from .. import registry
 from . import EffectType, Param
 
-#: the bearing values that drift
-BEARING_FIELDS = ("kxx", "kzz", "dxx", "dzz")
+#: the bearing values that drift (the registry's drift kinds)
+BEARING_FIELDS = tuple(a for a in registry.attrs("bearing") if registry.kind("bearing", a).drift)
 RANGES = {"log_factor": (-0.35, 0.35), "unbalance_factor": (0.8, 1.25), "phase_shift_deg": (-20.0, 20.0)}
 SMALL_DRIFT = {"log_sigma": 0.03, "unbalance_factor": (0.97, 1.03)}
 
 
 def drift_params(rig) -> tuple:
     """The drift subset of ``rig`` as fitted parameters (see the module docstring)."""
-    out = []
-    for b in rig.bearings:
-        for f in BEARING_FIELDS:
-            v = getattr(b, f)
-            if v > 0:
-                out.append(Param(f"{b.key}.{f}", v, v / 3.0, v * 3.0))
-    return tuple(out)
+    return tuple(Param(p.name, p.value, p.bounds[0], p.bounds[1], log=p.log) for p in registry.drift_parameters(rig))
 
 
 def small_drift(rng, baseline) -> dict:
