@@ -1,4 +1,4 @@
-"""Discrepancy diagnosis (issue 6): the fast forward model against independent solvers, the data reduction, the
+"""Discrepancy diagnosis: the fast forward model against independent solvers, the data reduction, the
 report, the command on sets from `onboard-rotor synth` and from another simulator, and the hidden-effect battery.
 
 References:

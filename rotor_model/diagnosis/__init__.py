@@ -1,4 +1,4 @@
-"""Discrepancy diagnosis (issue 6; docs/diagnosis.md).
+"""Discrepancy diagnosis (docs/diagnosis.md).
 
 Pipeline: measurements + rig -> ``data`` (records reduced to FRFs and 1X..3X harmonics) -> ``forward`` (FRFs at
 rest and periodic steady states without time integration) -> ``candidates`` (every effect of the registry

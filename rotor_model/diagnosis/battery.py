@@ -1,4 +1,4 @@
-"""Hidden-effect battery: synthetic measurement sets that each hide one model discrepancy (issue 6).
+"""Hidden-effect battery: synthetic measurement sets that each hide one model discrepancy.
 
 Every set is made without the inverse crime: the diagnosis works on the 33-element default rig, the hidden data
 come from the truth rig refined to ``factor`` x more elements (:func:`refine_rig`), time integration at 0.25 ms
