@@ -189,8 +189,41 @@ def run_fmu(scenario: Scenario, fmu_path=DEFAULT_FMU, stop_time: float | None = 
             if status >= 1:
                 messages.append(message.decode(errors="replace"))
         kw = {"debug_logging": True, "logger": _log}
-    return fmpy.simulate_fmu(str(fmu_path), start_time=0.0, stop_time=stop_time, output_interval=step,
-                             input=u, start_values=_start_values(scenario), validate=validate, **kw)
+    try:
+        return fmpy.simulate_fmu(str(fmu_path), start_time=0.0, stop_time=stop_time, output_interval=step,
+                                 input=u, start_values=_start_values(scenario), validate=validate, **kw)
+    finally:
+        if kw:
+            _restore_fmpy_logger()
+
+
+_LIVE_CALLBACKS = []
+
+
+def _restore_fmpy_logger():
+    """Point fmpy's native log formatter back at a callback that lives as long as the process.
+
+    fmpy formats FMU log messages in a small C library that keeps ONE process-wide pointer to the Python logger
+    of the last ``simulate_fmu(logger=...)`` call; the ctypes wrapper behind that pointer is freed when the call
+    returns. Any FMU that logs later in the same process through fmpy's default callbacks then jumps into freed
+    memory and kills the host (seen as SIGSEGV/SIGILL in a test run: a scenario run with a logger, then another
+    FMU logging an error). Re-registering a wrapper of fmpy's own printer that is never freed restores the state
+    fmpy has after import."""
+    import ctypes
+
+    import fmpy.fmi2 as F
+    from fmpy.logging import addLoggerProxy
+    if not _LIVE_CALLBACKS:
+        cb = F.fmi2CallbackFunctions()
+        cb.logger = F.fmi2CallbackLoggerTYPE(F.printLogMessage)
+        cb.allocateMemory = F.fmi2CallbackAllocateMemoryTYPE(F.calloc)
+        cb.freeMemory = F.fmi2CallbackFreeMemoryTYPE(F.free)
+        _LIVE_CALLBACKS.append(cb)
+    cb = F.fmi2CallbackFunctions()          # a scratch copy: addLoggerProxy rewrites the struct it is given
+    cb.logger = _LIVE_CALLBACKS[0].logger
+    _LIVE_CALLBACKS.append(cb)
+    addLoggerProxy(ctypes.byref(cb))
+    del _LIVE_CALLBACKS[1:]
 
 
 def run_library(scenario: Scenario, stop_time: float | None = None, step: float | None = None,

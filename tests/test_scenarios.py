@@ -235,3 +235,36 @@ def test_run_all_writes_report(fmu, tmp_path):
     assert "tau = 50 ms" in text  # the impact durations are stated
     assert set(s["cases"]) == {"fig07_frf", "fig08_unbalance", "fig09_translations", "fig10_rotations",
                                "fig11_impact_x_rot_z", "fig12_rot_x_impacts_z"}
+
+
+_FMPY_LOGGER_SCRIPT = r"""
+import ctypes, gc, sys
+sys.path.insert(0, sys.argv[1])
+import fmpy.fmi2 as F
+from fmpy.logging import addLoggerProxy
+from scenarios.common import _restore_fmpy_logger
+
+# what fmpy.simulate_fmu(logger=...) does: its callback becomes fmpy's one process-wide log target, and the
+# ctypes wrapper behind it is freed when the call returns
+def _scratch():
+    seen = []
+    cb = F.fmi2CallbackFunctions()
+    cb.logger = F.fmi2CallbackLoggerTYPE(lambda e, i, s, c, m: seen.append(m))
+    addLoggerProxy(ctypes.byref(cb))
+_scratch()
+gc.collect()
+_restore_fmpy_logger()
+# an FMU logging through fmpy's default callbacks after that (here: the callback called as an FMU calls it)
+F.defaultCallbacks.logger(None, b"inst", 3, b"logStatusError", b"reached %s", b"the live printer")
+"""
+
+
+def test_fmpy_log_target_is_restored_after_a_run_with_a_logger(tmp_path):
+    """Regression: after ``run_fmu(messages=...)`` (fmpy ``simulate_fmu(logger=...)``), fmpy's native log formatter
+    pointed at a freed ctypes wrapper, and the next FMU message through fmpy's default callbacks crashed the
+    process (SIGSEGV inside fmpy's logging library, seen in the slow tier). Reference: fmpy's own printer, which
+    writes ``[ERROR] <message>``; run in a subprocess so that a crash fails this test instead of the session."""
+    p = subprocess.run([sys.executable, "-c", _FMPY_LOGGER_SCRIPT, str(REPO)], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
+    assert "[ERROR] reached the live printer" in p.stdout
