@@ -11,9 +11,10 @@ project's own dependencies). Run from the repository root::
 runs once untimed on both sides first (ROSS's numba JIT takes ~6 s on its first modal call). Both sides start
 from an already built model (``rotor_model.assembly.build_model`` / ``ross.Rotor``). What each row times:
 
-1-2. modal at 992 rpm: ``Rotor.run_modal(speed)`` (ROSS defaults: 12 modes, sparse ARPACK; its memo cache is
-   cleared before every call) vs ``modal(model, speed)`` (all modes, dense). A second row gives ROSS's dense
-   solve of all modes (``sparse=False``), the same work as ours.
+1-2. modal at 992 rpm: ``Rotor.run_modal(speed)`` (ROSS defaults: 12 modes from ARPACK shift-invert, k = 24
+   eigenvalues; its memo cache is cleared before every call) vs ``modal(model, speed, n_modes=12)`` (the 12
+   lowest modes, ARPACK shift-invert about 0). A second row gives ROSS's dense solve of all modes
+   (``sparse=False``) vs ``modal(model, speed)`` (all modes, dense LAPACK).
 3. full-order 10 s / 1 ms time response of the unbalance at 992 rpm: ``Rotor.run_time_response`` (lsim of the
    full 408-state model, ROSS's default method) vs ``simulate(model, speed, 10, dt=1e-3)`` (full order, 272 states).
 4. FRF at 1,000 lines 0-250 Hz at rest: ``Rotor.run_freq_response(speed_range, speed=0)`` (ROSS computes every
@@ -127,7 +128,8 @@ def cases(rig, model, rotor):
         rotor.run_modal(W, **kw)
 
     return [
-        ("modal at 992 rpm", ross_modal, lambda: modal(model, W)),
+        ("modal at 992 rpm, 12 lowest modes (ARPACK on both sides)", ross_modal,
+         lambda: modal(model, W, n_modes=12)),
         ("modal at 992 rpm, all modes (ROSS sparse=False)", lambda: ross_modal(sparse=False),
          lambda: modal(model, W)),
         ("full-order 10 s / 1 ms time response", lambda: rotor.run_time_response(W, F, t),

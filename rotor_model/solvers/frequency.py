@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 from scipy.optimize import brentq
+from scipy.sparse.linalg import ArpackError
 
 from ..errors import AnalysisError
 from . import state_space
@@ -54,15 +55,64 @@ def whirl_ratio(model, shapes: np.ndarray) -> np.ndarray:
     return num / np.where(den > 0, den, 1.0)
 
 
-def modal(model, speed: float = 0.0, *, n_modes: int | None = None, min_frequency_hz: float = 1e-3) -> ModalResult:
+#: the ARPACK path of :func:`modal` widens its search until a mode it did not find could only lie below the
+#: n-th damped frequency if it were damped more than this (see :func:`_lowest_oscillatory`)
+ARPACK_DAMPING_GUARD = 0.5
+
+
+def _lowest_oscillatory(M, K, C, n_modes, w_min):
+    """Eigenpairs of A containing the ``n_modes`` oscillatory modes of lowest damped frequency (ARPACK), or None
+    when ARPACK cannot be used (K singular, no convergence, or the search would cover most of the spectrum).
+
+    ARPACK in shift-invert mode about 0 returns the k eigenvalues of smallest modulus; every other one has
+    |lambda| >= R, the largest modulus found. A mode it missed with a damped frequency below F, the n-th found,
+    would have Im(lambda) < F <= |lambda| and thus a damping ratio above sqrt(1 - (F / R)^2): k grows until that
+    bound exceeds :data:`ARPACK_DAMPING_GUARD`."""
+    N = 2 * M.shape[0]
+    k = 2 * n_modes + 8
+    guard = math.sqrt(1.0 - ARPACK_DAMPING_GUARD ** 2)
+    while 4 * k <= N:
+        try:
+            lam, vec = state_space.lowest_modes(M, K, C, k)
+        except (ValueError, ArpackError):
+            return None
+        w = np.sort(lam.imag[lam.imag > w_min])
+        if w.size >= n_modes and w[n_modes - 1] <= guard * np.max(np.abs(lam)):
+            return lam, vec
+        k = int(1.5 * k) + 2
+    return None
+
+
+def modal(model, speed: float = 0.0, *, n_modes: int | None = None, min_frequency_hz: float = 1e-3,
+          method: str = "auto") -> ModalResult:
     """Complex modes of the fixed-base model at ``speed`` [rad/s]: damped frequency, damping ratio, whirl.
 
     Oscillatory modes are eigenvalues with Im(lambda) > 2 pi min_frequency_hz; real (overdamped) poles are
     returned separately. Modes are sorted by damped frequency.
+
+    ``method``: "dense" solves for every mode (LAPACK dgeev on the state matrix); "arpack" computes only the
+    ``n_modes`` lowest (:func:`_lowest_oscillatory`: ARPACK shift-invert about 0, the same modes, frequencies,
+    damping, whirl and shapes as the dense path to round-off; ``real_poles`` then holds only the real poles found,
+    those of smallest modulus); "auto" (default) takes ARPACK when ``n_modes`` is given and the model is large
+    enough for it to pay (state size >= 4 (2 n_modes + 8)), else the dense path, which is also the fallback.
     """
     speed = _check_speed(speed)
+    if method not in ("auto", "dense", "arpack"):
+        raise AnalysisError(f"method: expected 'auto', 'dense' or 'arpack', got {method!r}")
+    if n_modes is not None and (not isinstance(n_modes, (int, np.integer)) or n_modes < 1):
+        raise AnalysisError(f"n_modes: expected an integer >= 1 or None, got {n_modes!r}")
+    if method == "arpack" and n_modes is None:
+        raise AnalysisError("n_modes: the 'arpack' method computes the n lowest modes, got n_modes=None")
     n = model.n_shaft_dof      # shapes are reported on the shaft DOFs (support DOFs, if any, are left out)
-    lam, vec = state_space.modes(model.M, model.K0(speed), model.C0(speed))
+    M, K, C = model.M, model.K0(speed), model.C0(speed)
+    found = None
+    if n_modes is not None and method != "dense":
+        found = _lowest_oscillatory(M, K, C, int(n_modes), 2 * np.pi * min_frequency_hz)
+        if found is None and method == "arpack":
+            raise AnalysisError(f"n_modes: ARPACK could not isolate the {n_modes} lowest modes of this model "
+                                "(singular stiffness, no convergence, or too large a part of the spectrum); use "
+                                "method='dense'")
+    lam, vec = found if found is not None else state_space.modes(M, K, C)
     osc = lam.imag > 2 * np.pi * min_frequency_hz
     real = np.abs(lam.imag) <= 1e-9 * np.maximum(np.abs(lam), 1.0)
     order = np.argsort(lam[osc].imag)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse.linalg as spla
 
 
 def state_matrix(M, K, C, Minv=None) -> np.ndarray:
@@ -38,6 +39,40 @@ def modes(M, K, C):
     """Eigenvalues lam (2n) and the displacement parts of the right eigenvectors of A (n x 2n)."""
     lam, V = np.linalg.eig(state_matrix(M, K, C))
     return lam, V[:M.shape[0]]
+
+
+def lowest_modes(M, K, C, k: int):
+    """The ``k`` eigenvalues of A of smallest modulus and the displacement parts of their right eigenvectors
+    (n x k), by ARPACK (implicitly restarted Arnoldi) in shift-invert mode about 0, without forming A:
+    A^-1 = [[-K^-1 C, -K^-1 M], [I, 0]], one LU of K reused for every product.
+
+    ``tol=0`` asks ARPACK for machine precision on the Ritz values of A^-1, a fixed start vector makes the run
+    deterministic. The problem is solved in the coordinates q = S p, S = diag(K)^-1/2 (same eigenvalues; the
+    returned vectors are mapped back), where K is far better conditioned (1.5e5 against 1e12 on the default
+    rig), so that the products with K^-1 lose little. Raises ValueError when K is singular (a free rotor: use :func:`modes`)."""
+    n = M.shape[0]
+    if not 1 <= k < 2 * n - 1:
+        raise ValueError(f"k: expected 1 <= k < {2 * n - 1}, got {k}")
+    d = np.abs(np.diag(K))
+    s = np.where(d > 0, 1.0 / np.sqrt(np.where(d > 0, d, 1.0)), 1.0)
+    M, K, C = (X * s[:, None] * s[None, :] for X in (M, K, C))      # symmetric diagonal scaling: cond(K) drops
+    lu, piv = sla.lu_factor(K, check_finite=False)
+    if not np.all(np.isfinite(lu)) or np.min(np.abs(np.diag(lu))) <= 1e-14 * np.max(np.abs(np.diag(lu))):
+        raise ValueError("K: singular (a free rotor has a zero eigenvalue; shift-invert about 0 needs K^-1)")
+    getrs = sla.lapack.dgetrs
+    Mc, Cc = np.asarray(M, dtype=float), np.asarray(C, dtype=float)
+
+    def matvec(x):
+        x = np.asarray(x, dtype=float).ravel()
+        y = np.empty(2 * n)
+        b, info = getrs(lu, piv, Cc @ x[:n] + Mc @ x[n:])
+        y[:n] = -b
+        y[n:] = x[:n]
+        return y
+
+    op = spla.LinearOperator((2 * n, 2 * n), matvec=matvec, dtype=float)
+    theta, V = spla.eigs(op, k=k, which="LM", v0=np.ones(2 * n), tol=0)
+    return 1.0 / theta, V[:n] * s[:, None]
 
 
 def modal_decomposition(M, K, C):
