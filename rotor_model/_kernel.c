@@ -38,14 +38,44 @@ int rk_check(const rk_step *s)
     return RK_E_MODE;
 }
 
-/* y = A x (acc == 0) or y += A x (acc == 1); A (m x n) */
+/* dots[i] = row i of A (m x n) . x, each summed in the order j = 0 .. n-1 from 0 (so the result does not depend
+ * on the blocking); four rows at a time give four independent sums, which hides the latency of the additions */
+static void row_dots(int m, int n, const double *A, const double *x, double *dots)
+{
+    int i = 0;
+    for (; i + 4 <= m; i += 4) {
+        const double *r0 = A + (size_t)i * n, *r1 = r0 + n, *r2 = r1 + n, *r3 = r2 + n;
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (int j = 0; j < n; j++) {
+            const double xj = x[j];
+            s0 += r0[j] * xj;
+            s1 += r1[j] * xj;
+            s2 += r2[j] * xj;
+            s3 += r3[j] * xj;
+        }
+        dots[i] = s0; dots[i + 1] = s1; dots[i + 2] = s2; dots[i + 3] = s3;
+    }
+    for (; i < m; i++) {
+        const double *row = A + (size_t)i * n;
+        double s0 = 0.0;
+        for (int j = 0; j < n; j++) s0 += row[j] * x[j];
+        dots[i] = s0;
+    }
+}
+
+/* y = A x (acc == 0) or y += A x (acc == 1); A (m x n); y must not alias x */
 static void gemv(int m, int n, const double *A, const double *x, double *y, int acc)
 {
-    for (int i = 0; i < m; i++) {
-        const double *row = A + (size_t)i * n;
-        double s = 0.0;
-        for (int j = 0; j < n; j++) s += row[j] * x[j];
-        y[i] = acc ? y[i] + s : s;
+    if (!acc) { row_dots(m, n, A, x, y); return; }
+    int i = 0;
+    double d[4];
+    for (; i + 4 <= m; i += 4) {
+        row_dots(4, n, A + (size_t)i * n, x, d);
+        y[i] += d[0]; y[i + 1] += d[1]; y[i + 2] += d[2]; y[i + 3] += d[3];
+    }
+    if (i < m) {
+        row_dots(m - i, n, A + (size_t)i * n, x, d);
+        for (int k = 0; i + k < m; k++) y[i + k] += d[k];
     }
 }
 
@@ -79,16 +109,11 @@ static void form_B(int r, const double *ck, const double *KA, double *B)
     }
 }
 
-/* g = f - B x */
+/* g = f - B x; g must not alias x */
 static void load_minus_B(int r, const double *f, const double *B, const double *x, double *g)
 {
-    const int n2 = 2 * r;
-    for (int i = 0; i < r; i++) {
-        const double *row = B + (size_t)i * n2;
-        double s = 0.0;
-        for (int j = 0; j < n2; j++) s += row[j] * x[j];
-        g[i] = f[i] - s;
-    }
+    row_dots(r, 2 * r, B, x, g);
+    for (int i = 0; i < r; i++) g[i] = f[i] - g[i];
 }
 
 static void outputs(const rk_step *s, const double *u, double *lin)

@@ -15,7 +15,8 @@ def base_inputs_array(base, t: np.ndarray) -> np.ndarray:
     """Evaluate a base motion at times t as an (n_t, 18) array (columns :data:`INPUT_NAMES`).
 
     ``base`` may be None (fixed base), a callable ``t -> 18 values``, a dict name -> callable, or an array of
-    shape (n_t, 18) already sampled at t.
+    shape (n_t, 18) already sampled at t. A callable that also takes the whole array t and returns (n_t, 18) is
+    called once with it.
     """
     n = t.size
     if base is None:
@@ -33,6 +34,15 @@ def base_inputs_array(base, t: np.ndarray) -> np.ndarray:
             U[:, INPUT_NAMES.index(k)] = np.vectorize(fn, otypes=[float])(t) if callable(fn) else fn
         return U
     if callable(base):
+        # a callable that takes the array of times and returns (n_t, 18) (signals.base_motion does) is evaluated
+        # once; any other is called per time
+        try:
+            with np.errstate(all="ignore"):
+                U = base(t)
+        except Exception:
+            U = None
+        if isinstance(U, np.ndarray) and U.shape == (n, 18) and U.dtype.kind == "f":
+            return U.astype(float)
         return np.array([np.asarray(base(tk), dtype=float) for tk in t])
     raise AnalysisError(f"base: expected None, a callable, a dict of callables or an (n, 18) array, got "
                         f"{type(base).__name__}")
@@ -60,11 +70,16 @@ def simulate(model, speed: float, t_end: float, *, dt: float = 1e-3, base=None, 
     Y = np.empty((keep.size, len(rows)))
     Q = np.empty((keep.size, model.n_dof)) if keep_states else None
     r = st.r
-    X0 = st.state.x.copy()[None, :]
-    chunk = 2000                     # states of a chunk of steps at a time (bounded memory for long runs)
-    for a in range(0, n + 1, chunk):
-        b = min(a + chunk, n + 1)
-        X = np.vstack([X0, st.run(U[1:b])]) if a == 0 else st.run(U[a:b])
+    # the states of a chunk of steps at a time (bounded memory for long runs); equal chunks, so that none is a
+    # single step, which Stepper.run would take as an ordinary step with its own (far larger) discretisation
+    n_chunks = -(-n // 2000)
+    edges = [1 + (n * i) // n_chunks for i in range(n_chunks + 1)]
+    parts = [(0, 1, st.state.x.copy()[None, :])]
+    for a, b in zip(edges[:-1], edges[1:]):
+        parts.append((a, b, None))
+    for a, b, X in parts:
+        if X is None:
+            X = st.run(U[a:b])
         sel = keep[(keep >= a) & (keep < b)]
         Z = X[sel - a, :r]
         Y[np.searchsorted(keep, sel)] = Z @ C.T
