@@ -197,13 +197,14 @@ int rk_advance(rk_step *s)
     double ss = 0.0;
     for (int i = 0; i < n2; i++) ss += x[i] * x[i];
     s->check[0] = ss;
-    double vm = 0.0;
-    for (int i = 0; i < s->n_valid; i++) {
-        const double *row = s->V + (size_t)i * r;
-        double v = 0.0;
-        for (int k = 0; k < r; k++) v += row[k] * x[k];
-        v = fabs(v);
-        if (v > vm) vm = v;
+    double vm = 0.0, d[4];
+    for (int i = 0; i < s->n_valid; i += 4) {
+        const int m = s->n_valid - i < 4 ? s->n_valid - i : 4;
+        row_dots(m, r, s->V + (size_t)i * r, x, d);
+        for (int k = 0; k < m; k++) {
+            const double v = fabs(d[k]);
+            if (v > vm) vm = v;
+        }
     }
     s->check[1] = vm;
     return RK_OK;

@@ -132,6 +132,12 @@ class CosimRotor:
 
     # ---- run ---------------------------------------------------------------------------------------------
     def _inputs(self, u):
+        if type(u) is list and len(u) == self.n_inputs:
+            try:                                  # the hot path (the FMU's list of floats): NaN/inf propagate
+                if math.isfinite(sum(u)):         # into the sum (an overflow to inf takes the full check below)
+                    return np.array(u, dtype=float)
+            except TypeError:
+                pass
         a = np.asarray(u, dtype=float).reshape(-1)
         names = [v.name for v in self.table if v.causality == "input"] if self.variable_speed else INPUT_NAMES
         if a.size != self.n_inputs:
@@ -255,7 +261,8 @@ class CosimRotor:
             self._flags.add("tilt")
             out.append(f"t = {self._t:g} s: section tilt {tmax:.4g} rad exceeds the linear-range limit "
                        f"{TILT_LIMIT:g} rad (reported once per run)")
-        self._narrow_validity()
+        if out:
+            self._narrow_validity()
         return out
 
     def _narrow_validity(self):
