@@ -40,11 +40,11 @@ int rk_check(const rk_step *s)
 
 /* dots[i] = row i of A (m x n) . x, each summed in the order j = 0 .. n-1 from 0 (so the result does not depend
  * on the blocking); four rows at a time give four independent sums, which hides the latency of the additions */
-static void row_dots(int m, int n, const double *A, const double *x, double *dots)
+static void row_dots_ld(int m, int n, int lda, const double *A, const double *x, double *dots)
 {
     int i = 0;
     for (; i + 4 <= m; i += 4) {
-        const double *r0 = A + (size_t)i * n, *r1 = r0 + n, *r2 = r1 + n, *r3 = r2 + n;
+        const double *r0 = A + (size_t)i * lda, *r1 = r0 + lda, *r2 = r1 + lda, *r3 = r2 + lda;
         double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
         for (int j = 0; j < n; j++) {
             const double xj = x[j];
@@ -56,11 +56,17 @@ static void row_dots(int m, int n, const double *A, const double *x, double *dot
         dots[i] = s0; dots[i + 1] = s1; dots[i + 2] = s2; dots[i + 3] = s3;
     }
     for (; i < m; i++) {
-        const double *row = A + (size_t)i * n;
+        const double *row = A + (size_t)i * lda;
         double s0 = 0.0;
         for (int j = 0; j < n; j++) s0 += row[j] * x[j];
         dots[i] = s0;
     }
+}
+
+/* the same for a contiguous A (m x n) */
+static void row_dots(int m, int n, const double *A, const double *x, double *dots)
+{
+    row_dots_ld(m, n, n, A, x, dots);
 }
 
 /* y = A x (acc == 0) or y += A x (acc == 1); A (m x n); y must not alias x */
@@ -91,7 +97,8 @@ static void combine(int k, int n, const double *c, const double *M, double *y)
     }
 }
 
-/* B (r x 2r) = sum_j ck_j KA_j */
+/* B (r x 2r) = sum_j ck_j KA_j; the right half (ck_9 A) is left unwritten when ck_9 == 0 (load_minus_B then
+ * skips it) */
 static void form_B(int r, const double *ck, const double *KA, double *B)
 {
     const int n2 = 2 * r;
@@ -104,15 +111,18 @@ static void form_B(int r, const double *ck, const double *KA, double *B)
             const double *src = KA + ((size_t)j * r + i) * n2;
             for (int c = 0; c < r; c++) row[c] += cj * src[c];
         }
+        if (ck[9] == 0.0) continue;
         const double *srcA = KA + ((size_t)9 * r + i) * n2 + r;
         for (int c = 0; c < r; c++) row[r + c] = ck[9] * srcA[c];
     }
 }
 
-/* g = f - B x; g must not alias x */
-static void load_minus_B(int r, const double *f, const double *B, const double *x, double *g)
+/* g = f - B x (B from form_B with the same ck); g must not alias x. With ck_9 == 0 the right half of B is zero
+ * and its terms are left out: they would add only zeros after the left half's sum, so g is the same (for a
+ * finite x; a non-finite state is caught by the check of x itself). */
+static void load_minus_B(int r, const double *ck, const double *f, const double *B, const double *x, double *g)
 {
-    row_dots(r, 2 * r, B, x, g);
+    row_dots_ld(r, ck[9] == 0.0 ? r : 2 * r, 2 * r, B, x, g);
     for (int i = 0; i < r; i++) g[i] = f[i] - g[i];
 }
 
@@ -146,7 +156,7 @@ int rk_advance(rk_step *s)
     if (s->mode == RK_HOLD) {      /* the right-hand side at t0 with the inputs received there */
         const int rot = rk_coefficients(s->u, s->t0, s->speed, s->g, s->gravity, cf, ck);
         combine(10, r, cf, s->F, f1);
-        if (rot) { form_B(r, ck, s->KA, B); load_minus_B(r, f1, B, x, gv); }
+        if (rot) { form_B(r, ck, s->KA, B); load_minus_B(r, ck, f1, B, x, gv); }
         else memcpy(gv, f1, sizeof(double) * r);
     }
     for (int j = 1; j <= s->n_sub; j++) {
@@ -177,11 +187,11 @@ int rk_advance(rk_step *s)
             form_B(r, ck, s->KA, B);
             memcpy(xt, x, sizeof(double) * n2);
             for (int it = 0; it <= s->corrections; it++) {
-                load_minus_B(r, f1, B, xt, g1);
+                load_minus_B(r, ck, f1, B, xt, g1);
                 memcpy(xt, base, sizeof(double) * n2);
                 gemv(n2, r, s->G2, g1, xt, 1);
             }
-            load_minus_B(r, f1, B, xt, g1);
+            load_minus_B(r, ck, f1, B, xt, g1);
             memcpy(x, xt, sizeof(double) * n2);
             memcpy(gv, g1, sizeof(double) * r);
         }
