@@ -14,7 +14,9 @@ from an already built model (``rotor_model.assembly.build_model`` / ``ross.Rotor
 1-2. modal at 992 rpm: ``Rotor.run_modal(speed)`` (ROSS defaults: 12 modes from ARPACK shift-invert, k = 24
    eigenvalues; its memo cache is cleared before every call) vs ``modal(model, speed, n_modes=12)`` (the 12
    lowest modes, ARPACK shift-invert about 0). A second row gives ROSS's dense solve of all modes
-   (``sparse=False``) vs ``modal(model, speed)`` (all modes, dense LAPACK).
+   (``sparse=False``) vs ``modal(model, speed)`` (all modes, dense LAPACK). Both sides run LAPACK's dgeev
+   (O(n^3)), on 408 states there and 272 here: the ratio of that row is the cube of the size ratio, (408/272)^3 =
+   3.4, whatever either side adds around it; no exact solver for every mode does less work.
 3. full-order 10 s / 1 ms time response of the unbalance at 992 rpm: ``Rotor.run_time_response`` (lsim of the
    full 408-state model, ROSS's default method) vs ``simulate(model, speed, 10, dt=1e-3)`` (full order, 272 states).
 4. FRF at 1,000 lines 0-250 Hz at rest: ``Rotor.run_freq_response(speed_range, speed=0)`` (ROSS computes every
