@@ -14,6 +14,7 @@ of displacement has a jump of acceleration (79 m/s^2 here) at its edges, which t
 smears over one step; the base rotation alone gives 5e-4 (measured the same way), in line with physics.md 7.3.
 """
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -46,6 +47,7 @@ def main(argv=None):
     ap.add_argument("--t-end", type=float, default=10.0)
     ap.add_argument("--skip-reference", action="store_true", help="skip the 0.1 ms reference runs")
     a = ap.parse_args(argv)
+    load0 = os.getloadavg()[0]
     model = build_model(default_rig())
     W = rpm_to_rad_s(992)
     rows = []
@@ -63,6 +65,9 @@ def main(argv=None):
             rows.append((name, label, r.info["n_states"], wall, a.t_end / wall, e))
         if ref is not None:
             rows.append((name, "reference 0.1 ms full", ref.info["n_states"], t_ref, a.t_end / t_ref, 0.0))
+    print(f"bench_core, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average {load0:.1f} at the start, "
+          f"{os.getloadavg()[0]:.1f} after the runs, on {os.cpu_count()} CPUs (wall times scale with the load; "
+          "the ratios to real time are absolute)")
     print(f"{'case':24s} {'model':24s} {'states':>6s} {'wall [s]':>9s} {'x real time':>11s} {'err vs 0.1 ms':>14s}")
     for row in rows:
         print(f"{row[0]:24s} {row[1]:24s} {row[2]:6d} {row[3]:9.3f} {row[4]:11.1f} {row[5]:14.2e}")
