@@ -1,4 +1,4 @@
-"""Rig description: dataclasses, TOML loading/saving, validation, and the parameter vocabulary.
+"""Rig description: dataclasses, TOML loading and saving, and the parameter vocabulary.
 
 A :class:`Rig` is the single source of every physical value and modelling switch (rig.md). The same dotted names
 (``bearing1.kzz``, ``ud.E_l``, ``damping.eta2``, ``disk1.unbalance``...) address parameters in the rig file, the
@@ -10,10 +10,10 @@ value received. Besides the physical conditions (inner < outer diameter, positiv
 and densities, components on mesh nodes, plies filling the wall, a positive-definite ply compliance...), numbers
 are held to generous plausibility limits (:mod:`rotor_model.registry`, with the units and bounds of every parameter) so that every accepted rig assembles into
 finite matrices; :meth:`Rig.with_params` applies the same checks and accepts real numbers only (no str, no bool).
+The value readers and the cross-field checks live in :mod:`rotor_model.rig_checks`.
 """
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -24,16 +24,11 @@ from .effects import effect_to_dict, parse_effects
 from .laminate import LaminateSection, Ply, homogenize, plies_from_sequence
 from .materials import PlyMaterial
 from . import registry
+from .rig_checks import (DIRECTIONS, MIN_WALL, REL_TOL_NODE, check_keys, check_material, read_bool, read_num,
+                         read_str, read_table, validate_rig)
 from .sections import BeamSection, tube_section
 
 FORMAT = "rotor-rig/1"
-DIRECTIONS = ("x", "z")
-
-# Plausibility limits (SI) of the parameters live in the registry (rotor_model.registry); those of the mesh here.
-MIN_WALL = 1e-6             #: (outer - inner) / outer of the shaft [-]
-MIN_ELEMENT = 1e-6          #: shortest element, relative to the shaft length [-]
-REL_TOL_NODE = 1e-9         #: relative tolerance of node_positions[-1] = shaft.length
-
 
 def _set_float(obj, attr: str, value: float):
     """Store the validated float back into a frozen dataclass (so an int or numpy scalar becomes a float)."""
@@ -264,7 +259,7 @@ class Rig:
                 rig = replace(rig, bearings=tuple(replace(b, **{attr: v}) if b.key == head else b
                                                   for b in rig.bearings),
                               disks=tuple(replace(d, **{attr: v}) if d.key == head else d for d in rig.disks))
-        _validate_rig(rig)
+        validate_rig(rig)
         return rig
 
 
@@ -278,116 +273,44 @@ _TOP_KEYS = {"format", "name", "assumptions", "operation", "shaft", "materials",
              "mesh", "base", "gravity", "bearings", "disks", "sensors", "effects"}
 
 
-_RESERVED = registry.RESERVED
-
-
-def _check_material(m: PlyMaterial, poisson_form: str | None = None):
-    """Plausibility of a ply material beyond :class:`PlyMaterial`'s own checks.
-
-    Moduli are bounded (finite matrices), and the ply compliance used by Eq. (4) must be positive definite:
-    ``1/E_y = c^4/E_l + s^4/E_t + c^2 s^2 (1/G_lt - 2 nu_lt/E_x) > 0`` for every angle (E_x = E_t for
-    ``poisson_form='seed'``, E_l for 'textbook'), i.e. ``1/G_lt - 2 nu_lt/E_x > -2/sqrt(E_l E_t)``; otherwise
-    E_y is negative or infinite for some fibre angle.
-    """
-    p = f"materials.{m.name}"
-    for k in ("E_l", "E_t", "G_lt"):
-        registry.check("material", k, getattr(m, k), f"{p}.{k}")
-    if poisson_form is None:
-        return  # the switch is not parsed yet; _validate_rig checks again with it
-    E_x = m.E_t if poisson_form == "seed" else m.E_l
-    nu_max = 0.5 * E_x * (1.0 / m.G_lt + 2.0 / math.sqrt(m.E_l * m.E_t))
-    if not m.nu_lt < nu_max * (1.0 - 1e-9):
-        raise RigError(f"{p}.nu_lt: expected a finite number in [0, {min(nu_max, 1.0):.6g}) (positive-definite ply "
-                       f"compliance for E_l = {m.E_l:g} Pa, E_t = {m.E_t:g} Pa, G_lt = {m.G_lt:g} Pa and "
-                       f"model.poisson_form = {show(poisson_form)}), got {show(m.nu_lt)}")
-
-
-def _table(d, key, where, required=True):
-    if key not in d:
-        if required:
-            raise RigError(f"{where}{key}: required table is missing")
-        return {}
-    v = d[key]
-    if not isinstance(v, dict):
-        raise RigError(f"{where}{key}: expected a table, got {type(v).__name__} {show(v)}")
-    return v
-
-
-def _check_keys(d: dict, allowed: set, where: str):
-    for k in d:
-        if k not in allowed:
-            raise RigError(f"{where}{k}: unknown key {show(k)}; expected one of {sorted(allowed)}")
-
-
-def _num(d, key, where, default=None):
-    if key not in d:
-        if default is None:
-            raise RigError(f"{where}{key}: required number is missing")
-        return default
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise RigError(f"{where}{key}: expected a number, got {show(v)}")
-    try:
-        f = float(v)
-    except OverflowError:   # an int beyond the float range (possible from a dict, not from TOML)
-        f = math.inf
-    if not math.isfinite(f):
-        raise RigError(f"{where}{key}: expected a finite number, got {show(v)}")
-    return f
-
-
-def _str(d, key, where, default=None):
-    v = d.get(key, default)
-    if not isinstance(v, str):
-        raise RigError(f"{where}{key}: expected a string, got {show(v)}")
-    return v
-
-
-def _bool(d, key, where, default):
-    v = d.get(key, default)
-    if not isinstance(v, bool):
-        raise RigError(f"{where}{key}: expected true or false, got {show(v)}")
-    return v
-
-
 def rig_from_dict(data: dict, source: str | None = None) -> Rig:
     """Build and validate a :class:`Rig` from the parsed TOML document ``data``."""
     if not isinstance(data, dict):
         raise RigError(f"rig: expected a TOML document (table), got {type(data).__name__}")
-    _check_keys(data, _TOP_KEYS, "")
+    check_keys(data, _TOP_KEYS, "")
     fmt = data.get("format")
     if fmt != FORMAT:
         raise RigError(f"format: expected {show(FORMAT)}, got {show(fmt)}")
 
-    s = _table(data, "shaft", "")
-    _check_keys(s, {"length", "outer_diameter", "inner_diameter", "density"}, "shaft.")
-    shaft = Shaft(_num(s, "length", "shaft."), _num(s, "outer_diameter", "shaft."),
-                  _num(s, "inner_diameter", "shaft."), _num(s, "density", "shaft."))
+    s = read_table(data, "shaft", "")
+    check_keys(s, {"length", "outer_diameter", "inner_diameter", "density"}, "shaft.")
+    shaft = Shaft(read_num(s, "length", "shaft."), read_num(s, "outer_diameter", "shaft."),
+                  read_num(s, "inner_diameter", "shaft."), read_num(s, "density", "shaft."))
     r_in, r_out = shaft.inner_diameter / 2, shaft.outer_diameter / 2
 
     mats = {}
-    for mk, md in _table(data, "materials", "").items():
+    for mk, md in read_table(data, "materials", "").items():
         w = f"materials.{mk}."
         if not isinstance(md, dict):
             raise RigError(f"materials.{mk}: expected a table, got {show(md)}")
-        _check_keys(md, {"E", "E_l", "E_t", "G_lt", "nu_lt"}, w)
+        check_keys(md, {"E", "E_l", "E_t", "G_lt", "nu_lt"}, w)
         if "E" in md:
             if "E_l" in md or "E_t" in md:
                 raise RigError(f"{w}E: give either E (woven, E_l = E_t) or E_l and E_t, not both")
-            E_l = E_t = registry.check("material", "E", _num(md, "E", w), w + "E")
+            E_l = E_t = registry.check("material", "E", read_num(md, "E", w), w + "E")
         else:
-            E_l, E_t = _num(md, "E_l", w), _num(md, "E_t", w)
-        if mk in _RESERVED:
+            E_l, E_t = read_num(md, "E_l", w), read_num(md, "E_t", w)
+        if mk in registry.RESERVED:
             raise RigError(f"materials.{mk}: the name {show(mk)} is reserved; choose another material key")
-        mats[mk] = PlyMaterial(mk, E_l, E_t, _num(md, "G_lt", w), _num(md, "nu_lt", w))
-        _check_material(mats[mk])
+        mats[mk] = PlyMaterial(mk, E_l, E_t, read_num(md, "G_lt", w), read_num(md, "nu_lt", w))
+        check_material(mats[mk])
     if not mats:
         raise RigError("materials: expected at least one material table, got none")
 
-    lt = _table(data, "laminate", "")
-    _check_keys(lt, {"sequence", "plies", "ply_order", "woven_thickness_factor", "ud_material", "woven_material"},
+    lt = read_table(data, "laminate", "")
+    check_keys(lt, {"sequence", "plies", "ply_order", "woven_thickness_factor", "ud_material", "woven_material"},
                 "laminate.")
-    order = _str(lt, "ply_order", "laminate.", "inner_first")
+    order = read_str(lt, "ply_order", "laminate.", "inner_first")
     if order not in ("inner_first", "outer_first"):
         raise RigError(f"laminate.ply_order: expected 'inner_first' or 'outer_first', got {show(order)}")
     if ("sequence" in lt) == ("plies" in lt):
@@ -401,12 +324,12 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
             if isinstance(e, bool) or not isinstance(e, (int, float, str)):
                 raise RigError(f"laminate.sequence[{i}]: expected an angle in [-180, 180] deg or '0/90', got {show(e)}")
             if not isinstance(e, str):
-                check_real(f"laminate.sequence[{i}]", _num({"": e}, "", f"laminate.sequence[{i}]"), -180.0,
+                check_real(f"laminate.sequence[{i}]", read_num({"": e}, "", f"laminate.sequence[{i}]"), -180.0,
                             180.0, "deg")
-        wtf = check_real("laminate.woven_thickness_factor", _num(lt, "woven_thickness_factor", "laminate.", 2.0),
+        wtf = check_real("laminate.woven_thickness_factor", read_num(lt, "woven_thickness_factor", "laminate.", 2.0),
                           0.0, 100.0, "", lo_open=True)
-        ud_m = _str(lt, "ud_material", "laminate.", "ud")
-        wo_m = _str(lt, "woven_material", "laminate.", "woven")
+        ud_m = read_str(lt, "ud_material", "laminate.", "ud")
+        wo_m = read_str(lt, "woven_material", "laminate.", "woven")
         for fld, mname, used in (("ud_material", ud_m, any(not isinstance(e, str) for e in seq)),
                                  ("woven_material", wo_m, any(isinstance(e, str) for e in seq))):
             if used and mname not in mats:
@@ -426,30 +349,30 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
             w = f"laminate.plies[{i}]."
             if not isinstance(p, dict):
                 raise RigError(f"laminate.plies[{i}]: expected a table, got {show(p)}")
-            _check_keys(p, {"angle_deg", "thickness", "material"}, w)
-            plies.append(Ply(check_real(w + "angle_deg", _num(p, "angle_deg", w), -180.0, 180.0, "deg"),
-                             check_real(w + "thickness", _num(p, "thickness", w), 0.0, unit="m", lo_open=True),
-                             _str(p, "material", w)))
+            check_keys(p, {"angle_deg", "thickness", "material"}, w)
+            plies.append(Ply(check_real(w + "angle_deg", read_num(p, "angle_deg", w), -180.0, 180.0, "deg"),
+                             check_real(w + "thickness", read_num(p, "thickness", w), 0.0, unit="m", lo_open=True),
+                             read_str(p, "material", w)))
         if order == "outer_first":
             plies.reverse()
         lam = Laminate(tuple(plies), order)
 
-    dm = _table(data, "damping", "", required=False)
-    _check_keys(dm, {"eta1", "eta2", "eta3", "model"}, "damping.")
-    damping = Damping(_num(dm, "eta1", "damping.", 0.0), _num(dm, "eta2", "damping.", 0.0),
-                      _num(dm, "eta3", "damping.", 0.0), _str(dm, "model", "damping.", "directional"))
+    dm = read_table(data, "damping", "", required=False)
+    check_keys(dm, {"eta1", "eta2", "eta3", "model"}, "damping.")
+    damping = Damping(read_num(dm, "eta1", "damping.", 0.0), read_num(dm, "eta2", "damping.", 0.0),
+                      read_num(dm, "eta3", "damping.", 0.0), read_str(dm, "model", "damping.", "directional"))
 
-    mo = _table(data, "model", "", required=False)
-    _check_keys(mo, {"shear_model", "poisson_form", "full_timoshenko_mass", "kappa_material", "internal_damping"},
+    mo = read_table(data, "model", "", required=False)
+    check_keys(mo, {"shear_model", "poisson_form", "full_timoshenko_mass", "kappa_material", "internal_damping"},
                 "model.")
-    switches = ModelSwitches(_str(mo, "shear_model", "model.", "shbt_inplane"),
-                             _str(mo, "poisson_form", "model.", "seed"),
-                             _bool(mo, "full_timoshenko_mass", "model.", True),
-                             _str(mo, "kappa_material", "model.", "ud" if "ud" in mats else next(iter(mats))),
-                             _bool(mo, "internal_damping", "model.", True))
+    switches = ModelSwitches(read_str(mo, "shear_model", "model.", "shbt_inplane"),
+                             read_str(mo, "poisson_form", "model.", "seed"),
+                             read_bool(mo, "full_timoshenko_mass", "model.", True),
+                             read_str(mo, "kappa_material", "model.", "ud" if "ud" in mats else next(iter(mats))),
+                             read_bool(mo, "internal_damping", "model.", True))
 
-    me = _table(data, "mesh", "")
-    _check_keys(me, {"elements", "node_positions"}, "mesh.")
+    me = read_table(data, "mesh", "")
+    check_keys(me, {"elements", "node_positions"}, "mesh.")
     if ("elements" in me) == ("node_positions" in me):
         raise RigError("mesh: expected exactly one of 'elements' (uniform mesh) or 'node_positions'")
     if "elements" in me:
@@ -465,7 +388,7 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
         for i, v in enumerate(npos, start=1):
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise RigError(f"mesh.node_positions[{i}]: expected a finite number [m], got {show(v)}")
-            vals.append(_num({"": v}, "", f"mesh.node_positions[{i}]"))
+            vals.append(read_num({"": v}, "", f"mesh.node_positions[{i}]"))
         for i in range(1, len(vals)):
             if not vals[i] > vals[i - 1]:
                 raise RigError(f"mesh.node_positions[{i + 1}]: expected > {vals[i - 1]:g} m (strictly "
@@ -483,7 +406,7 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
             if isinstance(n, bool) or not isinstance(n, int) or not (1 <= n <= len(nodes)):
                 raise RigError(f"{where}.node: expected an integer in [1, {len(nodes)}], got {show(n)}")
             return n
-        y = _num(d, "y", where + ".")
+        y = read_num(d, "y", where + ".")
         if not (-1e-12 <= y <= shaft.length + 1e-12):
             raise RigError(f"{where}.y: expected a position on the shaft [0, {shaft.length:g}] m, got {y:g} m")
         k = min(range(len(nodes)), key=lambda i: abs(nodes[i] - y))
@@ -494,46 +417,46 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
         return k + 1
 
     bearings = []
-    for bk, bd in _table(data, "bearings", "").items():
+    for bk, bd in read_table(data, "bearings", "").items():
         w = f"bearings.{bk}"
         if not isinstance(bd, dict):
             raise RigError(f"{w}: expected a table, got {show(bd)}")
-        _check_keys(bd, {"station", "node", "y", "kxx", "kzz", "dxx", "dzz", "kxz", "kzx", "dxz", "dzx"}, w + ".")
+        check_keys(bd, {"station", "node", "y", "kxx", "kzz", "dxx", "dzz", "kxz", "kzx", "dxz", "dzx"}, w + ".")
         n = locate(bd, w)
-        vals = {k: _num(bd, k, w + ".", 0.0 if k not in ("kxx", "kzz") else None)
+        vals = {k: read_num(bd, k, w + ".", 0.0 if k not in ("kxx", "kzz") else None)
                 for k in ("kxx", "kzz", "dxx", "dzz", "kxz", "kzx", "dxz", "dzx")}
-        bearings.append(Bearing(bk, _str(bd, "station", w + "."), n, **vals))
+        bearings.append(Bearing(bk, read_str(bd, "station", w + "."), n, **vals))
     disks = []
-    for dk, dd in _table(data, "disks", "", required=False).items():
+    for dk, dd in read_table(data, "disks", "", required=False).items():
         w = f"disks.{dk}"
         if not isinstance(dd, dict):
             raise RigError(f"{w}: expected a table, got {show(dd)}")
-        _check_keys(dd, {"station", "node", "y", "thickness", "outer_diameter", "inner_diameter", "density",
+        check_keys(dd, {"station", "node", "y", "thickness", "outer_diameter", "inner_diameter", "density",
                          "unbalance", "unbalance_phase_deg"}, w + ".")
         n = locate(dd, w)
-        disks.append(Disk(dk, _str(dd, "station", w + "."), n, _num(dd, "thickness", w + "."),
-                          _num(dd, "outer_diameter", w + "."), _num(dd, "inner_diameter", w + "."),
-                          _num(dd, "density", w + "."), _num(dd, "unbalance", w + ".", 0.0),
-                          _num(dd, "unbalance_phase_deg", w + ".", 0.0)))
+        disks.append(Disk(dk, read_str(dd, "station", w + "."), n, read_num(dd, "thickness", w + "."),
+                          read_num(dd, "outer_diameter", w + "."), read_num(dd, "inner_diameter", w + "."),
+                          read_num(dd, "density", w + "."), read_num(dd, "unbalance", w + ".", 0.0),
+                          read_num(dd, "unbalance_phase_deg", w + ".", 0.0)))
 
     sensors = []
-    sd = _table(data, "sensors", "", required=False)
+    sd = read_table(data, "sensors", "", required=False)
     for sk, sv in sd.items():
         w = f"sensors.{sk}"
         if not isinstance(sv, dict):
             raise RigError(f"{w}: expected a table {{station = ..., direction = ...}}, got {show(sv)}")
-        _check_keys(sv, {"station", "direction"}, w + ".")
-        sensors.append(Sensor(sk, _str(sv, "station", w + "."), _str(sv, "direction", w + ".")))
+        check_keys(sv, {"station", "direction"}, w + ".")
+        sensors.append(Sensor(sk, read_str(sv, "station", w + "."), read_str(sv, "direction", w + ".")))
     if not sd:
         sensors = [Sensor(f"{d.station}{a}", d.station, a) for d in disks for a in DIRECTIONS]
 
-    gr = _table(data, "gravity", "", required=False)
-    _check_keys(gr, {"enabled", "g"}, "gravity.")
-    ba = _table(data, "base", "", required=False)
-    _check_keys(ba, {"origin_y"}, "base.")
-    origin_y = registry.check("base", "origin_y", _num(ba, "origin_y", "base.", 0.0), "base.origin_y")
-    op = _table(data, "operation", "", required=False)
-    _check_keys(op, {"speed_rpm"}, "operation.")
+    gr = read_table(data, "gravity", "", required=False)
+    check_keys(gr, {"enabled", "g"}, "gravity.")
+    ba = read_table(data, "base", "", required=False)
+    check_keys(ba, {"origin_y"}, "base.")
+    origin_y = registry.check("base", "origin_y", read_num(ba, "origin_y", "base.", 0.0), "base.origin_y")
+    op = read_table(data, "operation", "", required=False)
+    check_keys(op, {"speed_rpm"}, "operation.")
     assumptions = data.get("assumptions", [])
     if not isinstance(assumptions, list) or not all(isinstance(a, str) for a in assumptions):
         raise RigError(f"assumptions: expected a list of strings, got {show(assumptions)}")
@@ -542,89 +465,19 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
         raise RigError(f"name: expected a string, got {show(name)}")
     rig = Rig(name=name, shaft=shaft, materials=mats, laminate=lam, damping=damping, model=switches,
               node_positions=nodes, disks=tuple(disks), bearings=tuple(bearings), sensors=tuple(sensors),
-              gravity_enabled=_bool(gr, "enabled", "gravity.", True),
-              g=registry.check("gravity", "g", _num(gr, "g", "gravity.", 9.81), "gravity.g"),
+              gravity_enabled=read_bool(gr, "enabled", "gravity.", True),
+              g=registry.check("gravity", "g", read_num(gr, "g", "gravity.", 9.81), "gravity.g"),
               base_origin_y=origin_y,
-              speed_rpm=registry.check("operation", "speed_rpm", _num(op, "speed_rpm", "operation.", 0.0),
+              speed_rpm=registry.check("operation", "speed_rpm", read_num(op, "speed_rpm", "operation.", 0.0),
                                        "operation.speed_rpm"),
               assumptions=tuple(assumptions), source=source)
-    eff = _table(data, "effects", "", required=False)
+    eff = read_table(data, "effects", "", required=False)
     if eff:
         parts = {"stations": rig.stations(), "n_nodes": rig.n_nodes, "n_elements": rig.n_nodes - 1,
                  "bearings": [b.key for b in rig.bearings], "disks": [d.key for d in rig.disks]}
         rig = replace(rig, effects=parse_effects(eff, parts))
-    _validate_rig(rig)
+    validate_rig(rig)
     return rig
-
-
-def _validate_rig(rig: Rig):
-    """Cross-field checks (also run after :meth:`Rig.with_params`)."""
-    if not rig.bearings:
-        raise RigError("bearings: expected at least one bearing (the rotor is free-free otherwise), got none")
-    L = rig.shaft.length
-    y = rig.node_positions
-    if len(y) < 2 or abs(y[0]) > 1e-9 or abs(y[-1] - L) > max(1e-9, REL_TOL_NODE * L):
-        raise RigError(f"mesh.node_positions: expected to run from 0 to shaft.length = {L:g} m, got "
-                       f"{y[0] if y else None} .. {y[-1] if y else None} m")
-    for i in range(1, len(y)):
-        if not y[i] - y[i - 1] >= MIN_ELEMENT * L:
-            raise RigError(f"mesh.node_positions[{i + 1}]: expected >= {y[i - 1] + MIN_ELEMENT * L:.9g} m (elements "
-                           f"of at least {MIN_ELEMENT:g} shaft.length), got {y[i]:.9g} m")
-    # one parameter vocabulary: '<key>.<attr>' must name exactly one thing
-    heads = {}
-    for kind, keys in (("materials", list(rig.materials)), ("bearings", [b.key for b in rig.bearings]),
-                       ("disks", [d.key for d in rig.disks]), ("effects", [e.key for e in rig.effects])):
-        for k in keys:
-            if not isinstance(k, str) or not k or k in _RESERVED:
-                raise RigError(f"{kind}.{k}: expected a key other than {list(_RESERVED)} (they name parameter "
-                               f"groups), got {show(k)}")
-            if k in heads:
-                raise RigError(f"{kind}.{k}: expected a key not already used by {heads[k]}.{k} (parameter names "
-                               f"'{k}.<attr>' must be unambiguous), got {show(k)}")
-            heads[k] = kind
-    seen = {}
-    for c in rig.bearings + rig.disks:
-        kind = "bearing" if isinstance(c, Bearing) else "disk"
-        if not (1 <= c.node <= rig.n_nodes):
-            raise RigError(f"{kind}s.{c.key}.node: expected an integer in [1, {rig.n_nodes}], got {c.node}")
-        if not isinstance(c.station, str) or not c.station.strip():
-            raise RigError(f"{kind}s.{c.key}.station: expected a non-empty name such as 'D1', got {show(c.station)}")
-        if c.station in seen:
-            raise RigError(f"{kind}s.{c.key}.station: {show(c.station)} is already used by {seen[c.station]}")
-        if c.station.startswith("N") and c.station[1:].isdigit():
-            raise RigError(f"{kind}s.{c.key}.station: names N<k> are reserved for nodes, got {show(c.station)}")
-        seen[c.station] = f"{kind}s.{c.key}"
-    for group, name in ((rig.disks, "disks"), (rig.bearings, "bearings")):
-        nodes = {}
-        for c in group:
-            if c.node in nodes:
-                raise RigError(f"{name}.{c.key}.node: expected a node not already carrying one of the {name} "
-                               f"(node {c.node} carries {name}.{nodes[c.node]}), got {c.node}; two {name} need "
-                               f"two nodes (refine the mesh)")
-            nodes[c.node] = c.key
-    st = rig.stations()
-    for s in rig.sensors:
-        if s.station not in st:
-            raise RigError(f"sensors.{s.name}.station: expected one of {sorted(k for k in st if not k.startswith('N'))} or a "
-                           f"node N1..N{rig.n_nodes}, got {show(s.station)}")
-        if s.direction not in DIRECTIONS:
-            raise RigError(f"sensors.{s.name}.direction: expected 'x' or 'z', got {show(s.direction)}")
-    if rig.model.kappa_material not in rig.materials:
-        raise RigError(f"model.kappa_material: expected one of {sorted(rig.materials)}, got "
-                       f"{show(rig.model.kappa_material)}")
-    for m in rig.materials.values():
-        _check_material(m, rig.model.poisson_form)
-    for i, p in enumerate(rig.laminate.plies, start=1):
-        if p.material not in rig.materials:
-            raise RigError(f"laminate.plies[{i}].material: expected one of {sorted(rig.materials)}, got "
-                           f"{show(p.material)}")
-    lam = rig.laminate_section()  # wall fill and switch checks
-    if not (lam.EI > 0 and math.isfinite(lam.EI)):
-        raise RigError(f"materials: the homogenised bending stiffness EI must be finite and > 0 N m^2, got {show(lam.EI)}")
-    if not lam.etaEI >= 0:
-        raise RigError(f"damping.eta1..eta3: expected retardation times giving (eta EI) >= 0 (effective beta >= 0 s) "
-                       f"with these plies and materials.*.nu_lt, got beta = {lam.beta_eff:.6g} s from eta = "
-                       f"({rig.damping.eta1:g}, {rig.damping.eta2:g}, {rig.damping.eta3:g}) s")
 
 
 def load_rig(path=None) -> Rig:
