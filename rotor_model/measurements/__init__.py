@@ -55,12 +55,13 @@ A base-motion CSV holds ``time_s`` and any of the 18 names ``base_<q>``, ``base_
 All computed columns are listed in :attr:`BaseMotion.derived`, so tools can say what was measured and
 what was computed.
 
-The package holds the records (:mod:`~rotor_model.measurements.records`) and the folder reader and writer
-(:mod:`~rotor_model.measurements.files`); every public name is importable from here.
+The package holds the format's names and error (:mod:`~rotor_model.measurements.names`), the records
+(:mod:`~rotor_model.measurements.records`) and the folder reader and writer (:mod:`~rotor_model.measurements.files`);
+every public name is importable from here.
 """
 from .files import read_measurement_set, write_measurement_set
-from .records import (BASE_MOTION_COLUMNS, DEFAULT_STATIONS, FORMAT, BaseMotion, FrfRecord, MeasurementError,
-                      MeasurementSet, TimeRecord, normalise_station, parse_channel)
+from .names import BASE_MOTION_COLUMNS, DEFAULT_STATIONS, FORMAT, MeasurementError, normalise_station, parse_channel
+from .records import BaseMotion, FrfRecord, MeasurementSet, TimeRecord
 
 __all__ = [
     "FORMAT",

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from .records import (_DIRECTIONS, _FRF_OPTIONAL, _FRF_REQUIRED, _JSON_NAME, _META_KEYS, _SET_KEYS_OPTIONAL,
-                      _SET_KEYS_REQUIRED, _TIME_OPTIONAL, _TIME_REQUIRED, BASE_MOTION_COLUMNS, FORMAT, BaseMotion,
-                      FrfRecord, MeasurementError, MeasurementSet, Record, TimeRecord, _check_real, _Stations,
-                      normalise_station, parse_channel)
+from .names import (_DIRECTIONS, _FRF_OPTIONAL, _FRF_REQUIRED, _JSON_NAME, _META_KEYS, _SET_KEYS_OPTIONAL,
+                    _SET_KEYS_REQUIRED, _TIME_OPTIONAL, _TIME_REQUIRED, BASE_MOTION_COLUMNS, FORMAT, MeasurementError,
+                    _Stations, normalise_station, parse_channel)
+from .records import BaseMotion, FrfRecord, MeasurementSet, Record, TimeRecord, _check_real
 
 # --------------------------------------------------------------------------------------------------
 # Reader
