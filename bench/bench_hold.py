@@ -7,7 +7,7 @@ per communication step h) with inputs sampled at the communication points, again
 0.1 ms run with exact inputs (``simulate``, 2 corrections). Error: max deviation over the run relative to each
 sensor channel's peak-to-peak, worst channel. Holds compared:
 
-* ``taylor``: the hold in use (``solvers.stepper.hold_weights``): Taylor from the given derivatives, jerk from the
+* ``taylor``: the hold in use (``solvers.hold.hold_weights``): Taylor from the given derivatives, jerk from the
   previous communication point;
 * ``taylor, exact 1st step``: the same after a first step with the exact inputs at its end. The first step has no
   previous point (zero jerk); its error excites the lightly damped modes, which then ring for the whole run;
@@ -28,15 +28,15 @@ from rotor_model import signals  # noqa: E402
 from rotor_model.assembly import build_model  # noqa: E402
 from rotor_model.cosim import CosimRotor  # noqa: E402
 from rotor_model.rig import default_rig  # noqa: E402
-from rotor_model.solvers import stepper  # noqa: E402
+from rotor_model.solvers import hold  # noqa: E402
 from rotor_model.solvers.time_response import simulate  # noqa: E402
 from rotor_model.units import rpm_to_rad_s  # noqa: E402
 
-TAYLOR = stepper.hold_weights
+TAYLOR = hold.hold_weights
 
 
 def hermite5_weights(hs, n_sub, dt_prev):
-    """Quintic Hermite hold (the candidate): weights in the layout of stepper.hold_weights."""
+    """Quintic Hermite hold (the candidate): weights in the layout of hold.hold_weights."""
     if dt_prev is None:
         return TAYLOR(hs, n_sub, None)
     d = dt_prev
@@ -111,11 +111,11 @@ def main(argv=None):
         for label, weights, exact_first in holds:
             errs = []
             for h in steps:
-                stepper.hold_weights = weights
+                hold.hold_weights = weights
                 try:
                     Y = run_cosim(f, h, a.t_end, exact_first)
                 finally:
-                    stepper.hold_weights = TAYLOR
+                    hold.hold_weights = TAYLOR
                 every = int(round(h / 1e-4))
                 errs.append(max(np.max(np.abs(Y[:, i] - ref.channels[c][every::every][:Y.shape[0]]))
                                 / np.ptp(ref.channels[c]) for i, c in enumerate(names)))

@@ -34,7 +34,7 @@
  *   hold (n_sub x 3 x 6), RK_HOLD only: the input at the end of substep j = 1..n_sub, axis a (0..5),
  *                component c (0 value, 1 rate, 2 acceleration) is  sum_k hold[(3 (j-1) + c) 6 + k] z_k  with
  *                z = (u[3a], u[3a+1], u[3a+2], u_prev[3a], u_prev[3a+1], u_prev[3a+2]); the weights are made in
- *                Python (the one definition of the hold: rotor_model.solvers.stepper.hold_weights)
+ *                Python (the one definition of the hold: rotor_model.solvers.hold.hold_weights)
  * Buffers:
  *   x (2r), g_rhs (r)  state and right-hand side at t0; on return at t0 + n_sub hs        (read/write)
  *   u (18)         inputs (see mode)                                                        (read)

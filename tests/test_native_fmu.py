@@ -682,8 +682,8 @@ def test_hold_table_represents_other_holds(monkeypatch):
     cubic Hermite hold to 1e-10 of its weights (its own acceptance test), and refuses a hold that depends on the
     substep count beyond tau."""
     from rotor_model.native import export
-    from rotor_model.solvers import stepper
-    monkeypatch.setattr(stepper, "hold_weights", _hermite_hold, raising=False)
+    from rotor_model.solvers import hold
+    monkeypatch.setattr(hold, "hold_weights", _hermite_hold, raising=False)
     p, q, C = export.hold_table(1e-3)
     rng = np.random.default_rng(5)
     for _ in range(20):
@@ -691,7 +691,7 @@ def test_hold_table_represents_other_holds(monkeypatch):
         W = _hermite_hold(a * 1e-3, 1, b * 1e-3)[0]
         fit = np.tensordot(C[1], a ** p * b ** -q, axes=1)
         assert np.max(np.abs(fit - W)) < 1e-9 * max(1.0, np.abs(W).max())
-    monkeypatch.setattr(stepper, "hold_weights", lambda hs, n, dtp: _hermite_hold(hs * n, n, dtp), raising=False)
+    monkeypatch.setattr(hold, "hold_weights", lambda hs, n, dtp: _hermite_hold(hs * n, n, dtp), raising=False)
     with pytest.raises(ExportError, match="hold"):
         export.hold_table(1e-3)
 

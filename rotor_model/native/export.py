@@ -180,7 +180,7 @@ _HOLD_BASES = (tuple((p, q) for q in (0, 1) for p in range(4)),
 
 def hold_table(h_ref: float):
     """The library's input hold as data for the C runtime: ``(p, q, C)`` with the weights of
-    :func:`rotor_model.solvers.stepper.hold_weights` at time tau into the step and previous step dt_prev
+    :func:`rotor_model.solvers.hold.hold_weights` at time tau into the step and previous step dt_prev
 
         W[v, c, k](tau, dt_prev) = sum_t C[v, c, k, t] a^p_t b^-q_t,   a = tau / h_ref, b = dt_prev / h_ref
 
@@ -189,8 +189,8 @@ def hold_table(h_ref: float):
     with the library; a Taylor hold fits to round-off, a cubic Hermite extrapolation to ~1e-12); a hold that
     depends on more than tau and dt_prev, or is not such a polynomial, is refused. Empty when the library has no ``hold_weights`` (its kernel then
     holds the inputs itself)."""
-    from ..solvers import stepper
-    hw = getattr(stepper, "hold_weights", None)
+    from ..solvers import hold
+    hw = getattr(hold, "hold_weights", None)
     if hw is None:
         return np.zeros(0), np.zeros(0), np.zeros((2, 3, 6, 0))
 
@@ -198,7 +198,7 @@ def hold_table(h_ref: float):
         W = np.asarray(hw(a * h_ref, 1, None if b is None else b * h_ref), dtype=float)[0]
         W2 = np.asarray(hw(a * h_ref / 2, 2, None if b is None else b * h_ref), dtype=float)[1]
         if not np.allclose(W, W2, rtol=1e-13, atol=1e-13):
-            raise ExportError("the input hold (rotor_model.solvers.stepper.hold_weights) depends on more than the "
+            raise ExportError("the input hold (rotor_model.solvers.hold.hold_weights) depends on more than the "
                               "time into the step and the previous step; the native runtime cannot tabulate it")
         return W
     rng = np.random.default_rng(0)
@@ -226,7 +226,7 @@ def hold_table(h_ref: float):
                     ok = False
         if ok:
             return p, q, C
-    raise ExportError("the input hold (rotor_model.solvers.stepper.hold_weights) is not a polynomial in the time "
+    raise ExportError("the input hold (rotor_model.solvers.hold.hold_weights) is not a polynomial in the time "
                       "into the step and 1/dt_prev of the degrees the native runtime tabulates")
 
 

@@ -13,7 +13,7 @@ Equation in physical (or reduced, q = T z) coordinates::
   for piecewise-linear forcing.
 * Two ways to advance: :meth:`Stepper.step` to inputs known at the new time (library runs), and
   :meth:`Stepper.advance` over a communication step from inputs received at its start (co-simulation), with the
-  input hold of :func:`hold_weights` and equal substeps.
+  input hold of :func:`~.hold.hold_weights` and equal substeps.
 * Time is ``t0 + k h`` from an integer counter (no drift); the state can be saved and restored exactly.
 * The compiled kernel (:mod:`rotor_model.kernel`) runs the same algorithm when the right-hand side has no
   Python-only terms (effects); otherwise, or when it is not built, numpy does.
@@ -33,7 +33,7 @@ from .. import kernel
 from ..base_motion import (FastOnboard, OnboardOperator, attitude_matrix, coefficient_arrays, fast_coefficients,
                            kinematics, variable_speed_coefficients)
 from ..errors import AnalysisError
-from . import state_space
+from . import hold, state_space
 from .reduction import ritz_basis, unit_loads
 
 
@@ -45,27 +45,6 @@ def reduction_basis(model, f_max_hz: float = 1000.0) -> np.ndarray:
     dofs = [model.dof(b.node, d) for b in model.bearings for d in ("u", "w")] + [i for _, i in model.sensors]
     loads = [op.f_terms.T, op.unb_sel, unit_loads(model.n_dof, dofs)] + list(effect_basis_loads(model))
     return ritz_basis(model.M, model.Ks + model.Kb, loads, f_max_hz)
-
-
-def hold_weights(hs: float, n_sub: int, dt_prev: float | None) -> np.ndarray:
-    """The input hold over a communication step: weights (n_sub, 3, 6) such that, per axis, the inputs at the end
-    of substep j are ``W[j] @ (p, v, a, p_prev, v_prev, a_prev)`` (value, rate, acceleration now and at the
-    previous communication point, ``dt_prev`` before; None: no previous point, or inputs all zero).
-
-    Taylor hold from the derivatives the master gives: values to third order, rates to second, accelerations to
-    first, with the jerk estimated as (a - a_prev) / dt_prev (zero without a previous point)."""
-    W = np.zeros((n_sub, 3, 6))
-    for j in range(n_sub):
-        tau = (j + 1) * hs
-        W[j, 0, :3] = 1.0, tau, tau * tau / 2
-        W[j, 1, 1:3] = 1.0, tau
-        W[j, 2, 2] = 1.0
-        if dt_prev is not None:
-            for c, w in enumerate((tau ** 3 / 6 / dt_prev, tau * tau / 2 / dt_prev, tau / dt_prev)):
-                W[j, c, 2] += w
-                W[j, c, 5] = -w
-    W.setflags(write=False)
-    return W
 
 
 def _frozen(a):
@@ -479,7 +458,7 @@ class Stepper:
         """Advance over a communication step ``h`` [s] in ``n_sub`` equal substeps, from the inputs ``u`` (18)
         received at its start: the current time, or ``t``, where the counter then restarts (a master's time).
         The right-hand side is first re-evaluated with ``u``; inside the step the inputs follow
-        :func:`hold_weights`."""
+        :func:`~.hold.hold_weights`."""
         s = self.state
         n_sub = int(n_sub)
         hs = h / n_sub
@@ -492,21 +471,21 @@ class Stepper:
         prev = self._prev
         dtp = t0 - prev[0] if prev is not None and t0 - prev[0] > 0 and np.count_nonzero(u) else None
         key = (s.h, n_sub, dtp)
-        hold = self._holds.get(key)
-        if hold is None:
+        cached = self._holds.get(key)
+        if cached is None:
             if len(self._holds) > 64:
                 self._holds.clear()
-            W = hold_weights(s.h, n_sub, dtp)
-            hold = self._holds[key] = (W, None if self._kb is None else self._kb.hold_address(W, n_sub))
-        W = hold[0]
+            W = hold.hold_weights(s.h, n_sub, dtp)
+            cached = self._holds[key] = (W, None if self._kb is None else self._kb.hold_address(W, n_sub))
+        W = cached[0]
         u_prev = prev[1] if prev is not None else np.zeros(self.n_inputs)
         if self._use_kernel:
             kb = self._kernel(s.h)
-            if hold[1] is None:
-                hold = self._holds[key] = (W, kb.hold_address(W, n_sub))
+            if cached[1] is None:
+                cached = self._holds[key] = (W, kb.hold_address(W, n_sub))
             kb.u[:] = u
             kb.u_prev[:] = u_prev
-            kb.run(kernel.HOLD, t0, s.h, n_sub, hold[1])
+            kb.run(kernel.HOLD, t0, s.h, n_sub, cached[1])
             s.u, s.k = kb.u_last.copy(), s.k + n_sub
             self._kernel_fresh = True
         else:
