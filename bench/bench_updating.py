@@ -1,4 +1,4 @@
-"""Benchmark of model updating (issue 4): one objective evaluation, and a full 22-parameter update.
+"""Benchmark of model updating: one objective evaluation, and a full 22-parameter update.
 
 Run from the repository root::
 
@@ -21,6 +21,7 @@ The machine is shared: timings fluctuate; compare ratios within one run.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import tempfile
 import time
@@ -34,6 +35,7 @@ sys.path.insert(0, str(ROOT))
 from rotor_model.assembly import build_model  # noqa: E402
 from rotor_model.measurements import read_measurement_set  # noqa: E402
 from rotor_model.rig import load_rig  # noqa: E402
+from rotor_model.updating import driver  # noqa: E402
 from rotor_model.updating.driver import DEFAULT_MAXITER, DEFAULT_POPSIZE, update  # noqa: E402
 from rotor_model.updating.fast import FastFixedBase  # noqa: E402
 from rotor_model.updating.objective import UpdateObjective  # noqa: E402
@@ -46,6 +48,20 @@ TRUTH = {"bearing1.kxx": 6.07e5, "bearing1.kzz": 2.37e5, "bearing1.dxx": 4.84e4,
          "disk1.unbalance": 2.8e-3, "disk1.unbalance_phase_deg": 320.0, "disk2.unbalance": 1.2e-4,
          "disk2.unbalance_phase_deg": 250.0, "ud.E_l": 112e9, "ud.E_t": 118e9, "woven.E": 51e9,
          "ud.G_lt": 0.99e9, "woven.G_lt": 2.75e9}
+
+
+class _Progress(logging.Handler):
+    """Prints the updating driver's log messages, at most one 'generation' line every 15 s."""
+
+    def __init__(self):
+        super().__init__(logging.INFO)
+        self.last = 0.0
+
+    def emit(self, record):
+        msg = record.getMessage()
+        if time.perf_counter() - self.last > 15 or not msg.startswith("generation"):
+            print("    " + msg, flush=True)
+            self.last = time.perf_counter()
 
 
 def bench_objective(rig, mset, n: int = 20, seed: int = 0):
@@ -101,15 +117,15 @@ def bench_update(rig, mset, workers: int, maxiter: int, popsize: int, seed: int)
     print(f"\n(b) full update: {len(TABLE3)} Table 3 parameters, default bounds, from the default rig; "
           f"workers={workers}, popsize={popsize}, maxiter={maxiter}, seed={seed}")
     t0 = time.perf_counter()
-    last = [0.0]
-
-    def progress(msg):
-        if time.perf_counter() - last[0] > 15 or not msg.startswith("generation"):
-            print("    " + msg, flush=True)
-            last[0] = time.perf_counter()
-
-    res = update(rig, mset, list(TABLE3), seed=seed, workers=workers, maxiter=maxiter, popsize=popsize,
-                 progress=progress)
+    driver_log = logging.getLogger(driver.__name__)
+    handler, level = _Progress(), driver_log.level
+    driver_log.addHandler(handler)
+    driver_log.setLevel(logging.INFO)
+    try:
+        res = update(rig, mset, list(TABLE3), seed=seed, workers=workers, maxiter=maxiter, popsize=popsize)
+    finally:
+        driver_log.removeHandler(handler)
+        driver_log.setLevel(level)
     wall = time.perf_counter() - t0
     st = res.stats
     print(f"    wall time {wall:.1f} s (DE {st['wall_de_s']:.1f} s, {st['generations']} generations, "
