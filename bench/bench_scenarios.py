@@ -3,8 +3,9 @@
 For every base-excitation case (Figs. 9-12) and the fixed-base run (Fig. 8) it times ``fmpy.simulate_fmu`` on the
 FMU (best of ``--repeat``) and, for comparison, the in-process stepper (:func:`scenarios.common.run_library`,
 same inputs and communication points), and prints the real-time factor (simulated s per wall s) and the ratio
-FMU / in-process (the FMI + fmpy overhead). With ``--main`` it also times ``onboard-rotor main`` (every analysis,
-the FMU build and every scenario) in a subprocess, as the README runs it.
+FMU / in-process (the FMI + fmpy overhead). With ``--main`` it also times ``onboard-rotor main`` (every analysis
+and every scenario, through the same FMU, ``--stop-time`` long) in a subprocess, as the README runs it; the main job
+does not build the FMU, so that time excludes the build (``--build`` builds ``dist/OnboardRotor.fmu`` first).
 
 Usage::
 
@@ -15,6 +16,7 @@ The machine may be shared: timings fluctuate; the best of the repeats is reporte
 from __future__ import annotations
 
 import argparse
+import logging
 import subprocess
 import sys
 import tempfile
@@ -54,12 +56,14 @@ def bench(fmu, stop_time: float = 10.0, repeat: int = 2, library: bool = True) -
     return rows
 
 
-def bench_main(out=None) -> float:
-    """Wall time of ``python -m rotor_model.cli main --out DIR`` (FMU build + every analysis + scenarios)."""
+def bench_main(fmu: Path, stop_time: float = 10.0, out=None) -> float:
+    """Wall time of ``python -m rotor_model.cli main --out DIR --fmu FMU`` (every analysis + the scenarios through
+    the given, already built FMU)."""
     with tempfile.TemporaryDirectory(prefix="bench_main_") as tmp:
         out = out or Path(tmp) / "results"
         t0 = time.perf_counter()
-        p = subprocess.run([sys.executable, "-m", "rotor_model.cli", "main", "--out", str(out)], cwd=REPO,
+        p = subprocess.run([sys.executable, "-m", "rotor_model.cli", "main", "--out", str(out), "--fmu",
+                            str(Path(fmu).resolve()), "--scenario-stop-time", repr(stop_time)], cwd=REPO,
                            capture_output=True, text=True)
         wall = time.perf_counter() - t0
     if p.returncode != 0:
@@ -76,12 +80,21 @@ def main(argv=None) -> int:
     ap.add_argument("--no-library", action="store_true", help="skip the in-process comparison")
     ap.add_argument("--main", action="store_true", help="also time the whole main command")
     a = ap.parse_args(argv)
-    fmu = run_all.build_fmu(lambda m: print(m, file=sys.stderr)) if a.build else a.fmu
+    if a.build:
+        logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+        fmu = run_all.build_fmu()
+    else:
+        fmu = a.fmu
+    if not Path(fmu).is_file():
+        print(f"--fmu: expected a built FMU (run `python build_fmu.py`, or pass --build), got {str(fmu)!r}: "
+              "no such file", file=sys.stderr)
+        return 2
     print(f"scenarios, {a.stop_time:g} s at 1 ms through fmpy.simulate_fmu ({fmu}), best of {a.repeat}:")
     rows = bench(fmu, a.stop_time, a.repeat, library=not a.no_library)
     print(f"  total of the {len(rows)} FMU runs: {sum(r[0] for r in rows.values()):.1f} s")
     if a.main:
-        print(f"onboard-rotor main (every analysis + FMU build + every scenario): {bench_main():.1f} s", flush=True)
+        print(f"onboard-rotor main (every analysis + every scenario, {a.stop_time:g} s, FMU built beforehand): "
+              f"{bench_main(fmu, a.stop_time):.1f} s", flush=True)
     return 0
 
 
