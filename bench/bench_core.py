@@ -1,4 +1,4 @@
-"""Benchmark of the core stepper (issue 2): speed against real time, and accuracy at 1 ms against 0.1 ms.
+"""Benchmark of the core stepper: speed against real time, and accuracy at 1 ms against 0.1 ms.
 
 Run: ``OPENBLAS_NUM_THREADS=1 python bench/bench_core.py`` (prints a table; exits 0). Cases on the default rig at
 992 rpm, 10 s at 1 ms output:

@@ -1,4 +1,4 @@
-"""Benchmark of the discrepancy diagnosis (issue 6): a hidden-effect battery, its confusion matrix, accuracy and the
+"""Benchmark of the discrepancy diagnosis: a hidden-effect battery, its confusion matrix, accuracy and the
 time per diagnosis.
 
 Run from the repository root::
@@ -9,7 +9,7 @@ Run from the repository root::
 Sets come from :func:`rotor_model.diagnosis.battery.battery`: every effect id (``none`` and ``parameter_drift``
 included) ``--per-effect`` times, each with its location, magnitude and noise seed drawn at random, made on the
 66-element refinement of the rig by time integration at 0.25 ms with 1 % noise; the diagnosis sees the 33-element
-baseline and the records only, and the truth file is read after the diagnosis. Targets (issue 6): >= 90 % correct
+baseline and the records only, and the truth file is read after the diagnosis. Targets: >= 90 % correct
 causes, no false cause on ``none`` sets, < 3 min per diagnosis on this machine (2 cores, ``--workers 2``).
 The machine is shared: timings fluctuate.
 """

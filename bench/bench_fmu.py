@@ -8,7 +8,7 @@ inputs driven by a structured input array, for
 * a trivial pythonfmu slave with the same 18 inputs and 4 outputs (outputs = first four inputs), built
   in this run into a temporary directory: the FMI/pythonfmu/fmpy overhead floor,
 
-and prints the wall times and their ratio (issue 12's target: at most 2). The FMU carries the project's own FMI
+and prints the wall times and their ratio (target: at most 2). The FMU carries the project's own FMI
 layer (fmu_src/export/pyslave_fmi2.c) instead of pythonfmu's binary, so the trivial slave is timed twice: with
 pythonfmu's binary (the floor the target was set against) and with the project's binary (same FMI layer as the
 FMU, so that ratio isolates the rotor: stepper plus the slave's Python adapter). The in-process cost of

@@ -1,4 +1,4 @@
-"""Benchmark of the diagnosis on measurement sets this code did not fit with (issue 11): runs
+"""Benchmark of the diagnosis on measurement sets this code did not fit with: runs
 ``onboard-rotor diagnose`` as a user would (a subprocess per set, ``--workers 2``), scores every report against
 its truth (cause, location, size; :mod:`rotor_model.diagnosis.scoring`) and prints the confusion matrix, the hit
 rates with Wilson 95 % intervals, the held-out J of the extended models and the time per diagnosis.
@@ -11,7 +11,7 @@ Run from the repository root::
 A battery folder holds ``sets/<name>/`` (measurement sets) and ``truth/<name>.json`` (outside the sets, read only
 after the diagnosis). The table goes to stdout and to ``--results`` (default
 ``bench/results/bench_foreign_<battery>.txt``), the per-set rows as JSON beside it. The machine is shared:
-timings fluctuate. Targets (issue 11): ROSS >= 80 % cause, >= 70 % location; realistic family >= 90 % cause,
+timings fluctuate. Targets: ROSS >= 80 % cause, >= 70 % location; realistic family >= 90 % cause,
 >= 80 % location, both effects named on >= 60 % of the two-effect sets; no false cause on clean sets; held-out J
 <= 2 on >= 80 % of the effect sets; <= 2 min per diagnosis.
 """

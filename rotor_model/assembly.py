@@ -2,7 +2,8 @@
 
 Node-major DOF order (physics.md 1): ``[u_1, w_1, theta_1, psi_1, u_2, ...]``; ``dof(node, direction)`` maps a
 1-based node and a direction in ``('u', 'w', 'theta', 'psi')`` to a 0-based index and back.
-Speed- and time-dependent parts are kept as separate matrices (style.md habit 3)::
+Speed- and time-dependent parts are kept as separate matrices, so that forming them at a new speed or time is a
+weighted sum::
 
     M q'' + (D_b + Omega G + D_i) q' + (K_s + K_b + Omega K_i) q = f          (fixed base)
 

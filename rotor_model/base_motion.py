@@ -13,7 +13,7 @@ The rotor is linear in its deflections relative to the base; the onboard terms o
     K*(t) = sum_j c_j(t) K_j     (nine fixed matrices, :data:`STIFFNESS_TERMS`)
     W(t) + F*(t) = sum_j b_j(t) f_j + onboard unbalance     (six fixed vectors, :data:`FORCE_TERMS`)
 
-so a time step only combines precomputed matrices with scalar coefficients (style.md habit 3).
+so a time step only combines precomputed matrices with scalar coefficients.
 """
 from __future__ import annotations
 

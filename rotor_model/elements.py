@@ -1,7 +1,7 @@
 """Finite elements (pipeline stage 4: sections -> **elements** -> assembly).
 
 Pure functions of a section and a length (or of disk/bearing constants) returning local matrices; they know no
-node numbers (style.md habit 2). Local DOF order of a shaft element (physics.md 1, Lalanne & Ferraris):
+node numbers. Local DOF order of a shaft element (physics.md 1, Lalanne & Ferraris):
 ``q = [u1, w1, theta1, psi1, u2, w2, theta2, psi2]``; EOM convention ``M q'' + Omega G q' + K q = f``.
 
 * :func:`shaft_element` - Timoshenko beam (Nelson 1980 / Friedman-Kosmatka interdependent interpolation),

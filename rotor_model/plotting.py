@@ -2,8 +2,8 @@
 
 Every function takes result objects (and, where geometry is needed, the assembled model), returns a
 :class:`matplotlib.figure.Figure` and never shows or saves it; :func:`save` writes a PNG. matplotlib is imported
-lazily with the non-interactive Agg backend, so importing :mod:`rotor_model` never imports matplotlib
-(style.md habit 4). Results are SI; figures convert to readable units at this edge (rpm, mm, Hz), and every axis
+lazily with the non-interactive Agg backend, so importing :mod:`rotor_model` never imports matplotlib.
+Results are SI; figures convert to readable units at this edge (rpm, mm, Hz), and every axis
 label says which.
 """
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Beam cross-section properties (pipeline stage 3: laminate -> **section** -> elements).
 
-The elements see a composite shaft only through this object (style.md habit 2).
+The elements see a composite shaft only through this object: they know nothing of plies or materials.
 """
 from __future__ import annotations
 

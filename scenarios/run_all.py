@@ -151,8 +151,8 @@ def findings(cases: dict, gyro: dict, grav: dict) -> list[dict]:
                           f"{1e3 * crossN:.3g} mm at {n:g} rpm", "reason": "same gyroscopic coupling, other plane"})
     direct0 = max(g("rz", 0.0, "D1x"), g("rz", 0.0, "D2x"))
     directN = max(g("rz", n, "D1x"), g("rz", n, "D2x"))
-    F.append({"finding": "the x_s response to a pure rotation about z_s vanishes without spin (as the issue words "
-                         "the gyroscopic check)", "holds": bool(direct0 < 1e-3 * directN),
+    F.append({"finding": "the x_s response to a pure rotation about z_s vanishes without spin (a "
+                         "gyroscopic-coupling check)", "holds": bool(direct0 < 1e-3 * directN),
               "evidence": f"peak x_s (D1, D2): {1e3 * direct0:.3g} mm at 0 rpm, {1e3 * directN:.3g} mm at {n:g} rpm",
               "reason": "does not hold, and should not: a rotation about the vertical z_s moves the shaft points "
                         "along x_s (Euler inertia -rho S y d(omega_z)/dt in the u-equation), with or without spin; "

@@ -6,7 +6,7 @@ angle of a speed that is offset and drifts linearly (phi(0) = 0 at the keyphasor
 Closed form of the nominal-speed fit's error: on a window [t_a, t_b] a fit at the nominal angle Omega_0 t of a
 signal at Omega_0 t + dphi(t) returns Y1 times the window mean of e^{i dphi(t)} (to first order in the leakage of
 a 0.1 rpm offset, which is 0.1 rpm / (60 / 2 s) = 0.3 % of a lobe). For dphi = d Omega t on [10, 12] s and
-d Omega = 0.1 rpm: |1 - mean e^{i dphi}| = 0.115, the 11 % of the issue; the test adds a drift of 0.3 rpm
+d Omega = 0.1 rpm: |1 - mean e^{i dphi}| = 0.115, an 11 % amplitude error; the test adds a drift of 0.3 rpm
 over the 12 s since the mark (10 % then).
 
 Tolerances: the estimated fit must recover Y1 within 4 of its stated standard deviations (noise part

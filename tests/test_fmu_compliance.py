@@ -62,7 +62,7 @@ def test_slave_registers_exactly_the_interface_table():
 
 
 def test_slave_module_has_no_physics_names():
-    """Reference: the design rule 'no physics in fmu_src' (style.md habit 8). The slave may not name
+    """Reference: the design rule 'no physics in fmu_src' (the slave only adapts rotor_model). The slave may not name
     any rig parameter; everything comes from interface_table(). Exact string search."""
     src = (REPO / "fmu_src" / "onboard_rotor_fmu.py").read_text()
     for v in cosim.interface_table():
@@ -94,7 +94,7 @@ def test_build_cli_succeeds_and_validation_is_empty():
 
 @pytest.mark.slow
 def test_model_description_capabilities():
-    """Reference: the capabilities issue 3 asks for, read back from modelDescription.xml (exact)."""
+    """Reference: the FMU's declared co-simulation capabilities, read back from modelDescription.xml (exact)."""
     with zipfile.ZipFile(fmu_path()) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
         names = z.namelist()

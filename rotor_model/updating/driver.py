@@ -17,13 +17,12 @@ relative std if the model is right.
 
 DE settings (defaults ``DEFAULT_MAXITER``/``DEFAULT_POPSIZE``/``DEFAULT_TOL``): popsize 10 (220 members for the
 22 Table 3 parameters), 60 generations, tol 1e-6, latin-hypercube initial population with the baseline as one
-member, then the least-squares polish. One evaluation costs ~10 ms (bench/bench_updating.py), so the full
-22-parameter update is 13,420 DE evaluations + ~500 polish evaluations: 271 s with 2 workers on the shared
-2-core machine (target < 600 s; bench/results/bench_updating.txt). DE alone does not reach the noise level in 60
-generations in 22 dimensions (J = 121 from 4936 in the bench); the polish, a trust-region least-squares method on
-the residual vector, takes it from DE's basin to the noise level (J = 0.998; 1.001 at the truth). The budget is
-set by the 10-minute target: ~2x more generations would still fit, but the polish already reaches J ~ 1, and the
-parameters it leaves uncertain are those the identifiability analysis flags, which more generations cannot fix.
+member, then the least-squares polish. The full 22-parameter update is then 13,420 DE evaluations plus the
+polish's; bench/bench_updating.py measures its wall time against the 10-minute target. DE alone does not reach
+the noise level in 60 generations in 22 dimensions; the polish, a trust-region least-squares method on the
+residual vector, takes it from DE's basin to the noise level (J ~ 1, as at the truth). The budget is set by the
+10-minute target: more generations would still fit, but the polish already reaches J ~ 1, and the parameters it
+leaves uncertain are those the identifiability analysis flags, which more generations cannot fix.
 """
 from __future__ import annotations
 
