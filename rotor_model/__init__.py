@@ -14,8 +14,8 @@ The package is a one-way pipeline; each module's docstring says where it sits::
                       cosim / FMU, scenarios, updating, diagnosis}
 
 A rig file (:mod:`rotor_model.rig`, TOML) holds every physical value and modelling switch; everything is SI
-inside, with rpm/deg/mm conversions only at the edges (:mod:`rotor_model.units`). The equations follow
-``shared/design/physics.md``; the docs pages in ``docs/`` name the reference of each layer.
+inside, with rpm/deg/mm conversions only at the edges (:mod:`rotor_model.units`). The equations are those of
+``docs/physics.md``; the docs pages in ``docs/`` name the reference of each layer.
 
 Quick start::
 

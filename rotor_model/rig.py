@@ -1,6 +1,6 @@
 """Rig description: dataclasses, TOML loading and saving, and the parameter vocabulary.
 
-A :class:`Rig` is the single source of every physical value and modelling switch (rig.md). The same dotted names
+A :class:`Rig` is the single source of every physical value and modelling switch (docs/rig_file.md). The same dotted names
 (``bearing1.kzz``, ``ud.E_l``, ``damping.eta2``, ``disk1.unbalance``...) address parameters in the rig file, the
 FMU, model updating and the scenarios (:mod:`rotor_model.registry`). Everything is SI inside; degrees and rpm appear only in
 fields whose name says so (``unbalance_phase_deg``, ``speed_rpm``).
@@ -507,7 +507,7 @@ def load_rig(path=None) -> Rig:
 
 
 def default_rig() -> Rig:
-    """The packaged default rig of rig.md."""
+    """The packaged default rig (docs/rig_assumptions.md)."""
     return load_rig(None)
 
 

@@ -19,7 +19,7 @@ def model(rig):
 # ----------------------------------------------------------------------------------------------------------
 # Process exit. The FMU tests load pythonfmu binaries into this process (fmpy, libcosimpy). After such a run the
 # interpreter's shutdown sometimes crashes inside native static destructors (seen in a fresh-venv CI run: all
-# tests passed, exit code 139; shared/design/fmi-notes.md reports the C-host variant). Only when an FMU binary
+# tests passed, exit code 139; C hosts that load the binary can crash the same way). Only when an FMU binary
 # was loaded into this process, and once pytest has reported, leave with pytest's own exit status without the
 # interpreter's shutdown, and say so on stderr. Runs that load no FMU exit normally, so a native crash at exit
 # shows as such. ONBOARD_ROTOR_NORMAL_EXIT=1 turns the workaround off (to reproduce the crash).

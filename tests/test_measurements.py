@@ -1,7 +1,7 @@
 """Tests of rotor_model.measurements: reader and writer of "rotor-measurements/1" sets.
 
-Reference for every rule: shared/design/measurement-format.md ("Readers must reject, with a message naming
-the file, column and row"). Exact comparisons (tolerance 0) are used wherever the claim is bit-exactness of
+Reference for every rule: docs/measurement-format.md (every refusal raises MeasurementError with a message naming
+the file, record, key, column and row where they apply). Exact comparisons (tolerance 0) are used wherever the claim is bit-exactness of
 the CSV round trip ('%.17g' reproduces every float64). Derivative tests use the cubic-spline error
 theory cited in each docstring.
 """

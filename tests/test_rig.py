@@ -1,6 +1,6 @@
 """Rig-file loading (rotor_model.rig): the default rig, round trips, every named rejection, and fuzzing.
 
-Reference for the values: shared/design/rig.md (the default rig, given + ASSUMED tables). Reference for the
+Reference for the values: docs/rig_assumptions.md (the default rig: what the study gives, what is assumed). Reference for the
 rejections: loading rejects bad input with a :class:`RigError` whose message
 names the field, the expected range and the value received. The message *is* the user
 interface of a rejection, so every rejection test checks its text, not only the exception type.
@@ -80,10 +80,10 @@ def assert_finite_model(rig: Rig):
 
 # ============================================================================================ default rig ==
 def test_default_rig_matches_rig_md(rig):
-    """The packaged default rig carries the values of rig.md (study tables + ASSUMED layout).
+    """The packaged default rig carries the values of docs/rig_assumptions.md (study tables + assumed layout).
 
-    Reference: shared/design/rig.md. Positions: 34 equally spaced nodes on 0.907 m, so node k sits at
-    0.907 (k-1)/33; rig.md rounds the component positions to 1 mm, hence the 1e-3 m tolerance. Material, bearing
+    Reference: docs/rig_assumptions.md. Positions: 34 equally spaced nodes on 0.907 m, so node k sits at
+    0.907 (k-1)/33; the page rounds the component positions to 1 mm, hence the 1e-3 m tolerance. Material, bearing
     and disk values are copied from the study's tables into the file, so they are compared exactly.
     """
     assert rig.n_nodes == 34

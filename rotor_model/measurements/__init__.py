@@ -9,7 +9,7 @@ This module is the entry point of measured (or synthetic) data::
 
 It depends only on the standard library, numpy and scipy, so it can be imported on its own
 (``import rotor_model.measurements``). The format is specified in
-``shared/design/measurement-format.md``; this docstring restates the parts the reader enforces.
+``docs/measurement-format.md``; this docstring restates the parts the reader enforces.
 
 Records
 -------
