@@ -163,8 +163,9 @@ def plies_from_sequence(sequence, r_in: float, r_out: float, *, woven_thickness_
     """Expand a printed stacking sequence such as ``[0, 0, 90, 45, -45, "0/90"]`` into plies inner -> outer.
 
     Every numeric entry is a UD ply of thickness t, every ``"0/90"`` entry a woven ply of thickness
-    ``woven_thickness_factor * t``; t is chosen so the plies fill the wall (rig.md: factor 2 gives 20 thicknesses
-    of 0.13 mm for the study's 19 entries). ``ply_order`` says whether the first entry is innermost.
+    ``woven_thickness_factor * t``; t is chosen so the plies fill the wall (docs/rig_assumptions.md: factor 2
+    gives 20 thicknesses of 0.13 mm for the study's 19 entries). ``ply_order`` says whether the first entry is
+    innermost.
     """
     if ply_order not in ("inner_first", "outer_first"):
         raise RigError(f"laminate.ply_order: expected 'inner_first' or 'outer_first', got {ply_order!r}")

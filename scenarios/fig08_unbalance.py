@@ -26,7 +26,7 @@ def scenario() -> common.Scenario:
     return replace(s, name=NAME, title=f"unbalance response at {common.SPEED_RPM:g} rpm, fixed base",
                    assumptions=s.assumptions + (
                        "unbalance of Table 3 (D1 3.44e-3 kg m at 340.51 deg, D2 8.08e-5 kg m at 300.95 deg), phase "
-                       "from +z_s toward +x_s (rig.md ASSUMED convention)",
+                       "from +z_s toward +x_s (assumed convention, docs/rig_assumptions.md)",
                        "steady 1X amplitude of the FMU run: least-squares fit of c + a cos(W t) + b sin(W t) over the "
                        "second half of the run"))
 

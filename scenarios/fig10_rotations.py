@@ -3,7 +3,8 @@
 Usage: ``python scenarios/fig10_rotations.py [--stop-time T] [--out DIR] [--fmu PATH]``.
 The study gives the maximum angle only; the time histories below are our choice (raised-cosine ramps).
 Rotation about x_s is the base attitude angle theta_s (pitch), about z_s is psi_s (yaw about the vertical);
-the base frame origin O_s is at the drive end of the shaft (rig.md), so the overhung disk D2 is farthest from it.
+the base frame origin O_s is at the drive end of the shaft (docs/rig_assumptions.md), so the overhung disk D2 is
+farthest from it.
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ def scenario(amplitude: float = AMPLITUDE, ramp: float = RAMP) -> common.Scenari
             f"psi_s(t) (about z_s, the vertical): raised-cosine ramp 0 -> {amplitude:g} rad on [0.5, {0.5 + ramp:g}]"
             f" s, held, back to 0 on [6.5, {6.5 + ramp:g}] s",
             f"ramp duration {ramp:g} s (not given by the study); peak angular acceleration {acc:.3g} rad/s2",
-            "rotation centre O_s at the drive end of the shaft (node 1; rig.md ASSUMED)",
+            "rotation centre O_s at the drive end of the shaft (node 1; assumed, docs/rig_assumptions.md)",
             "gravity is re-projected into the tilted base frame (its axial part has no effect: no axial dof)",
             "unbalance of Table 3 acts throughout"))
 

@@ -36,7 +36,7 @@ def scenario(impact: float = IMPACT, times=IMPACT_TIMES, duration: float = IMPAC
             f"impacts: x0(t) = sum of 1 - cos pulses a (1 - cos(2 pi (t - t_i)/tau))/2, a = {impact:g} m, "
             f"tau = {duration * 1e3:g} ms, starting at t_i = {', '.join(f'{t:g}' for t in times)} s "
             f"(duration and instants not given by the study); peak base acceleration {acc:.4g} m/s2",
-            "rotation centre O_s at the drive end of the shaft (node 1; rig.md ASSUMED)",
+            "rotation centre O_s at the drive end of the shaft (node 1; assumed, docs/rig_assumptions.md)",
             "the run starts from the static equilibrium under the inputs at t = 0 (psi_s = 0 but its rate is "
             "Lambda * 2 pi N/60), so a start transient is part of the response",
             "unbalance of Table 3 acts throughout"))

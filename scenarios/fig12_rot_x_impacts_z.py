@@ -38,7 +38,7 @@ def scenario(impacts=IMPACTS, times=IMPACT_TIMES, duration: float = IMPACT_DURAT
             f"{', '.join(f'{a:g}' for a in impacts)} m, tau = {duration * 1e3:g} ms, t_i = "
             f"{', '.join(f'{t:g}' for t in times)} s (durations, instants and the growth of the amplitudes are "
             f"our choice); peak base acceleration {acc:.4g} m/s2",
-            "rotation centre O_s at the drive end of the shaft (node 1; rig.md ASSUMED)",
+            "rotation centre O_s at the drive end of the shaft (node 1; assumed, docs/rig_assumptions.md)",
             "the run starts from the static equilibrium under the inputs at t = 0, so a start transient is part of "
             "the response",
             "unbalance of Table 3 acts throughout"))

@@ -278,7 +278,8 @@ def write_report(summary: dict, path) -> Path:
             L.append(f"| {f['finding']} | {'yes' if f['holds'] else '**no**'} | {f['evidence']} | {f['reason']} |")
         L.append("")
     L += ["## General assumptions", "",
-          "- the rig's ASSUMED layout and conventions (rig.md; the rig file lists them): node positions of the "
+          "- the rig's ASSUMED layout and conventions (docs/rig_assumptions.md; the rig file lists them): node "
+          "positions of the "
           "bearings and disks, base frame origin O_s at the drive end, unbalance phase convention",
           "- Eqs. (9)-(10) of the study are garbled; reconstructed as Lambda sin(2 pi N t/60), Lambda = 0.1 rad, "
           "N = 992 rpm (physics.md 6.3)",

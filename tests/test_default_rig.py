@@ -1,5 +1,5 @@
-"""The default rig against the cross-check values of physics.md 8.6 / rig.md (an independent implementation of the
-same assumptions). Tolerances follow the digits quoted there."""
+"""The default rig against the cross-check values of docs/physics.md 8.6 and docs/rig_assumptions.md (an
+independent implementation of the same assumptions). Tolerances follow the digits quoted there."""
 import dataclasses
 
 import numpy as np
@@ -19,10 +19,10 @@ def close(actual, desired, atol):
 
 
 def test_undamped_frequencies_at_rest(model):
-    """rig.md / physics.md 8.6: 13.24, 13.24, 30.67, 31.26, 189.27, 193.51, 303.16, 325.73 Hz. Tolerance 0.006 Hz
-    (half the last quoted digit) plus 5e-5
-    relative: the quoted digits (5e-5 at 189 Hz, where the spec's 189.27 is 189.2758 here) and the spec's own
-    statement that implementation variants of the mass matrix differ by up to 1e-4."""
+    """docs/rig_assumptions.md / physics.md 8.6: 13.24, 13.24, 30.67, 31.26, 189.27, 193.51, 303.16, 325.73 Hz.
+    Tolerance 0.006 Hz (half the last quoted digit) plus 5e-5 relative: the quoted digits (5e-5 at 189 Hz, where
+    the spec's 189.27 is 189.2758 here) and the spec's own statement that implementation variants of the mass
+    matrix differ by up to 1e-4."""
     m = dataclasses.replace(model, Db=0 * model.Db, Di=0 * model.Di, Ki=0 * model.Ki)
     f = modal(m, 0.0, n_modes=8).damped_frequency_hz
     np.testing.assert_allclose(f, [13.24, 13.24, 30.67, 31.26, 189.27, 193.51, 303.16, 325.73], atol=0.006, rtol=5e-5)

@@ -119,7 +119,7 @@ def test_default_rig_matches_rig_md(rig):
     assert rig.speed_rpm == 992.0 and rig.base_origin_y == 0.0 and rig.gravity_enabled and rig.g == 9.81
     assert (rig.model.shear_model, rig.model.poisson_form, rig.model.full_timoshenko_mass,
             rig.damping.model, rig.laminate.ply_order) == ("shbt_inplane", "seed", True, "directional", "inner_first")
-    # rig.md cross-check: EI = 309.67 N m^2 (independent implementation, 5 significant digits)
+    # docs/rig_assumptions.md and physics.md 3.1: EI = 309.67 N m^2 (independent implementation, 5 significant digits)
     assert rig.laminate_section().EI == pytest.approx(309.67, rel=5e-5)
     assert_finite_model(rig)
 

@@ -121,7 +121,7 @@ def test_fig07_frf_matches_stored_reference():
 def test_fig07_frf_resonances_are_the_lightly_damped_modes():
     """Cross-check of two paths: each FRF's largest resonance lies within 0.5 Hz (two grid steps plus the
     damping shift of the peak) of a damped frequency of the modal solver at rest with zeta < 5 % (the undamped
-    13.2 Hz pair of rig.md is overdamped by the bearing dashpots and shows no peak)."""
+    13.2 Hz pair of docs/rig_assumptions.md is overdamped by the bearing dashpots and shows no peak)."""
     from rotor_model import build_model, default_rig, modal
 
     r = modal(build_model(default_rig()), 0.0)
