@@ -6,8 +6,8 @@ Run: ``OPENBLAS_NUM_THREADS=1 python bench/bench_core.py`` (prints a table; exit
   * the study's Fig. 11 base motion: psi_s = 0.1 sin(Omega t) about z_s plus a 0.01 m base "impact" along x0
     (cosine pulse of 50 ms at t = 2 s; the duration is an assumption, the study gives none).
 Speed: wall time of ``simulate`` (setup included) for the reduced model (modes < 1 kHz + static corrections, the
-FMU's default) and the full 272-state model; ratio = simulated time / wall time (targets: >= 20; issue 12: >= 100
-for the moving base, reduced, the FMU's model).
+FMU's default) and the full 272-state model; ratio = simulated time / wall time (targets: >= 20; >= 100 for
+the moving base, reduced, the FMU's model).
 Accuracy: max deviation of the 1 ms run from a full-order 0.1 ms run, relative to each channel's
 peak-to-peak, worst channel. For the Fig. 11 case the error (5.5e-3) comes from the impact pulse: a 1 - cos pulse
 of displacement has a jump of acceleration (79 m/s^2 here) at its edges, which the first-order hold at 1 ms
@@ -73,7 +73,7 @@ def main(argv=None):
         print(f"{row[0]:24s} {row[1]:24s} {row[2]:6d} {row[3]:9.3f} {row[4]:11.1f} {row[5]:14.2e}")
     moving = [row for row in rows if row[0] == "Fig. 11 base motion" and row[1] == "reduced 1 kHz"]
     for row in moving:
-        print(f"target (issue 12): in-process moving-base {a.t_end:g} s at 1 ms >= 100x real time: "
+        print(f"target: in-process moving-base {a.t_end:g} s at 1 ms >= 100x real time: "
               f"{row[4]:.1f}x, {'met' if row[4] >= 100 else 'NOT met'}")
     print()
     print(f"{'analysis':52s} {'wall [s] (min of 5)':>20s}")
