@@ -1,6 +1,6 @@
 """The documentation stands alone: every link in README.md and docs/*.md resolves inside the repository, no
 document points at a file outside it, and every "physics.md <section>" citation, in the docs and in the code,
-names a section that docs/physics.md has.
+names a section that docs/physics.md has; every test the docs name exists.
 
 Reference: the files themselves (no tolerance: a link resolves or it does not). Anchors are checked with
 GitHub's heading-slug rule (lower case; characters other than letters, digits, spaces, hyphens and underscores
@@ -117,3 +117,20 @@ def test_physics_citations_name_existing_sections():
             if m.group(1) not in have:
                 missing.append(f"{rel(p)} line {text.count(chr(10), 0, m.start()) + 1}: {m.group(0)}")
     assert not missing, "\n".join(missing)
+
+
+def test_cited_tests_exist():
+    """The docs say which test checks what: every `tests/<file>.py` they name exists, and every test function they
+    name in backticks (`test_...`, also as tests/<file>.py::test_...) is defined in tests/."""
+    defined = {m.group(1) for p in (ROOT / "tests").rglob("*.py")
+               for m in re.finditer(r"^\s*def (test_\w+)", p.read_text(encoding="utf-8"), re.MULTILINE)}
+    missing = []
+    for md in DOCS:
+        text = md.read_text(encoding="utf-8")
+        for m in re.finditer(r"\btests/[\w/]+\.py", text):
+            if not (ROOT / m.group(0)).exists():
+                missing.append(f"{rel(md)}: {m.group(0)}")
+        for m in re.finditer(r"(?:`|::\s*)(test_\w+)`", text):
+            if m.group(1) not in defined:
+                missing.append(f"{rel(md)}: {m.group(1)}")
+    assert len(defined) > 100 and not missing, "\n".join(missing)
