@@ -26,9 +26,6 @@ OUTSIDE = re.compile(r"(?<![\w.])(?:\.\./)+(?:shared|reference|design)\b|\bshare
                      r"/work/|https?://|ftp://")
 CITATION = re.compile(r"physics\.md[ \t]*(?:§|sections?[ \t]+|section[ \t]+)?[ \t]*(\d+(?:\.\d+)?)")
 
-# Documents owned by other work in progress that still name a file outside the repository. Each entry must
-# fail (strict xfail): when the document is fixed, the test reports XPASS and the entry must be removed.
-PENDING_OUTSIDE = {"docs/rig_file.md"}
 
 
 def rel(p: Path) -> str:
@@ -95,9 +92,7 @@ def test_every_link_resolves_inside_the_repository(md):
     assert not problems, f"{rel(md)}:\n" + "\n".join(problems)
 
 
-@pytest.mark.parametrize("md", [pytest.param(p, marks=pytest.mark.xfail(
-    strict=True, reason="names a file outside the repository; owned by other work in progress"))
-    if rel(p) in PENDING_OUTSIDE else p for p in DOCS], ids=rel)
+@pytest.mark.parametrize("md", DOCS, ids=rel)
 def test_no_document_names_a_file_outside_the_repository(md):
     """Plain-text mentions count too (e.g. a path in backticks): the docs must stand alone."""
     hits = [f"line {md.read_text(encoding='utf-8').count(chr(10), 0, m.start()) + 1}: {m.group(0)}"
