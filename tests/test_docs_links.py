@@ -27,7 +27,6 @@ OUTSIDE = re.compile(r"(?<![\w.])(?:\.\./)+(?:shared|reference|design)\b|\bshare
 CITATION = re.compile(r"physics\.md[ \t]*(?:§|sections?[ \t]+|section[ \t]+)?[ \t]*(\d+(?:\.\d+)?)")
 
 
-
 def rel(p: Path) -> str:
     return p.relative_to(ROOT).as_posix()
 
