@@ -303,7 +303,7 @@ def test_rig_with_effects_is_refused():
     """Time-domain effects run in Python only: the exporter refuses such a rig, naming the effect."""
     from dataclasses import replace
 
-    from rotor_model.effects import ShaftBow
+    from rotor_model.effects.shaft_bow import ShaftBow
     from rotor_model.rig import default_rig
     with pytest.raises(ExportError, match="bow"):
         export_model(replace(default_rig(), effects=(ShaftBow(key="bow", amplitude=1e-5),)))
