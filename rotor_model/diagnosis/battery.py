@@ -57,8 +57,10 @@ def refine_rig(rig, factor: int = 2):
     """The same rig with every element split into ``factor`` equal elements.
 
     Node n becomes node factor (n - 1) + 1 (same position): bearings, disks and effects with a ``node`` keep their
-    place; a breathing crack in element e moves to element factor (e - 1) + 1, the first sub-element (the crack
-    then spans 1/factor of the original element, deliberately).
+    place (so does a second node ``node_b``); a breathing crack over element e moves to element factor (e - 1) + 1,
+    the first sub-element (the crack then spans 1/factor of the original element, deliberately); a crack shorter
+    than its element (``length`` < 1) moves to the sub-element holding its centre, its length and position
+    rescaled (clipped to that sub-element).
     """
     if isinstance(factor, bool) or not isinstance(factor, int) or factor < 1:
         raise AnalysisError(f"factor: expected an integer >= 1, got {factor!r}")
@@ -78,10 +80,19 @@ def refine_rig(rig, factor: int = 2):
         for d in doc.get(group, {}).values():
             d["node"] = mapn(d["node"])
     for e in doc.get("effects", {}).values():
-        if "node" in e:
-            e["node"] = mapn(e["node"])
+        for k in ("node", "node_b"):
+            if k in e:
+                e[k] = mapn(e[k])
         if "element" in e:
-            e["element"] = factor * (e["element"] - 1) + 1
+            ln = e.get("length", 1.0)
+            if ln >= 1.0:
+                e["element"] = factor * (e["element"] - 1) + 1
+            else:   # a crack shorter than the element: the sub-element holding its centre
+                x = e.get("position", 0.5) * factor
+                k = min(int(x), factor - 1)
+                e["element"] = factor * (e["element"] - 1) + 1 + k
+                e["length"] = min(1.0, ln * factor)
+                e["position"] = min(max(x - k, 0.0), 1.0)
     return rig_from_dict(doc, source=rig.source)
 
 

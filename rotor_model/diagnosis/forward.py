@@ -18,11 +18,12 @@ Runs (fixed base, constant speed Omega, keyphasor time t, rotor angle phi = Omeg
   couples the harmonics: Z_n Q_n + sum_k D_k Q_{n-k} = F_n, one solve of size (2 Ns + 1) r (exact for the
   truncated harmonic set; Ns = harmonics + 1 so that the reported harmonics are converged);
 * local nonlinearity (the cubic bearing): harmonic balance condensed on its DOFs (alternating frequency-time,
-  Newton), the rest by the linear receptances.
+  Newton; :data:`LOCAL_HARMONICS` harmonics), the rest by the linear receptances.
 
 Forcing terms that are linear in a complex coefficient (the unbalance m_u d e^{i alpha} of each disk, and the
 bow, skew and misalignment loads when asked with ``linear_effects=True``) are returned as *columns* (responses to
-unit real and unit imaginary coefficients), so the engine fits them by linear least squares (variable
+unit real and unit imaginary coefficients; an operator with ``harmonic_loads`` - the elliptic 2X load - gives one
+complex coefficient per component, named ``<key>.<suffix>``), so the engine fits them by linear least squares (variable
 projection) - valid whenever the model is linear in q (every effect except the cubic bearing, for which the
 unbalance stays in the fixed forcing).
 """
@@ -42,6 +43,8 @@ from ..solvers.state_space import modal_decomposition
 
 #: scale of a unit unbalance column [kg m] (keeps the linear coefficients of order 1)
 UNBALANCE_UNIT = 1e-4
+#: harmonics kept in the condensed harmonic balance of a local nonlinearity (at least the reported ones + 1)
+LOCAL_HARMONICS = 8
 
 
 @dataclass(frozen=True)
@@ -146,7 +149,9 @@ class Forward:
 
     def _run(self, m, T, Mr, spec, var, local, forcing, lin_unb, lin_eff, disks):
         W = spec.speed
-        Ns, N = self.Ns, self.N
+        # a local nonlinearity (a stiff cubic bearing) needs more harmonics than the reported ones + 1: with
+        # Ns = 4, a cubic B1 of k3z 2.9e16 N/m^3 had its 2X 6 % off (vs 12 harmonics); with 8, 0.3 %
+        Ns, N = (max(self.Ns, LOCAL_HARMONICS) if local else self.Ns), self.N
         r = T.shape[1]
         Kr, Cr = T.T @ m.K0(W) @ T, T.T @ m.C0(W) @ T
         nh = 2 * Ns + 1
@@ -173,12 +178,16 @@ class Forward:
             for ub in m.unbalances:
                 add_fixed(1, unit_unbalance(ub.node) * ub.md * np.exp(1j * ub.phase))
         for op in forcing:
-            n, V = op.harmonic_load(W)
             if lin_eff:
                 key = getattr(op, "key", type(op).__name__)
-                cols.append(((key, "re"), n, V))
-                cols.append(((key, "im"), n, 1j * V))
+                # an operator with several components gives one complex coefficient each (<key>.<suffix>)
+                comps = op.harmonic_loads(W) if hasattr(op, "harmonic_loads") else [("", *op.harmonic_load(W))]
+                for sfx, n, V in comps:
+                    name = f"{key}.{sfx}" if sfx else key
+                    cols.append(((name, "re"), n, V))
+                    cols.append(((name, "im"), n, 1j * V))
             else:
+                n, V = op.harmonic_load(W)
                 add_fixed(n, V)
         # operator in harmonic space
         Z = [Kr - (k * W) ** 2 * Mr + 1j * k * W * Cr for k in harm]
@@ -228,14 +237,15 @@ class Forward:
             return 2 * (C @ Q[Ns + 1:Ns + 1 + N].T)          # (n_out, N)
 
         if local:
-            return RunPrediction(self._local_balance(m, T, spec, local, solve, rhs, X[:, 0], C), np.zeros((0,)), ())
+            return RunPrediction(self._local_balance(m, T, spec, local, solve, rhs, X[:, 0], C, Ns), np.zeros((0,)),
+                                 ())
         return RunPrediction(one_sided(X[:, 0]), np.array([one_sided(X[:, j + 1]) for j in range(len(cols))]),
                              tuple(c[0] for c in cols))
 
-    def _local_balance(self, m, T, spec, local, solve, rhs_of, x_lin, C):
+    def _local_balance(self, m, T, spec, local, solve, rhs_of, x_lin, C, Ns):
         """Harmonic balance condensed on the DOFs of the local nonlinearities (AFT, Newton with a
-        finite-difference Jacobian of the small condensed system)."""
-        Ns, N, W = self.Ns, self.N, spec.speed
+        finite-difference Jacobian of the small condensed system), ``Ns`` harmonics."""
+        N, W = self.N, spec.speed
         r = T.shape[1]
         nh = 2 * Ns + 1
         idx, rows = [], []

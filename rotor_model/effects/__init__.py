@@ -35,8 +35,9 @@ from dataclasses import MISSING, dataclass, field, fields
 
 from ..errors import RigError
 
-#: fields of a spec that name a place in the rig (parsed against it), not parameters
-LOCATION_FIELDS = ("node", "bearing", "disk", "element")
+#: fields of a spec that name a place in the rig (parsed against it), not parameters; ``node_b`` is an optional
+#: second node (default None; given as ``node_b`` or ``station_b``)
+LOCATION_FIELDS = ("node", "bearing", "disk", "element", "node_b")
 #: key of a diagnosis candidate's effect table in the extended rig ([effects.diag])
 CANDIDATE_KEY = "diag"
 
@@ -214,7 +215,8 @@ def effect_fields(effect) -> tuple:
 
 
 def effect_to_dict(e) -> dict:
-    return {f.name: getattr(e, f.name) for f in fields(e) if f.name != "key"}
+    """The rig-file table of an effect (an optional location left unset is omitted)."""
+    return {f.name: getattr(e, f.name) for f in fields(e) if f.name != "key" and getattr(e, f.name) is not None}
 
 
 def parse_effects(table: dict, rig_parts: dict) -> tuple:
@@ -230,7 +232,8 @@ def parse_effects(table: dict, rig_parts: dict) -> tuple:
             raise RigError(f"{w}.type: expected one of {sorted(specs)}, got {typ!r}")
         cls = specs[typ]
         allowed = {f.name for f in fields(cls)} - {"key"} | ({"station"} if "node" in cls.__dataclass_fields__
-                                                            else set())
+                                                            else set()) \
+            | ({"station_b"} if "node_b" in cls.__dataclass_fields__ else set())
         for k in d:
             if k not in allowed:
                 raise RigError(f"{w}.{k}: unknown key for type {typ!r}; expected one of {sorted(allowed)}")
@@ -254,6 +257,10 @@ def parse_effects(table: dict, rig_parts: dict) -> tuple:
 def _location(name, d, w, parts):
     if name == "node":
         return _node(d, w, parts)
+    if name == "node_b":
+        if "node_b" not in d and "station_b" not in d:
+            return None
+        return _node(d, w, parts, "node_b", "station_b")
     if name in ("bearing", "disk"):
         v = d.get(name)
         pool = parts["bearings" if name == "bearing" else "disks"]
@@ -267,19 +274,19 @@ def _location(name, d, w, parts):
     return v
 
 
-def _node(d, w, parts):
-    if "station" in d and "node" in d:
-        raise RigError(f"{w}: give either 'node' or 'station', not both")
-    if "station" in d:
-        st = d["station"]
+def _node(d, w, parts, node="node", station="station"):
+    if station in d and node in d:
+        raise RigError(f"{w}: give either '{node}' or '{station}', not both")
+    if station in d:
+        st = d[station]
         if st not in parts["stations"]:
-            raise RigError(f"{w}.station: expected one of {sorted(k for k in parts['stations'] if k[0] != 'N')}, "
-                           f"got {st!r}")
+            raise RigError(f"{w}.{station}: expected one of "
+                           f"{sorted(k for k in parts['stations'] if k[0] != 'N')}, got {st!r}")
         return parts["stations"][st]
-    n = d.get("node")
+    n = d.get(node)
     nn = parts["n_nodes"]
     if isinstance(n, bool) or not isinstance(n, int) or not (1 <= n <= nn):
-        raise RigError(f"{w}.node: expected an integer in [1, {nn}] (or a 'station'), got {n!r}")
+        raise RigError(f"{w}.{node}: expected an integer in [1, {nn}] (or a '{station}'), got {n!r}")
     return n
 
 

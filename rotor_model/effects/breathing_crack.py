@@ -4,10 +4,19 @@ Delta K(t) = -kappa f/2 EI [(B_tt + B_pp) + cos 2phi (B_tt - B_pp) - sin 2phi (B
 1X, 2X and 3X with gravity.
 
 Table: ``element`` (1-based), ``depth`` kappa (relative loss of EI across the crack when fully open),
-``phase_deg`` (crack direction at t = 0, from +z_s toward +x_s). Verified: fully-open identity Delta K = -kappa EI
+``phase_deg`` (crack direction at t = 0, from +z_s toward +x_s), ``position`` and ``length`` (centre and length
+of the cracked part as fractions of the element, default 0.5 and 1: the whole element). A crack shorter than an
+element changes EI over [position - length/2, position + length/2] (clipped to the element) only: the curvature
+matrices are integrated over that part (3-point Gauss on the part: exact, the integrands are quadratic), with
+the loss over the part set so that the element's constant-curvature flexibility is that of a beam whose part
+has EI (1 - kappa) (series springs; see :func:`crack_op`). Verified: fully-open identity Delta K = -kappa EI
 B_tt; 1X/2X/3X vs first-order perturbation; harmonic balance vs time integration.
 
-Diagnosis: in every element, depth (log, start grid 0.05/0.2/0.5) and phase (grid of 45 deg) fitted. Signature:
+Diagnosis: in every element, depth (log, start grid 0.05/0.2/0.5) and phase (grid of 45 deg) fitted, and
+the cracked part: position (linear, 0..1, start 0.5) and length (linear, :data:`MIN_LENGTH`..1, start
+:data:`LENGTH_START`, near the whole element). For a short crack only depth x length is well determined (first order in the stiffness loss);
+the report's ``depth`` is the equivalent whole-element loss (series springs: r = l kappa / (1 - kappa), loss r /
+(1 + r)), with the fitted part alongside. Signature:
 1X, 2X and 3X with gravity, phase tied to the crack.
 
 Battery: element 8..30, depth [0.3, 0.6], phase U(0, 360). Narrowed from 2..31: the static bending moment vanishes
@@ -23,11 +32,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..effect_ops import StiffnessVariationOp
+from ..elements import shape_functions
 from ..errors import check_range
 from . import CANDIDATE_KEY as KEY
 from . import Candidate, EffectType, Param
 
 RANGES = {"element": (8, 30), "depth": (0.3, 0.6), "phase_deg": (0.0, 360.0)}
+MIN_LENGTH = 0.05            #: shortest cracked part fitted [fraction of the element]
+#: start of the fitted length: inside its bounds (a start on the bound 1 stalled the trust-region fit there)
+LENGTH_START = 0.95
 
 
 @dataclass(frozen=True)
@@ -36,44 +49,108 @@ class BreathingCrack:
     element: int                #: 1-based element number
     depth: float                #: kappa: relative loss of EI across the crack when fully open
     phase_deg: float = 0.0      #: direction of the crack at t = 0 (from +z_s toward +x_s)
+    position: float = 0.5       #: centre of the cracked part [fraction of the element from its first node]
+    length: float = 1.0         #: length of the cracked part [fraction of the element]
     type: str = "breathing_crack"
 
     def __post_init__(self):
         check_range(f"effects.{self.key}.depth", self.depth, 0.0, 0.9, "")
         check_range(f"effects.{self.key}.phase_deg", self.phase_deg, -360.0, 360.0, "deg")
+        check_range(f"effects.{self.key}.position", self.position, 0.0, 1.0, "(fraction of the element)")
+        check_range(f"effects.{self.key}.length", self.length, 1e-3, 1.0, "(fraction of the element)")
+
+    @property
+    def span(self):
+        """The cracked part (xi_start, xi_end) in element coordinates, clipped to [0, 1]."""
+        return max(0.0, self.position - 0.5 * self.length), min(1.0, self.position + 0.5 * self.length)
+
+
+def part_curvature_matrices(L, phi, xa, xb):
+    """B_tt, B_pp, B_tp = int N'^T N' dy over the part [xa, xb] (element coordinates) of an element (8x8); the
+    whole element (0, 1) gives ``effect_ops.curvature_matrices``."""
+    gx, gw = np.polynomial.legendre.leggauss(3)
+    h = 1e-4
+    Btt = np.zeros((8, 8)); Bpp = np.zeros((8, 8)); Btp = np.zeros((8, 8))
+    for x, w in zip(gx, gw):
+        xi = xa + 0.5 * (x + 1) * (xb - xa)
+        _, _, tp, pp = shape_functions(xi + h, L, phi)
+        _, _, tm, pm = shape_functions(xi - h, L, phi)
+        dt = (tp - tm) / (2 * h * L)
+        dp = (pp - pm) / (2 * h * L)
+        ww = 0.5 * w * L * (xb - xa)
+        Btt += ww * np.outer(dt, dt)
+        Bpp += ww * np.outer(dp, dp)
+        Btp += ww * np.outer(dt, dp)
+    return Btt, Bpp, Btp
+
+
+class PartCrackOp(StiffnessVariationOp):
+    """The crack's variation on the cracked part of its element only."""
+
+    def __init__(self, model, section, effect, coeffs):
+        e = effect.element - 1
+        n = model.n_dof
+        L = model.y[e + 1] - model.y[e]
+        Btt, Bpp, Btp = part_curvature_matrices(L, section.shear_parameter(L), *effect.span)
+        idx = np.ix_(np.arange(4 * e, 4 * e + 8), np.arange(4 * e, 4 * e + 8))
+        self.S, self.A, self.B = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+        self.S[idx] = section.EI * (Btt + Bpp)
+        self.A[idx] = section.EI * (Btt - Bpp)
+        self.B[idx] = section.EI * (Btp + Btp.T)
+        self.coeffs = coeffs
+        self.beta = math.radians(effect.phase_deg)
 
 
 def crack_op(model, section, effect, sag_sign):
     """Breathing (Mayes & Davies): open fraction f = (1 - s cos phi)/2 with s the sign of the static curvature
     (s = +1: sagging, bottom fibres in tension, the crack opens when it is at the bottom, phi = 180 deg)."""
-    kap = effect.depth
+    lo, hi = effect.span
+    # a part of the element: the loss spread over the part is the series-spring (flexibility) equivalent, so
+    # that the element's constant-curvature stiffness is EI / (1 + r), r = l kappa / (1 - kappa), as for a beam
+    # whose part l has EI (1 - kappa); a stiffness average (kappa over the part) would give EI (1 - l kappa),
+    # too stiff for a deep crack. The whole element (l = 1) is kappa itself.
+    ln = hi - lo
+    kap = effect.depth if ln >= 1.0 else equivalent_depth(effect.depth, ln) / ln
 
     def coeffs(ph):
         f = 0.5 * (1.0 - sag_sign * math.cos(ph))
         c = -0.5 * kap * f
         return c, c * math.cos(2 * ph), -c * math.sin(2 * ph)
-    return StiffnessVariationOp(model, section, [effect.element - 1], coeffs, effect.phase_deg)
+    if effect.span == (0.0, 1.0):
+        return StiffnessVariationOp(model, section, [effect.element - 1], coeffs, effect.phase_deg)
+    return PartCrackOp(model, section, effect, coeffs)
 
 
 def operator(model, e, rig, section):
     q = np.linalg.solve(model.K0(0.0), model.gravity_force((0.0, 0.0, -1.0)))
     k = e.element - 1
-    curv = q[4 * (k + 1) + 2] - q[4 * k + 2]       # d theta over the element ~ w'' L
+    curv = q[4 * (k + 1) + 2] - q[4 * k + 2]       # d theta over the element ~ w'' L (the element's mean)
     return crack_op(model, section, e, 1.0 if curv >= 0 else -1.0)
 
 
 def candidates(rig):
     return [Candidate("breathing_crack", {"element": e},
-                      {KEY: {"type": "breathing_crack", "element": e, "depth": 0.1, "phase_deg": 0.0}},
+                      {KEY: {"type": "breathing_crack", "element": e, "depth": 0.1, "phase_deg": 0.0,
+                             "position": 0.5, "length": LENGTH_START}},
                       (Param(f"{KEY}.depth", 0.1, 1e-3, 0.85, grid=(0.05, 0.2, 0.5)),
                        Param(f"{KEY}.phase_deg", 0.0, -360.0, 360.0, log=False,
-                             grid=tuple(np.arange(0.0, 360.0, 45.0)))))
+                             grid=tuple(np.arange(0.0, 360.0, 45.0))),
+                       Param(f"{KEY}.position", 0.5, 0.0, 1.0, log=False),
+                       Param(f"{KEY}.length", LENGTH_START, MIN_LENGTH, 1.0, log=False)))
             for e in range(1, rig.n_nodes)]
+
+
+def equivalent_depth(depth, length):
+    """The whole-element loss of EI equivalent to ``depth`` over a part ``length`` (series springs)."""
+    r = length * depth / (1.0 - depth)
+    return r / (1.0 + r)
 
 
 def report(fit):
     v = fit.values
-    return {"depth": v[f"{KEY}.depth"], "phase_deg": v[f"{KEY}.phase_deg"] % 360.0}
+    kap, pos, ln = v[f"{KEY}.depth"], v.get(f"{KEY}.position", 0.5), v.get(f"{KEY}.length", 1.0)
+    return {"depth": equivalent_depth(kap, ln), "depth_local": kap, "position_in_element": pos,
+            "length_over_element": ln, "phase_deg": v[f"{KEY}.phase_deg"] % 360.0}
 
 
 def _draw(ctx):
