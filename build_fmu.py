@@ -425,6 +425,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--package", type=Path, default=HERE,
                     help="directory containing the rotor_model package to bundle (default: this repo)")
     ap.add_argument("--no-simulate", action="store_true", help="skip the fmpy smoke simulation")
+    ap.add_argument("--native", action="store_true",
+                    help="build dist/OnboardRotorNative.fmu instead: C runtime, no Python at run time "
+                         "(takes --rig, --out, --dest; docs/native_fmu.md)")
     ap.add_argument("--variable-speed", action="store_true",
                     help="spin speed and acceleration as inputs rotor_speed_in, rotor_accel_in "
                          "(docs/variable_speed.md)")
