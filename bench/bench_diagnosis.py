@@ -15,6 +15,7 @@ The machine is shared: timings fluctuate.
 """
 from __future__ import annotations
 
+import logging
 import argparse
 import sys
 import tempfile
@@ -41,7 +42,8 @@ def main(argv=None):
     t_gen = time.perf_counter() - t0
     print(f"battery: {len(pairs)} sets ({a.per_effect} per effect id, seed {a.seed}) in {root}, generated (or "
           f"reused) in {t_gen:.0f} s", flush=True)
-    res = evaluate_battery(pairs, workers=a.workers, progress=lambda m: print(m, flush=True))
+    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stdout)
+    res = evaluate_battery(pairs, workers=a.workers)
     print()
     print(confusion_text(res))
     none = [r for r in res if r["truth"] == "none"]

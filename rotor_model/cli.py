@@ -179,8 +179,7 @@ def _run_diagnose(args):
     if tol is not None and not (0.0 <= tol <= 0.1):
         raise AnalysisError(f"--model-tolerance: expected a relative value in [0, 0.1], got {tol!r}")
     return run_diagnose(args.set_dir, args.out, workers=args.workers, held_out=held, effects=effects,
-                        figures_=not args.no_figures, progress=logging.getLogger("rotor_model.diagnosis").info,
-                        model_tolerance=tol)
+                        figures_=not args.no_figures, model_tolerance=tol)
 
 
 def _run_updating(args, argv):

@@ -26,6 +26,8 @@ drift from new physics.
 """
 from __future__ import annotations
 
+import logging
+
 import json
 from pathlib import Path
 
@@ -225,7 +227,7 @@ def battery(effect_ids, n_per_effect: int, root, *, seed: int, baseline=None, re
     return out
 
 
-def evaluate_battery(pairs, *, workers: int = 1, progress=None) -> list:
+def evaluate_battery(pairs, *, workers: int = 1) -> list:
     """Diagnose every set of ``pairs`` (from :func:`battery`) and compare with its truth file (read only after the
     diagnosis). Returns one dict per set: set, truth, cause, held-out J (baseline, extended), seconds."""
     import time
@@ -243,9 +245,9 @@ def evaluate_battery(pairs, *, workers: int = 1, progress=None) -> list:
                "J_baseline": d.J_held(d.baseline), "J_extended": d.J_held(d.extended),
                "label": d.extended.label}
         out.append(res)
-        if progress:
-            progress(f"{Path(sd).name}: truth {truth}, cause {d.cause} ({d.extended.label}), held-out J "
-                     f"{res['J_baseline']:.4g} -> {res['J_extended']:.4g}, {dt:.1f} s")
+        logging.getLogger(__name__).info(
+            f"{Path(sd).name}: truth {truth}, cause {d.cause} ({d.extended.label}), held-out J "
+            f"{res['J_baseline']:.4g} -> {res['J_extended']:.4g}, {dt:.1f} s")
     return out
 
 

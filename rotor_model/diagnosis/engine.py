@@ -22,6 +22,8 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
 """
 from __future__ import annotations
 
+import logging
+
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -319,11 +321,11 @@ class Problem:
 
 
 def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
-             model_tolerance: float = DEFAULT_MODEL_TOLERANCE, workers: int = 1, progress=None) -> Diagnosis:
+             model_tolerance: float = DEFAULT_MODEL_TOLERANCE, workers: int = 1) -> Diagnosis:
     """Diagnose a measurement set against a baseline rig (see the module docstring). ``effects``: the ids to look
     for (default: every searched id of the effect registry)."""
     t0 = time.perf_counter()
-    say = progress or (lambda msg: None)
+    say = logging.getLogger(__name__).info     # progress lines (the CLI prints them on stderr)
     searched = searched_ids()
     effects = searched if effects is None else tuple(effects)
     unknown = [e for e in effects if e not in searched]
