@@ -17,8 +17,9 @@ const char *rk_error_text(int code)
     case RK_E_ABI: return "abi: the struct was made for another kernel version";
     case RK_E_SIZE: return "sizes: expected r >= 1, n_lin, n_disk, n_valid, corrections >= 0, n_sub >= 1";
     case RK_E_NULL: return "a required array pointer is NULL";
-    case RK_E_MODE: return "mode: expected RK_EXACT (with n_sub = 1), RK_HOLD (with hold weights) or RK_SEQUENCE "
-                           "(with u_rows)";
+    case RK_E_MODE: return "mode: expected RK_EXACT (with n_sub = 1), RK_HOLD (with hold weights, u_prev, x_s, g_s, "
+                           "base_s, and interp with n_prev >= 1 when pending), RK_CORRECT (with interp, n_prev >= 1, "
+                           "u_prev, x_s, g_s, base_s) or RK_SEQUENCE (with u_rows)";
     default: return "unknown error";
     }
 }
@@ -33,9 +34,11 @@ int rk_check(const rk_step *s)
         return RK_E_NULL;
     if ((s->O && (!s->y || (s->n_disk && !s->disk_y))) || (s->n_valid && !s->V)) return RK_E_NULL;
     if (s->mode == RK_EXACT) return s->n_sub == 1 ? RK_OK : RK_E_MODE;
-    if (s->mode == RK_HOLD) return (s->hold && s->u_prev) ? RK_OK : RK_E_MODE;
     if (s->mode == RK_SEQUENCE) return s->u_rows ? RK_OK : RK_E_MODE;
-    return RK_E_MODE;
+    if (s->mode != RK_HOLD && s->mode != RK_CORRECT) return RK_E_MODE;
+    if (!s->u_prev || !s->x_s || !s->g_s || !s->base_s || (s->mode == RK_HOLD && !s->hold)) return RK_E_MODE;
+    if ((s->mode == RK_CORRECT || s->pending) && (s->n_prev < 1 || !s->interp)) return RK_E_MODE;
+    return RK_OK;
 }
 
 /* dots[i] = row i of A (m x n) . x, each summed in the order j = 0 .. n-1 from 0 (so the result does not depend
@@ -141,68 +144,150 @@ static void outputs(const rk_step *s, const double *u, double *lin)
     }
 }
 
+/* u1 = the inputs from weights w (3 x 6 per axis, see _kernel.h) applied to (u, up) */
+static void weighted_inputs(const double *w, const double *u, const double *up, double *u1)
+{
+    for (int a = 0; a < 6; a++) {
+        const double z[6] = {u[3 * a], u[3 * a + 1], u[3 * a + 2], up[3 * a], up[3 * a + 1], up[3 * a + 2]};
+        for (int c = 0; c < 3; c++) {
+            const double *wc = w + 6 * c;
+            u1[3 * a + c] = wc[0] * z[0] + wc[1] * z[1] + wc[2] * z[2] + wc[3] * z[3] + wc[4] * z[4] + wc[5] * z[5];
+        }
+    }
+}
+
+/* Scratch of one call (in s->work, RK_WORK_SIZE(r)). */
+typedef struct { double *f1, *g1, *base, *xt, *f0, *pred, *B; } rk_work;
+
+static rk_work work_of(const rk_step *s)
+{
+    const int r = s->r;
+    rk_work w;
+    w.f1 = s->work; w.g1 = w.f1 + r; w.base = w.g1 + r; w.xt = w.base + 2 * r; w.f0 = w.xt + 2 * r;
+    w.pred = w.f0 + r; w.B = w.pred + 2 * r;
+    return w;
+}
+
+/* One substep to the inputs u1 at t1 from (x, gv), in place: x_{k+1} = base + G2 g_{k+1} with base = Phi x +
+ * G1mG2 g (given in `base`, or computed when base_given is 0). The onboard term's fixed point starts from xg (x
+ * itself when NULL, never w->xt) and runs `passes` times. Leaves f1 = f(t1), ck (10) and, when the base rotates
+ * (returned 1), B(t1) in the scratch. */
+static int substep(const rk_step *s, const rk_work *w, const double *u1, double t1, double *x, double *gv,
+                   int base_given, const double *xg, int passes, double *ck)
+{
+    const int r = s->r, n2 = 2 * r;
+    double cf[10];
+    const int rot = rk_coefficients(u1, t1, s->speed, s->g, s->gravity, cf, ck);
+    combine(10, r, cf, s->F, w->f1);
+    if (!base_given) {
+        gemv(n2, n2, s->Phi, x, w->base, 0);
+        gemv(n2, r, s->G1mG2, gv, w->base, 1);
+    }
+    if (!rot) {
+        memcpy(x, w->base, sizeof(double) * n2);
+        gemv(n2, r, s->G2, w->f1, x, 1);
+        memcpy(gv, w->f1, sizeof(double) * r);
+        return 0;
+    }
+    form_B(r, ck, s->KA, w->B);
+    memcpy(w->xt, xg ? xg : x, sizeof(double) * n2);
+    for (int it = 0; it < passes; it++) {
+        load_minus_B(r, ck, w->f1, w->B, w->xt, w->g1);
+        memcpy(w->xt, w->base, sizeof(double) * n2);
+        gemv(n2, r, s->G2, w->g1, w->xt, 1);
+    }
+    load_minus_B(r, ck, w->f1, w->B, w->xt, w->g1);
+    memcpy(x, w->xt, sizeof(double) * n2);
+    memcpy(gv, w->g1, sizeof(double) * r);
+    return 1;
+}
+
+/* The step just finished, integrated again from its start (x_s, g_s, base_s) with the inputs interpolated between
+ * its start (u_prev) and end (u): x, g_rhs become its end. The last substep's fixed point starts from the
+ * prediction (x on entry), the others from their start, each with corrections + 1 passes.
+ * Returns whether the base rotates at the end (then B there is in the scratch, and f there in f1). */
+static int correct(rk_step *s, const rk_work *w, double *ck)
+{
+    const int r = s->r, n2 = 2 * r, n = s->n_prev;
+    double *x = s->x, *gv = s->g_rhs, u1[18];
+    int rot = 0;
+    memcpy(w->pred, x, sizeof(double) * n2);
+    memcpy(x, s->x_s, sizeof(double) * n2);
+    memcpy(gv, s->g_s, sizeof(double) * r);
+    memcpy(w->base, s->base_s, sizeof(double) * n2);
+    for (int j = 1; j <= n; j++) {
+        const double t1 = s->t0 - (n - j) * s->hs;
+        if (j == n) {
+            memcpy(u1, s->u, sizeof u1);
+            rot = substep(s, w, u1, t1, x, gv, j == 1, w->pred, s->corrections + 1, ck);
+        } else {
+            weighted_inputs(s->interp + (size_t)(j - 1) * 18, s->u, s->u_prev, u1);
+            rot = substep(s, w, u1, t1, x, gv, j == 1, NULL, s->corrections + 1, ck);
+        }
+    }
+    return rot;
+}
+
 int rk_advance(rk_step *s)
 {
     const int err = rk_check(s);
     if (err) return err;
     const int r = s->r, n2 = 2 * r;
-    double cf[10], ck[10], u1[18];
-    double *f1 = s->work;          /* r */
-    double *g1 = f1 + r;           /* r */
-    double *base = g1 + r;         /* 2r */
-    double *xt = base + n2;        /* 2r */
-    double *B = xt + n2;           /* r x 2r */
+    const rk_work w = work_of(s);
+    double u1[18];
     double *x = s->x, *gv = s->g_rhs;
-    if (s->mode == RK_HOLD) {      /* the right-hand side at t0 with the inputs received there */
-        const int rot = rk_coefficients(s->u, s->t0, s->speed, s->g, s->gravity, cf, ck);
-        combine(10, r, cf, s->F, f1);
-        if (rot) { form_B(r, ck, s->KA, B); load_minus_B(r, ck, f1, B, x, gv); }
-        else memcpy(gv, f1, sizeof(double) * r);
-    }
-    for (int j = 1; j <= s->n_sub; j++) {
-        const double t1 = s->t0 + j * s->hs;
-        if (s->mode == RK_EXACT) memcpy(u1, s->u, sizeof u1);
-        else if (s->mode == RK_SEQUENCE) memcpy(u1, s->u_rows + (size_t)(j - 1) * 18, sizeof u1);
+    if (s->mode == RK_EXACT || s->mode == RK_SEQUENCE) {
+        for (int j = 1; j <= s->n_sub; j++) {
+            const double *uj = s->mode == RK_EXACT ? s->u : s->u_rows + (size_t)(j - 1) * 18;
+            double ck[10];
+            memcpy(u1, uj, sizeof u1);
+            substep(s, &w, u1, s->t0 + j * s->hs, x, gv, 0, NULL, s->corrections + 1, ck);
+            if (s->mode == RK_SEQUENCE && s->x_rows) memcpy(s->x_rows + (size_t)(j - 1) * n2, x, sizeof(double) * n2);
+        }
+    } else if (s->mode == RK_CORRECT) {
+        double ck[10];
+        correct(s, &w, ck);
+        memcpy(u1, s->u, sizeof u1);
+    } else {
+        /* the state at t0: the step just finished integrated again, or g re-evaluated with the inputs received */
+        int rot;
+        double ck0[10];
+        if (s->pending) rot = correct(s, &w, ck0);
         else {
-            const double *w = s->hold + (size_t)(j - 1) * 18;
-            for (int a = 0; a < 6; a++) {
-                const double z[6] = {s->u[3 * a], s->u[3 * a + 1], s->u[3 * a + 2],
-                                     s->u_prev[3 * a], s->u_prev[3 * a + 1], s->u_prev[3 * a + 2]};
-                for (int c = 0; c < 3; c++) {
-                    const double *wc = w + 6 * c;
-                    u1[3 * a + c] = wc[0] * z[0] + wc[1] * z[1] + wc[2] * z[2] + wc[3] * z[3] + wc[4] * z[4]
-                                    + wc[5] * z[5];
-                }
-            }
+            double cf[10];
+            rot = rk_coefficients(s->u, s->t0, s->speed, s->g, s->gravity, cf, ck0);
+            combine(10, r, cf, s->F, w.f1);
+            if (rot) { form_B(r, ck0, s->KA, w.B); load_minus_B(r, ck0, w.f1, w.B, x, gv); }
+            else memcpy(gv, w.f1, sizeof(double) * r);
         }
-        const int rot = rk_coefficients(u1, t1, s->speed, s->g, s->gravity, cf, ck);
-        combine(10, r, cf, s->F, f1);
-        gemv(n2, n2, s->Phi, x, base, 0);
-        gemv(n2, r, s->G1mG2, gv, base, 1);
-        if (!rot) {
-            memcpy(x, base, sizeof(double) * n2);
-            gemv(n2, r, s->G2, f1, x, 1);
-            memcpy(gv, f1, sizeof(double) * r);
-        } else {
-            form_B(r, ck, s->KA, B);
-            memcpy(xt, x, sizeof(double) * n2);
-            for (int it = 0; it <= s->corrections; it++) {
-                load_minus_B(r, ck, f1, B, xt, g1);
-                memcpy(xt, base, sizeof(double) * n2);
-                gemv(n2, r, s->G2, g1, xt, 1);
-            }
-            load_minus_B(r, ck, f1, B, xt, g1);
-            memcpy(x, xt, sizeof(double) * n2);
-            memcpy(gv, g1, sizeof(double) * r);
+        memcpy(s->x_s, x, sizeof(double) * n2);
+        memcpy(s->g_s, gv, sizeof(double) * r);
+        memcpy(w.f0, w.f1, sizeof(double) * r);
+        /* the prediction: inputs from the hold, B frozen at t0, one pass (g at a substep's end from the state at
+         * its start); g_{k+1} = g_k + f_{k+1} - f_k on the first substep, where both use the state at t0 */
+        for (int j = 1; j <= s->n_sub; j++) {
+            const double t1 = s->t0 + j * s->hs;
+            double cf[10], ck[10];
+            weighted_inputs(s->hold + (size_t)(j - 1) * 18, s->u, s->u_prev, u1);
+            rk_coefficients(u1, t1, s->speed, s->g, s->gravity, cf, ck);
+            combine(10, r, cf, s->F, w.f1);
+            gemv(n2, n2, s->Phi, x, w.base, 0);
+            gemv(n2, r, s->G1mG2, gv, w.base, 1);
+            if (j == 1) memcpy(s->base_s, w.base, sizeof(double) * n2);
+            if (!rot) memcpy(w.g1, w.f1, sizeof(double) * r);
+            else if (j == 1) for (int i = 0; i < r; i++) w.g1[i] = gv[i] + (w.f1[i] - w.f0[i]);
+            else load_minus_B(r, ck0, w.f1, w.B, x, w.g1);
+            memcpy(x, w.base, sizeof(double) * n2);
+            gemv(n2, r, s->G2, w.g1, x, 1);
+            memcpy(gv, w.g1, sizeof(double) * r);
         }
-        if (s->mode == RK_SEQUENCE && s->x_rows) memcpy(s->x_rows + (size_t)(j - 1) * n2, x, sizeof(double) * n2);
+        s->pending = 1;
     }
     memcpy(s->u_last, u1, sizeof u1);
     if (s->O) {
-        /* the output rows use B's space (r x 2r >= n_lin + 2 n_disk is not guaranteed: fall back to a VLA) */
         const int nrows = s->n_lin + 2 * s->n_disk;
-        if (nrows <= 2 * r * r) outputs(s, u1, B);
-        else { double lin[nrows]; outputs(s, u1, lin); }
+        double lin[nrows > 0 ? nrows : 1];
+        outputs(s, u1, lin);
     }
     double ss = 0.0;
     for (int i = 0; i < n2; i++) ss += x[i] * x[i];

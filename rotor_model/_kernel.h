@@ -18,8 +18,15 @@
  *   corrections  >= 0: predictor-corrector passes for B(t) x
  *   gravity      0 or 1
  *   mode         RK_EXACT: one substep to the inputs u given at t0 + hs (library simulate; n_sub must be 1)
- *                RK_HOLD: u are the inputs at the communication point t0; g is first re-evaluated there, then
- *                n_sub substeps with inputs from the hold weights (below)
+ *                RK_HOLD: a communication step (physics.md 7.4). u are the inputs at the communication point t0.
+ *                First the state at t0: with `pending`, the step just finished is integrated again from its
+ *                start (x_s, g_s, base_s) in n_prev substeps of hs, its inputs now interpolated between
+ *                u_prev and u (weights `interp`), the last substep's fixed point starting from the predicted x;
+ *                without, g is re-evaluated at t0 from x. Then the prediction to t0 + n_sub hs: n_sub substeps
+ *                with the inputs extrapolated by the hold weights (`hold`) and the onboard operator B frozen at
+ *                t0 (one pass); x, g_rhs, y are the prediction, x_s, g_s, base_s its start (pending on return)
+ *                RK_CORRECT: only the first part of RK_HOLD with `pending` (the step just finished had another
+ *                substep than the next one): x, g_rhs become the state and right-hand side at its end
  *                RK_SEQUENCE: n_sub steps, step j to the inputs u_rows[j-1] (18 each) given at t0 + j hs (a whole
  *                library run in one call); the state after step j goes to x_rows[j-1] (2r each) if x_rows
  *   n_sub        >= 1: substeps of this call
@@ -35,8 +42,16 @@
  *                component c (0 value, 1 rate, 2 acceleration) is  sum_k hold[(3 (j-1) + c) 6 + k] z_k  with
  *                z = (u[3a], u[3a+1], u[3a+2], u_prev[3a], u_prev[3a+1], u_prev[3a+2]); the weights are made in
  *                Python (the one definition of the hold: rotor_model.solvers.hold.hold_weights)
+ *   interp (n_prev x 3 x 6), RK_HOLD with pending and RK_CORRECT: the same layout, the inputs inside the step
+ *                just finished from its end (u) and start (u_prev) values (rotor_model.solvers.hold.
+ *                interpolation_weights); its last substep takes u itself
+ *   pending      RK_HOLD: 1 = the step just finished (n_prev substeps of hs, from x_s, g_s, base_s) is to be
+ *                integrated again first; set to 1 on return
+ *   n_prev       >= 1 with pending / RK_CORRECT: its substeps
  * Buffers:
  *   x (2r), g_rhs (r)  state and right-hand side at t0; on return at t0 + n_sub hs        (read/write)
+ *   x_s (2r), g_s (r), base_s (2r)  RK_HOLD, RK_CORRECT: the start of the predicted step: its state, right-hand
+ *                  side and Phi x_s + G1mG2 g_s (read with pending, written by RK_HOLD)
  *   u (18)         inputs (see mode)                                                        (read)
  *   u_prev (18)    RK_HOLD: inputs at the previous communication point                      (read)
  *   u_last (18)    inputs at the end of the call                                            (written)
@@ -49,19 +64,20 @@
 #ifndef RK_KERNEL_H
 #define RK_KERNEL_H
 
-#define RK_ABI_VERSION 3
+#define RK_ABI_VERSION 4
 #define RK_EXACT 0
 #define RK_HOLD 1
 #define RK_SEQUENCE 2
-#define RK_WORK_SIZE(r) (6 * (long)(r) + 2 * (long)(r) * (long)(r))
+#define RK_CORRECT 3
+#define RK_WORK_SIZE(r) (9 * (long)(r) + 2 * (long)(r) * (long)(r))
 
 enum { RK_OK = 0, RK_E_ABI = -1, RK_E_SIZE = -2, RK_E_NULL = -3, RK_E_MODE = -4 };
 
 typedef struct rk_step {
-    int abi, r, n_lin, n_disk, n_valid, corrections, gravity, mode, n_sub;
+    int abi, r, n_lin, n_disk, n_valid, corrections, gravity, mode, n_sub, pending, n_prev;
     double t0, hs, speed, g;
-    const double *Phi, *G1mG2, *G2, *F, *KA, *O, *disk_y, *V, *hold;
-    double *x, *g_rhs;
+    const double *Phi, *G1mG2, *G2, *F, *KA, *O, *disk_y, *V, *hold, *interp;
+    double *x, *g_rhs, *x_s, *g_s, *base_s;
     const double *u, *u_prev;
     double *u_last, *y, *check, *work;
     const double *u_rows;

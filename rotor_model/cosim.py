@@ -286,9 +286,7 @@ class CosimRotor:
     # ---- state -----------------------------------------------------------------------------------------
     def get_state(self) -> dict:
         st = self.stepper
-        prev = None if st is None else st.hold_memory
-        return {"params": dict(self.params), "t": self._t, "prev": None if prev is None else
-                (prev[0], prev[1][self._acc].copy()), "flags": set(self._flags), "pending": list(self._pending),
+        return {"params": dict(self.params), "t": self._t, "flags": set(self._flags), "pending": list(self._pending),
                 "stepper": None if st is None else st.get_state()}
 
     def set_state(self, state: dict) -> None:
@@ -301,13 +299,6 @@ class CosimRotor:
             self.initialize(s.t0 + s.k * s.h, s.u)
         if state["stepper"] is not None:
             self.stepper.set_state(state["stepper"])
-            prev = state["prev"]
-            if prev is None:
-                self.stepper.hold_memory = None
-            else:                        # the hold remembers the accelerations (rows 2, 5, ... of the inputs)
-                u = np.zeros(self.n_inputs)
-                u[self._acc] = prev[1]
-                self.stepper.hold_memory = (prev[0], u)
         self._t = state["t"]
         self._flags = set(state["flags"])
         self._pending = list(state["pending"])

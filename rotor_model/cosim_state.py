@@ -24,7 +24,7 @@ float, str and list; one-key objects tagged ``$dict``, ``$tuple``, ``$set``, ``$
 and ``$obj`` for the rest, so that nothing is ambiguous.
 
 :func:`encode_cosim_state` / :func:`decode_cosim_state` add the checks for the dict that
-:meth:`rotor_model.cosim.CosimRotor.get_state` returns (keys ``params, t, prev, flags, pending, stepper``).
+:meth:`rotor_model.cosim.CosimRotor.get_state` returns (keys ``params, t, flags, pending, stepper``).
 """
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ import struct
 import numpy as np
 
 MAGIC = b"ORSTATE\x00"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 _HEADER = struct.Struct("<8sHHIQQ")
 _DIGEST = 32
 #: Upper limits on what a decoder accepts [bytes]; a larger claim is refused before anything is read.
@@ -48,7 +48,7 @@ MAX_DEPTH = 32
 #: Dataclasses the format may carry: tag -> "module:qualname" (imported on decode only by this table).
 REGISTERED_TYPES = {"StepperState": "rotor_model.solvers.stepper:StepperState"}
 #: Keys of the dict CosimRotor.get_state returns.
-COSIM_STATE_KEYS = ("params", "t", "prev", "flags", "pending", "stepper")
+COSIM_STATE_KEYS = ("params", "t", "flags", "pending", "stepper")
 
 
 class StateFormatError(ValueError):
@@ -245,10 +245,6 @@ def check_cosim_state(state) -> dict:
         raise StateFormatError("cosim state: 'params' must map names to numbers or booleans")
     if not isinstance(state["t"], (int, float)) or isinstance(state["t"], bool) or not math.isfinite(state["t"]):
         raise StateFormatError(f"cosim state: 't' must be a finite number [s], got {state['t']!r}")
-    prev = state["prev"]
-    if prev is not None and not (isinstance(prev, tuple) and len(prev) == 2 and isinstance(prev[0], float)
-                                 and isinstance(prev[1], np.ndarray)):
-        raise StateFormatError("cosim state: 'prev' must be None or (time, array)")
     if not isinstance(state["flags"], set) or not all(isinstance(f, str) for f in state["flags"]):
         raise StateFormatError("cosim state: 'flags' must be a set of str")
     if not isinstance(state["pending"], list) or not all(isinstance(m, str) for m in state["pending"]):

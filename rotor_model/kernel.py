@@ -26,14 +26,14 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "_kernel.c"
-ABI_VERSION = 3            #: RK_ABI_VERSION of _kernel.h
-EXACT, HOLD, SEQUENCE = 0, 1, 2   #: RK_EXACT, RK_HOLD, RK_SEQUENCE
+ABI_VERSION = 4            #: RK_ABI_VERSION of _kernel.h
+EXACT, HOLD, SEQUENCE, CORRECT = 0, 1, 2, 3   #: RK_EXACT, RK_HOLD, RK_SEQUENCE, RK_CORRECT
 _LIB = {}
 
-_INTS = ("abi", "r", "n_lin", "n_disk", "n_valid", "corrections", "gravity", "mode", "n_sub")
+_INTS = ("abi", "r", "n_lin", "n_disk", "n_valid", "corrections", "gravity", "mode", "n_sub", "pending", "n_prev")
 _DOUBLES = ("t0", "hs", "speed", "g")
-_POINTERS = ("Phi", "G1mG2", "G2", "F", "KA", "O", "disk_y", "V", "hold", "x", "g_rhs", "u", "u_prev", "u_last",
-             "y", "check", "work", "u_rows", "x_rows")
+_POINTERS = ("Phi", "G1mG2", "G2", "F", "KA", "O", "disk_y", "V", "hold", "interp", "x", "g_rhs", "x_s", "g_s",
+             "base_s", "u", "u_prev", "u_last", "y", "check", "work", "u_rows", "x_rows")
 
 
 class RkStep(ctypes.Structure):
@@ -121,8 +121,8 @@ def _as_data(name, a, shape):
 class KernelStep:
     """One ``rk_step`` struct with its arrays (kept alive here) for a model of ``r`` coordinates.
 
-    The state buffers ``x`` (2r), ``g`` (r), ``u`` (18), ``u_prev`` (18), ``u_last`` (18), ``y`` and ``check`` (2)
-    belong to this object; the model data are set (shape-checked) by :meth:`set_discretization`,
+    The state buffers ``x`` (2r), ``g`` (r), ``x_s`` (2r), ``g_s`` (r), ``base_s`` (2r), ``u`` (18), ``u_prev`` (18),
+    ``u_last`` (18), ``y`` and ``check`` (2) belong to this object; the model data are set (shape-checked) by :meth:`set_discretization`,
     :meth:`set_loads` and :meth:`set_outputs`.
     """
 
@@ -136,11 +136,12 @@ class KernelStep:
         s.abi, s.r, s.corrections, s.gravity = ABI_VERSION, r, int(corrections), int(bool(gravity))
         s.speed, s.g = float(speed), float(g)
         self.x, self.g = np.zeros(2 * r), np.zeros(r)
+        self.x_s, self.g_s, self.base_s = np.zeros(2 * r), np.zeros(r), np.zeros(2 * r)
         self.u, self.u_prev, self.u_last = np.zeros(18), np.zeros(18), np.zeros(18)
-        self.check, self.work = np.zeros(2), np.zeros(6 * r + 2 * r * r)
+        self.check, self.work = np.zeros(2), np.zeros(9 * r + 2 * r * r)
         self.y = np.zeros(0)
         self._keep = {}
-        for n in ("x", "g", "u", "u_prev", "u_last", "check", "work"):
+        for n in ("x", "g", "x_s", "g_s", "base_s", "u", "u_prev", "u_last", "check", "work"):
             setattr(s, "g_rhs" if n == "g" else n, getattr(self, n).ctypes.data)
         self.h = None
         self._addr = ctypes.addressof(s)
@@ -199,11 +200,15 @@ class KernelStep:
         finally:
             s.u_rows = s.x_rows = None
 
-    def run(self, mode: int, t0: float, hs: float, n_sub: int, hold_address: int | None = None) -> None:
-        """One call of rk_advance on the buffers (inputs in ``self.u``, and ``self.u_prev`` for HOLD; the hold
-        weights from :meth:`hold_address`)."""
+    def run(self, mode: int, t0: float, hs: float, n_sub: int, hold_address: int | None = None, *,
+            interp_address: int | None = None, n_prev: int = 0) -> None:
+        """One call of rk_advance on the buffers (inputs in ``self.u``, and ``self.u_prev`` for HOLD and CORRECT;
+        the weights from :meth:`hold_address`). ``interp_address`` (weights of ``n_prev`` substeps): HOLD first
+        integrates the step just finished again (from ``x_s, g_s, base_s``), CORRECT does only that."""
         s = self.s
         s.hold = hold_address
+        s.interp = interp_address
+        s.pending, s.n_prev = int(interp_address is not None), int(n_prev)
         s.mode, s.t0, s.hs, s.n_sub = mode, t0, hs, n_sub
         rc = self._f(self._addr)
         if rc:

@@ -38,7 +38,6 @@ def test_cosim_state_round_trip_is_exact_and_continues_identically(rotor_state):
     assert set(back) == set(cs.COSIM_STATE_KEYS)
     assert back["params"] == state["params"] and back["t"] == state["t"]
     assert back["flags"] == state["flags"] and back["pending"] == state["pending"]
-    assert back["prev"][0] == state["prev"][0] and np.array_equal(back["prev"][1], state["prev"][1])
     s0, s1 = state["stepper"], back["stepper"]
     assert type(s0) is type(s1)
     for name, value in vars(s0).items():
@@ -85,14 +84,15 @@ def _blob(rotor_state):
     (lambda b: b[:-1], "truncated"),
     (lambda b: b[:40], "truncated"),
     (lambda b: b + b"\0", "trailing"),
-    (lambda b: b[:8] + struct.pack("<H", 2) + b[10:], "version 2"),
+    (lambda b: b[:8] + struct.pack("<H", 3) + b[10:], "version 3"),
+    (lambda b: _resign(b[:8] + struct.pack("<H", 1) + b[10:]), "version 1"),   # the format before the prediction
     (lambda b: _resign(b[:8] + struct.pack("<H", 0) + b[10:]), "version 0"),
     (lambda b: b[:100] + bytes([b[100] ^ 1]) + b[101:], "checksum"),
     (lambda b: b[:-40] + bytes([b[-40] ^ 0x80]) + b[-39:], "checksum"),
     (lambda b: _resign(b[:12] + struct.pack("<I", 99) + b[16:]), "array descriptors"),
     (lambda b: _resign(b[:10] + struct.pack("<H", 1) + b[12:]), "flags"),
     (lambda b: b[:16] + struct.pack("<Q", 1 << 40) + b[24:], "out of range"),
-], ids=["garbage", "empty", "minus-1-byte", "header-only", "plus-1-byte", "future-version", "version-0",
+], ids=["garbage", "empty", "minus-1-byte", "header-only", "plus-1-byte", "future-version", "old-version", "version-0",
         "flipped-meta-bit", "flipped-data-bit", "array-count", "flags", "huge-size"])
 def test_bad_bytes_give_a_clean_error(rotor_state, make, words):
     bad = make(_blob(rotor_state))

@@ -179,20 +179,27 @@ def test_run_up_through_critical_speed_matches_independent_integration():
 
 
 def test_run_up_in_communication_steps_matches_library_steps():
-    """advance() holds Omega like a base axis (Taylor hold from Omega and Omega_dot) and integrates the angle
-    from that hold; for a linear run-up the hold is exact, so communication steps of 2 ms in 2 substeps agree
-    with library steps of 1 ms to round-off relative to the response (1e-10 of the largest state)."""
+    """advance() holds Omega like a base axis (Taylor hold from Omega and Omega_dot, and the quintic
+    interpolation when the step is integrated again) and integrates the angle from it; for a linear run-up both
+    are exact, so communication steps of 2 ms in 2 substeps agree with library steps of 1 ms: the state at each
+    communication point (integrated again) and the prediction to the next. Both runs iterate the fixed point
+    on the speed-difference terms from different starts (the prediction, the step's start); with 6 corrections
+    the iterates agree to 2.6e-10 of the largest state (with 1 correction 5e-5: the fixed point's own error):
+    tolerance 1e-9."""
     m = jeffcott()
     a = RUN_W1 / RUN_T
-    lib = Stepper(m, RUN_REF, variable_speed=True)
-    com = Stepper(m, RUN_REF, variable_speed=True)
+    lib = Stepper(m, RUN_REF, variable_speed=True, corrections=6)
+    com = Stepper(m, RUN_REF, variable_speed=True, corrections=6)
     lib.initialize(0.0, inputs(0.0, a))
     com.initialize(0.0, inputs(0.0, a))
+    at = {}
     for k in range(1, 501):
         lib.step(inputs(a * k * 1e-3, a))
+        at[k] = lib.state.x.copy()
         if k % 2 == 0:
             com.advance(inputs(a * (k - 2) * 1e-3, a), 2e-3, 2)
-    assert np.abs(com.state.x - lib.state.x).max() <= 1e-10 * np.abs(lib.state.x).max()
+    assert np.abs(com.state.x_s - at[498]).max() <= 1e-9 * np.abs(at[498]).max()
+    assert np.abs(com.state.x - lib.state.x).max() <= 1e-9 * np.abs(lib.state.x).max()
     assert com.state.dphi == pytest.approx(lib.state.dphi, rel=1e-12)
     # save/restore carries the angle
     s = com.get_state()

@@ -72,6 +72,25 @@ class StepperState:
     g: np.ndarray          #: right-hand side at the current time (generalised forces)
     u: np.ndarray          #: base inputs at the current time (and Omega, dOmega/dt with a variable speed)
     dphi: float = 0.0      #: variable speed: rotor angle minus speed_ref * t [rad] (integral of Omega - speed_ref)
+    #: the predicted communication step (Stepper.advance), integrated again once the inputs at its end arrive:
+    #: its start state, right-hand side and Phi x_s + (Gamma1 - Gamma2) g_s, its substeps and substep size, the
+    #: rotor angle there (None: nothing predicted)
+    x_s: np.ndarray | None = None
+    g_s: np.ndarray | None = None
+    base_s: np.ndarray | None = None
+    n_s: int = 0
+    h_s: float = 0.0
+    dphi_s: float = 0.0
+    #: the hold's memory: time and inputs at the previous communication point (None: none yet)
+    t_prev: float | None = None
+    u_prev: np.ndarray | None = None
+
+    def copy(self) -> "StepperState":
+        c = (lambda a: None if a is None else np.array(a, dtype=float))
+        return StepperState(c(self.x), int(self.k), float(self.t0), float(self.h), c(self.g), c(self.u),
+                            float(self.dphi), c(self.x_s), c(self.g_s), c(self.base_s), int(self.n_s),
+                            float(self.h_s), float(self.dphi_s),
+                            None if self.t_prev is None else float(self.t_prev), c(self.u_prev))
 
 
 class Stepper:
@@ -143,7 +162,6 @@ class Stepper:
         self._kb = None
         self._kernel_fresh = False
         self._outmap = None
-        self._prev = None          # (t, inputs) at the previous communication point (the hold's memory)
         self.state = None
         self.set_kernel(self._want_kernel)
 
@@ -293,7 +311,6 @@ class Stepper:
         x = self.equilibrium(t0, u) if x0 is None else np.array(x0, dtype=float)
         g = self.rhs(t0, u, x, dphi) if self.variable_speed else self.rhs(t0, u, x)
         self.state = StepperState(x=x, k=0, t0=float(t0), h=self.h, g=g, u=u, dphi=dphi)
-        self._prev = None
         self._kernel_fresh = False
 
     @property
@@ -302,22 +319,25 @@ class Stepper:
         return s.t0 + s.k * s.h
 
     def get_state(self) -> StepperState:
-        s = self.state
-        return StepperState(s.x.copy(), s.k, s.t0, s.h, s.g.copy(), s.u.copy(), s.dphi)
+        return self.state.copy()
 
     def set_state(self, s: StepperState) -> None:
-        self.state = StepperState(s.x.copy(), s.k, s.t0, s.h, s.g.copy(), s.u.copy(), float(s.dphi))
+        self.state = s.copy()
         self._kernel_fresh = False
 
     @property
     def hold_memory(self):
         """(t, inputs) at the previous communication point, or None (what :meth:`advance`'s hold remembers)."""
-        return None if self._prev is None else (self._prev[0], self._prev[1].copy())
+        s = self.state
+        return None if s is None or s.t_prev is None else (s.t_prev, s.u_prev.copy())
 
     @hold_memory.setter
     def hold_memory(self, value):
-        self._prev = None if value is None else (float(value[0]),
-                                                 np.array(value[1], dtype=float).reshape(self.n_inputs))
+        s = self.state
+        if value is None:
+            s.t_prev = s.u_prev = None
+        else:
+            s.t_prev, s.u_prev = float(value[0]), np.array(value[1], dtype=float).reshape(self.n_inputs)
 
     # ---- stepping --------------------------------------------------------------------------------------------
     def step(self, u_next, h: float | None = None) -> None:
@@ -325,6 +345,10 @@ class Stepper:
         speed) at the new time. A variable speed's rotor angle grows by the cubic-Hermite integral of Omega from
         its values and derivatives at both ends (exact for a speed cubic in time)."""
         s = self.state
+        if s.x_s is not None:
+            # after a predicted communication step: continue from the prediction (its g evaluated at its end)
+            s.x_s = s.g_s = s.base_s = None
+            s.g = self.rhs(self.time, s.u, s.x)
         if h is not None and abs(h - s.h) > 1e-12 * s.h:
             # restart the counter at the current time with the new step
             s.t0, s.k, s.h = s.t0 + s.k * s.h, 0, float(h)
@@ -414,15 +438,17 @@ class Stepper:
                 A, state_space.input_matrix(self._Minv, self.fast.F), h))
         return d
 
-    def _numpy_step(self, u1, cf, B, t1, dphi1=None):
+    def _numpy_step(self, u1, cf, B, t1, dphi1=None, *, base=None, start=None, passes=None):
         """One step to time t1: inputs u1, load coefficients cf, onboard operator B (or None) there; ``dphi1``
-        the variable speed's angle at t1."""
+        the variable speed's angle at t1. ``base``: Phi x + (Gamma1 - Gamma2) g when known; ``start``: where the
+        fixed point on the state-dependent terms starts (default the current state) and its ``passes`` (default
+        1 + corrections). The same algorithm as the kernel's ``substep``."""
         s = self.state
         self._kernel_fresh = False
         if dphi1 is not None:
             s.dphi = dphi1
         d = self.discretization(s.h)
-        if B is None and not self._eff_state and not self._eff_force:
+        if base is None and B is None and not self._eff_state and not self._eff_force:
             # linear, time-invariant step: x1 = Phi x + (G1 - G2) g + G2 F^T cf1 in one product
             cfv = np.asarray(cf)
             S = self._stacked.get(d.h)
@@ -434,7 +460,8 @@ class Stepper:
         f1 = np.asarray(cf) @ self.fast.F
         for fn in self._eff_force:
             f1 = f1 + fn(t1)
-        base = d.Phi @ s.x + d.G1mG2 @ s.g
+        if base is None:
+            base = d.Phi @ s.x + d.G1mG2 @ s.g
         if B is None and not self._eff_state:
             g1 = f1
             x = base + d.G2 @ g1
@@ -447,68 +474,188 @@ class Stepper:
                 for fn in eff:
                     g = g + fn(t1, x[:r], x[r:])
                 return g
-            x = s.x
-            for _ in range(1 + self._n_corr):
+            x = s.x if start is None else start
+            for _ in range(1 + self._n_corr if passes is None else passes):
                 g1 = g_of(x)
                 x = base + d.G2 @ g1
             g1 = g_of(x)
         s.x, s.g, s.u, s.k = x, g1, u1, s.k + 1
 
     def advance(self, u, h: float, n_sub: int = 1, *, t: float | None = None) -> None:
-        """Advance over a communication step ``h`` [s] in ``n_sub`` equal substeps, from the inputs ``u`` (18)
-        received at its start: the current time, or ``t``, where the counter then restarts (a master's time).
-        The right-hand side is first re-evaluated with ``u``; inside the step the inputs follow
-        :func:`~.hold.hold_weights`."""
+        """Advance over a communication step ``h`` [s] in ``n_sub`` equal substeps, from the inputs ``u`` (18, or 20
+        with a variable speed) received at its start: the current time, or ``t``, where the counter then restarts
+        (a master's time). physics.md 7.4:
+
+        1. The state at the start. When the previous call predicted the step that ends here, that step is
+           integrated again from its start, now with its inputs interpolated between both ends
+           (:func:`~.hold.interpolation_weights`; its last substep takes ``u`` itself), so that the extrapolation
+           error of a prediction never accumulates. Otherwise g is re-evaluated with ``u``.
+        2. The prediction to the step's end (what the outputs show until the next call): inputs extrapolated by
+           :func:`~.hold.hold_weights`, the onboard operator frozen at the start, one pass.
+        """
         s = self.state
         n_sub = int(n_sub)
         hs = h / n_sub
+        prev = self.hold_memory
+        pending = (s.x_s is not None and prev is not None
+                   and abs(s.t0 + s.k * s.h - (prev[0] + s.n_s * s.h_s)) <= 1e-6 * s.h_s)
         if t is not None:
+            pending = pending and abs(float(t) - (prev[0] + s.n_s * s.h_s)) <= 1e-6 * s.h_s
             s.t0, s.k, s.h = float(t), 0, hs
         elif abs(hs - s.h) > 1e-12 * s.h:
             s.t0, s.k, s.h = s.t0 + s.k * s.h, 0, hs
         t0 = s.t0 + s.k * s.h
         u = self._check_inputs(u)
-        prev = self._prev
         dtp = t0 - prev[0] if prev is not None and t0 - prev[0] > 0 and np.count_nonzero(u) else None
-        key = (s.h, n_sub, dtp)
+        W, W_addr = self._weights("hold", s.h, n_sub, dtp)
+        u_prev = prev[1] if prev is not None else np.zeros(self.n_inputs)
+        if pending:
+            Wi, Wi_addr = self._weights("interp", s.h_s, s.n_s, s.n_s * s.h_s)
+        if self._use_kernel:
+            kb = self._kernel(s.h)
+            kb.u[:] = u
+            kb.u_prev[:] = u_prev
+            same = pending and abs(s.h_s - s.h) <= 1e-12 * s.h
+            if pending and not same:          # the step just finished had another substep: its own call
+                self._kernel(s.h_s)
+                kb.run(kernel.CORRECT, t0, s.h_s, s.n_s, interp_address=Wi_addr, n_prev=s.n_s)
+                self._kernel(s.h)
+            kb.run(kernel.HOLD, t0, s.h, n_sub, W_addr, interp_address=Wi_addr if same else None,
+                   n_prev=s.n_s if same else 0)
+            s.u, s.k = kb.u_last.copy(), s.k + n_sub
+            s.x_s, s.g_s, s.base_s = kb.x_s, kb.g_s, kb.base_s
+            self._kernel_fresh = True
+        else:
+            if pending:
+                self._correct(u, u_prev, t0, Wi)
+            else:
+                s.g = self.rhs(t0, u, s.x)
+            s.u = u
+            self._predict(u, u_prev, t0, n_sub, W)
+        s.n_s, s.h_s = n_sub, s.h
+        s.t_prev, s.u_prev = t0, u
+
+    def _weights(self, kind, hs, n, d):
+        """Hold (``kind`` "hold", previous point ``d`` before or None) or interpolation ("interp", over ``d``)
+        weights for n substeps of hs, cached with their address for the kernel."""
+        key = (kind, hs, n, d)
         cached = self._holds.get(key)
         if cached is None:
             if len(self._holds) > 64:
                 self._holds.clear()
-            W = hold.hold_weights(s.h, n_sub, dtp)
-            cached = self._holds[key] = (W, None if self._kb is None else self._kb.hold_address(W, n_sub))
-        W = cached[0]
-        u_prev = prev[1] if prev is not None else np.zeros(self.n_inputs)
-        if self._use_kernel:
-            kb = self._kernel(s.h)
-            if cached[1] is None:
-                cached = self._holds[key] = (W, kb.hold_address(W, n_sub))
-            kb.u[:] = u
-            kb.u_prev[:] = u_prev
-            kb.run(kernel.HOLD, t0, s.h, n_sub, cached[1])
-            s.u, s.k = kb.u_last.copy(), s.k + n_sub
-            self._kernel_fresh = True
-        else:
-            s.g, s.u = self.rhs(t0, u, s.x), u
-            Z = np.hstack([u[:18].reshape(6, 3), u_prev[:18].reshape(6, 3)])
-            if self.variable_speed:
-                # the rotor angle as a seventh axis: (angle - speed tau, Omega - speed, dOmega/dt) now and before,
-                # held like the base axes, so that the angle is the integral of the held speed
-                Z = np.vstack([Z, [0.0, u[18] - self.speed, u[19], 0.0, u_prev[18] - self.speed, u_prev[19]]])
-                dphi0 = s.dphi
-            for j in range(n_sub):
-                v = Z @ W[j].T
-                t1 = s.t0 + (s.k + 1) * s.h
-                if self.variable_speed:
-                    u1 = np.concatenate([v[:6].ravel(), [self.speed + v[6, 1], v[6, 2]]])
-                    dphi1 = dphi0 + v[6, 0]
-                    cf, B = self._variable_terms(u1, t1, dphi1)
-                    self._numpy_step(u1, cf, B, t1, dphi1)
-                    continue
-                u1 = v.ravel()
-                cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
-                self._numpy_step(u1, cf, self._operator(ck), t1)
-        self._prev = (t0, u)
+            W = hold.hold_weights(hs, n, d) if kind == "hold" else hold.interpolation_weights(hs, n, d)
+            cached = self._holds[key] = (W, None)
+        if cached[1] is None and self._use_kernel:
+            cached = self._holds[key] = (cached[0], self._kernel(hs).hold_address(cached[0], n))
+        return cached
+
+    def _axis_data(self, u, u_prev, dphi_span=None):
+        """Per axis (rows) value, rate, acceleration now and at the previous point (6 columns); with a variable
+        speed a seventh row for the rotor angle (minus speed t; relative to the previous point when interpolating,
+        to now when extrapolating), so that the angle is the integral of the held speed."""
+        Z = np.hstack([u[:18].reshape(6, 3), u_prev[:18].reshape(6, 3)])
+        if self.variable_speed:
+            p = 0.0 if dphi_span is None else dphi_span
+            Z = np.vstack([Z, [p, u[18] - self.speed, u[19], 0.0, u_prev[18] - self.speed, u_prev[19]]])
+        return Z
+
+    def _terms(self, u1, t1, dphi1):
+        if self.variable_speed:
+            return self._variable_terms(u1, t1, dphi1)
+        cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
+        return cf, self._operator(ck)
+
+    def _held(self, v, dphi0):
+        """Inputs (and angle) from held axis values v (rows of _axis_data)."""
+        if self.variable_speed:
+            return np.concatenate([v[:6].ravel(), [self.speed + v[6, 1], v[6, 2]]]), dphi0 + v[6, 0]
+        return v.ravel(), None
+
+    def _correct(self, u, u_prev, t0, Wi):
+        """numpy path of advance's first part: the step just finished, integrated again (kernel: ``correct``)."""
+        s = self.state
+        n, hs = s.n_s, s.h_s
+        pred, h_now = s.x, s.h
+        s.x, s.g, s.h, s.dphi = s.x_s, s.g_s, hs, s.dphi_s
+        span = None
+        if self.variable_speed:       # the rotor angle over the step: cubic Hermite integral of Omega (as step)
+            d = n * hs
+            span = d * (u_prev[18] + u[18] - 2 * self.speed) / 2 + d * d * (u_prev[19] - u[19]) / 12
+        Z = self._axis_data(u, u_prev, span)
+        k0 = s.k
+        for j in range(1, n + 1):
+            t1 = t0 - (n - j) * hs
+            if j == n:
+                u1, dphi1 = u, (s.dphi_s + span if self.variable_speed else None)
+            else:
+                u1, dphi1 = self._held(Z @ Wi[j - 1].T, s.dphi_s)
+            cf, B = self._terms(u1, t1, dphi1)
+            last = j == n
+            self._numpy_step(u1, cf, B, t1, dphi1, base=s.base_s if j == 1 else None,
+                             start=pred if last else None,
+                             passes=self.corrections + 1 if last else None)
+        s.k, s.h = k0, h_now
+
+    def _split_terms(self, u1, t1, dphi1):
+        """(cf, B, d) at t1: load coefficients, the onboard operator of the base motion (None when the base does not
+        rotate) and, with a variable speed, Omega - speed, whose term d [K_i, G] x is kept apart (0.0 otherwise)."""
+        if self.variable_speed:
+            cf, ck = variable_speed_coefficients(tuple(u1[:18].tolist()), t1, float(u1[18]), self.speed,
+                                                 float(u1[19]), dphi1, self._g, self._grav)
+            return cf, self._operator(ck), float(u1[18]) - self.speed
+        cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
+        return cf, self._operator(ck), 0.0
+
+    def _predict(self, u, u_prev, t0, n, W):
+        """numpy path of advance's second part: the prediction (kernel: the RK_HOLD loop). The base-motion operator
+        is frozen at t0; a variable speed's term (Omega - speed) [K_i, G] x follows the held speed."""
+        s = self.state
+        d = self.discretization(s.h)
+        cf0, B0, d0 = self._split_terms(u, t0, s.dphi)
+        f0 = np.asarray(cf0) @ self.fast.F
+        effects = bool(self._eff_force or self._eff_state)
+        s.x_s, s.g_s, s.dphi_s = s.x, s.g, s.dphi
+        Z = self._axis_data(u, u_prev)
+        x, g = s.x, s.g
+        r = self.r
+        for j in range(1, n + 1):
+            t1 = s.t0 + (s.k + 1) * s.h
+            u1, dphi1 = self._held(Z @ W[j - 1].T, s.dphi_s)
+            cf, _, dj = self._split_terms(u1, t1, dphi1)
+            f1 = np.asarray(cf) @ self.fast.F
+            base = d.Phi @ x + d.G1mG2 @ g
+            if j == 1:
+                s.base_s = base
+            if effects:
+                g1 = f1 if B0 is None else f1 - B0 @ x
+                for fn in self._eff_force:
+                    g1 = g1 + fn(t1)
+                for fn in self._eff_state:
+                    g1 = g1 + fn(t1, x[:r], x[r:])
+            elif B0 is None and d0 == 0.0 and dj == 0.0:
+                g1 = f1
+            elif d0 != 0.0 or dj != 0.0:
+                # a variable speed off the reference: its term is large, iterated as in a substep
+                xt = x
+                for _ in range(1 + self._n_corr):
+                    g1 = f1 - dj * (self._KG @ xt)
+                    if B0 is not None:
+                        g1 = g1 - B0 @ xt
+                    xt = base + d.G2 @ g1
+                x, g = xt, g1
+                s.u, s.k, s.dphi = u1, s.k + 1, dphi1
+                continue
+            elif j == 1:       # g at t0 holds -B0 x of this very state
+                g1 = g + (f1 - f0)
+            else:
+                g1 = f1 - B0 @ x
+            x = base + d.G2 @ g1
+            g = g1
+            s.u, s.k = u1, s.k + 1
+            if dphi1 is not None:
+                s.dphi = dphi1
+        s.x, s.g = x, g
+        self._kernel_fresh = False
 
     # ---- compiled kernel -----------------------------------------------------------------------------------
     def _kernel(self, hs):
@@ -530,6 +677,11 @@ class Stepper:
         if s.g is not kb.g:
             kb.g[:] = s.g
             s.g = kb.g
+        for name in ("x_s", "g_s", "base_s"):
+            a = getattr(s, name)
+            if a is not None and a is not getattr(kb, name):
+                getattr(kb, name)[:] = a
+                setattr(s, name, getattr(kb, name))
         return kb
 
     # ---- outputs ---------------------------------------------------------------------------------------------
