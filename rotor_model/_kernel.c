@@ -17,9 +17,9 @@ const char *rk_error_text(int code)
     case RK_E_ABI: return "abi: the struct was made for another kernel version";
     case RK_E_SIZE: return "sizes: expected r >= 1, n_lin, n_disk, n_valid, corrections >= 0, n_sub >= 1";
     case RK_E_NULL: return "a required array pointer is NULL";
-    case RK_E_MODE: return "mode: expected RK_EXACT (with n_sub = 1), RK_HOLD (with hold weights, u_prev, x_s, g_s, "
+    case RK_E_MODE: return "mode: expected RK_EXACT (with n_sub = 1, u_prev, interp), RK_HOLD (with hold weights, u_prev, x_s, g_s, "
                            "base_s, and interp with n_prev >= 1 when pending), RK_CORRECT (with interp, n_prev >= 1, "
-                           "u_prev, x_s, g_s, base_s) or RK_SEQUENCE (with u_rows)";
+                           "u_prev, x_s, g_s, base_s) or RK_SEQUENCE (with u_rows, u_prev, interp)";
     default: return "unknown error";
     }
 }
@@ -29,12 +29,12 @@ int rk_check(const rk_step *s)
     if (!s || s->abi != RK_ABI_VERSION) return RK_E_ABI;
     if (s->r < 1 || s->n_lin < 0 || s->n_disk < 0 || s->n_valid < 0 || s->corrections < 0 || s->n_sub < 1)
         return RK_E_SIZE;
-    if (!s->Phi || !s->G1mG2 || !s->G2 || !s->F || !s->KA || !s->x || !s->g_rhs || !s->u || !s->u_last
+    if (!s->Phi || !s->G1mG2 || !s->G2 || !s->QF || !s->F || !s->KA || !s->x || !s->g_rhs || !s->u || !s->u_last
         || !s->check || !s->work)
         return RK_E_NULL;
     if ((s->O && (!s->y || (s->n_disk && !s->disk_y))) || (s->n_valid && !s->V)) return RK_E_NULL;
-    if (s->mode == RK_EXACT) return s->n_sub == 1 ? RK_OK : RK_E_MODE;
-    if (s->mode == RK_SEQUENCE) return s->u_rows ? RK_OK : RK_E_MODE;
+    if (s->mode == RK_EXACT) return s->n_sub == 1 && s->u_prev && s->interp ? RK_OK : RK_E_MODE;
+    if (s->mode == RK_SEQUENCE) return s->u_rows && s->u_prev && s->interp ? RK_OK : RK_E_MODE;
     if (s->mode != RK_HOLD && s->mode != RK_CORRECT) return RK_E_MODE;
     if (!s->u_prev || !s->x_s || !s->g_s || !s->base_s || (s->mode == RK_HOLD && !s->hold)) return RK_E_MODE;
     if ((s->mode == RK_CORRECT || s->pending) && (s->n_prev < 1 || !s->interp)) return RK_E_MODE;
@@ -168,21 +168,28 @@ static rk_work work_of(const rk_step *s)
     return w;
 }
 
-/* One substep to the inputs u1 at t1 from (x, gv), in place: x_{k+1} = base + G2 g_{k+1} with base = Phi x +
- * G1mG2 g (given in `base`, or computed when base_given is 0). The onboard term's fixed point starts from xg (x
- * itself when NULL, never w->xt) and runs `passes` times. Leaves f1 = f(t1), ck (10) and, when the base rotates
- * (returned 1), B(t1) in the scratch. */
-static int substep(const rk_step *s, const rk_work *w, const double *u1, double t1, double *x, double *gv,
-                   int base_given, const double *xg, int passes, double *ck)
+/* One substep of hs to the inputs u1 at t1 from (x, gv), in place: x_{k+1} = base + G2 g_{k+1} + QF c with base =
+ * Phi x + G1mG2 g (given in w->base when base_given, else computed) and c the load coefficients at the substep's
+ * four nodes (cf0 at its start, the two interior inputs ui (2 x 18) at 1/3 and 2/3, u1 at its end): the loads'
+ * curvature beyond the first-order hold. The onboard term's fixed point starts from xg (x itself when NULL, never
+ * w->xt) and runs `passes` times. On return cf0 holds the end's load coefficients (the next substep's start), ck
+ * the end's operator coefficients, f1 = f(t1) and, when the base rotates (returned 1), B(t1) is in the scratch. */
+static int substep(const rk_step *s, const rk_work *w, const double *u1, const double *ui, double t1, double *x,
+                   double *gv, int base_given, const double *xg, int passes, double *cf0, double *ck)
 {
     const int r = s->r, n2 = 2 * r;
-    double cf[10];
-    const int rot = rk_coefficients(u1, t1, s->speed, s->g, s->gravity, cf, ck);
-    combine(10, r, cf, s->F, w->f1);
+    double c[40], ckn[10];
+    memcpy(c, cf0, sizeof(double) * 10);
+    for (int i = 1; i <= 2; i++)
+        rk_coefficients(ui + 18 * (i - 1), t1 - (3 - i) * s->hs / 3.0, s->speed, s->g, s->gravity, c + 10 * i, ckn);
+    const int rot = rk_coefficients(u1, t1, s->speed, s->g, s->gravity, c + 30, ck);
+    memcpy(cf0, c + 30, sizeof(double) * 10);
+    combine(10, r, c + 30, s->F, w->f1);
     if (!base_given) {
         gemv(n2, n2, s->Phi, x, w->base, 0);
         gemv(n2, r, s->G1mG2, gv, w->base, 1);
     }
+    gemv(n2, 40, s->QF, c, w->base, 1);
     if (!rot) {
         memcpy(x, w->base, sizeof(double) * n2);
         gemv(n2, r, s->G2, w->f1, x, 1);
@@ -202,27 +209,38 @@ static int substep(const rk_step *s, const rk_work *w, const double *u1, double 
     return 1;
 }
 
+/* the two interior inputs of a substep from rows `rows` (2 x 18 weights) of a weight table on (u, up) */
+static void interior_inputs(const double *rows, const double *u, const double *up, double *ui)
+{
+    weighted_inputs(rows, u, up, ui);
+    weighted_inputs(rows + 18, u, up, ui + 18);
+}
+
 /* The step just finished, integrated again from its start (x_s, g_s, base_s) with the inputs interpolated between
- * its start (u_prev) and end (u): x, g_rhs become its end. The last substep's fixed point starts from the
- * prediction (x on entry), the others from their start, each with corrections + 1 passes.
- * Returns whether the base rotates at the end (then B there is in the scratch, and f there in f1). */
-static int correct(rk_step *s, const rk_work *w, double *ck)
+ * its start (u_prev, at t0 - n_prev hs) and end (u, at t0): x, g_rhs become its end. The last substep's fixed
+ * point starts from the prediction (x on entry), the others from their start, each with corrections + 1 passes.
+ * Returns whether the base rotates at the end (then B there is in the scratch); cf0 = the end's load
+ * coefficients, ck its operator coefficients. */
+static int correct(rk_step *s, const rk_work *w, double *cf0, double *ck)
 {
     const int r = s->r, n2 = 2 * r, n = s->n_prev;
-    double *x = s->x, *gv = s->g_rhs, u1[18];
+    double *x = s->x, *gv = s->g_rhs, u1[18], ui[36], ckn[10];
     int rot = 0;
     memcpy(w->pred, x, sizeof(double) * n2);
     memcpy(x, s->x_s, sizeof(double) * n2);
     memcpy(gv, s->g_s, sizeof(double) * r);
     memcpy(w->base, s->base_s, sizeof(double) * n2);
+    rk_coefficients(s->u_prev, s->t0 - n * s->hs, s->speed, s->g, s->gravity, cf0, ckn);
     for (int j = 1; j <= n; j++) {
         const double t1 = s->t0 - (n - j) * s->hs;
+        const double *rows = s->interp + (size_t)(j - 1) * 54;
+        interior_inputs(rows, s->u, s->u_prev, ui);
         if (j == n) {
             memcpy(u1, s->u, sizeof u1);
-            rot = substep(s, w, u1, t1, x, gv, j == 1, w->pred, s->corrections + 1, ck);
+            rot = substep(s, w, u1, ui, t1, x, gv, j == 1, w->pred, s->corrections + 1, cf0, ck);
         } else {
-            weighted_inputs(s->interp + (size_t)(j - 1) * 18, s->u, s->u_prev, u1);
-            rot = substep(s, w, u1, t1, x, gv, j == 1, NULL, s->corrections + 1, ck);
+            weighted_inputs(rows + 36, s->u, s->u_prev, u1);
+            rot = substep(s, w, u1, ui, t1, x, gv, j == 1, NULL, s->corrections + 1, cf0, ck);
         }
     }
     return rot;
@@ -234,46 +252,56 @@ int rk_advance(rk_step *s)
     if (err) return err;
     const int r = s->r, n2 = 2 * r;
     const rk_work w = work_of(s);
-    double u1[18];
+    double u1[18], ui[36], cf0[10], ck[10];
     double *x = s->x, *gv = s->g_rhs;
     if (s->mode == RK_EXACT || s->mode == RK_SEQUENCE) {
+        /* steps between inputs known at both ends: the interior nodes from the interpolation (3 rows) */
+        const double *start = s->u_prev;
+        rk_coefficients(start, s->t0, s->speed, s->g, s->gravity, cf0, ck);
         for (int j = 1; j <= s->n_sub; j++) {
             const double *uj = s->mode == RK_EXACT ? s->u : s->u_rows + (size_t)(j - 1) * 18;
-            double ck[10];
             memcpy(u1, uj, sizeof u1);
-            substep(s, &w, u1, s->t0 + j * s->hs, x, gv, 0, NULL, s->corrections + 1, ck);
+            interior_inputs(s->interp, u1, start, ui);
+            substep(s, &w, u1, ui, s->t0 + j * s->hs, x, gv, 0, NULL, s->corrections + 1, cf0, ck);
             if (s->mode == RK_SEQUENCE && s->x_rows) memcpy(s->x_rows + (size_t)(j - 1) * n2, x, sizeof(double) * n2);
+            start = uj;
         }
     } else if (s->mode == RK_CORRECT) {
-        double ck[10];
-        correct(s, &w, ck);
+        correct(s, &w, cf0, ck);
         memcpy(u1, s->u, sizeof u1);
     } else {
         /* the state at t0: the step just finished integrated again, or g re-evaluated with the inputs received */
         int rot;
         double ck0[10];
-        if (s->pending) rot = correct(s, &w, ck0);
+        if (s->pending) rot = correct(s, &w, cf0, ck0);
         else {
-            double cf[10];
-            rot = rk_coefficients(s->u, s->t0, s->speed, s->g, s->gravity, cf, ck0);
-            combine(10, r, cf, s->F, w.f1);
+            rot = rk_coefficients(s->u, s->t0, s->speed, s->g, s->gravity, cf0, ck0);
+            combine(10, r, cf0, s->F, w.f1);
             if (rot) { form_B(r, ck0, s->KA, w.B); load_minus_B(r, ck0, w.f1, w.B, x, gv); }
             else memcpy(gv, w.f1, sizeof(double) * r);
         }
         memcpy(s->x_s, x, sizeof(double) * n2);
         memcpy(s->g_s, gv, sizeof(double) * r);
-        memcpy(w.f0, w.f1, sizeof(double) * r);
+        combine(10, r, cf0, s->F, w.f0);
         /* the prediction: inputs from the hold, B frozen at t0, one pass (g at a substep's end from the state at
          * its start); g_{k+1} = g_k + f_{k+1} - f_k on the first substep, where both use the state at t0 */
         for (int j = 1; j <= s->n_sub; j++) {
             const double t1 = s->t0 + j * s->hs;
-            double cf[10], ck[10];
-            weighted_inputs(s->hold + (size_t)(j - 1) * 18, s->u, s->u_prev, u1);
-            rk_coefficients(u1, t1, s->speed, s->g, s->gravity, cf, ck);
-            combine(10, r, cf, s->F, w.f1);
+            const double *rows = s->hold + (size_t)(j - 1) * 54;
+            double c[40];
+            memcpy(c, cf0, sizeof(double) * 10);
+            weighted_inputs(rows, s->u, s->u_prev, u1);
+            rk_coefficients(u1, t1 - 2.0 * s->hs / 3.0, s->speed, s->g, s->gravity, c + 10, ck);
+            weighted_inputs(rows + 18, s->u, s->u_prev, u1);
+            rk_coefficients(u1, t1 - s->hs / 3.0, s->speed, s->g, s->gravity, c + 20, ck);
+            weighted_inputs(rows + 36, s->u, s->u_prev, u1);
+            rk_coefficients(u1, t1, s->speed, s->g, s->gravity, c + 30, ck);
+            memcpy(cf0, c + 30, sizeof(double) * 10);
+            combine(10, r, c + 30, s->F, w.f1);
             gemv(n2, n2, s->Phi, x, w.base, 0);
             gemv(n2, r, s->G1mG2, gv, w.base, 1);
             if (j == 1) memcpy(s->base_s, w.base, sizeof(double) * n2);
+            gemv(n2, 40, s->QF, c, w.base, 1);
             if (!rot) memcpy(w.g1, w.f1, sizeof(double) * r);
             else if (j == 1) for (int i = 0; i < r; i++) w.g1[i] = gv[i] + (w.f1[i] - w.f0[i]);
             else load_minus_B(r, ck0, w.f1, w.B, x, w.g1);

@@ -5,9 +5,11 @@
  *
  * The method (physics.md 7.3): x = [z; z'] (2r values, reduced or physical coordinates), exact first-order-hold
  * discretisation of the time-invariant part for the substep hs (Phi, G1mG2 = Gamma1 - Gamma2, G2 = Gamma2),
- *     x_{k+1} = Phi x_k + G1mG2 g_k + G2 g_{k+1},   g = cf . F - B(t) x,   B(t) = sum_j ck_j KA_j,
- * with cf, ck from rk_coefficients (the base-motion table) and the onboard term B(t) x handled by a
- * predictor-corrector of `corrections` passes (none needed when the base does not rotate).
+ *     x_{k+1} = Phi x_k + G1mG2 g_k + G2 g_{k+1} + QF c,   g = cf . F - B(t) x,   B(t) = sum_j ck_j KA_j,
+ * with cf, ck from rk_coefficients (the base-motion table), c the load coefficients cf at the substep's nodes
+ * 0, 1/3, 2/3, 1 (the loads integrated exactly as the cubic through them: QF holds what that adds to the
+ * first-order hold) and the onboard term B(t) x handled by a predictor-corrector of `corrections` passes (none
+ * needed when the base does not rotate). The inputs at a substep's interior nodes come from weight tables.
  *
  * ONE struct, rk_step, carries everything; every matrix is row-major double. Sizes first:
  *   abi          RK_ABI_VERSION (checked: a kernel built from another header is refused)
@@ -17,7 +19,8 @@
  *   n_valid      >= 0: rows of V
  *   corrections  >= 0: predictor-corrector passes for B(t) x
  *   gravity      0 or 1
- *   mode         RK_EXACT: one substep to the inputs u given at t0 + hs (library simulate; n_sub must be 1)
+ *   mode         RK_EXACT: one substep to the inputs u given at t0 + hs from u_prev given at t0 (library step;
+ *                n_sub must be 1; the interior nodes from `interp`, 3 rows)
  *                RK_HOLD: a communication step (physics.md 7.4). u are the inputs at the communication point t0.
  *                First the state at t0: with `pending`, the step just finished is integrated again from its
  *                start (x_s, g_s, base_s) in n_prev substeps of hs, its inputs now interpolated between
@@ -27,8 +30,9 @@
  *                t0 (one pass); x, g_rhs, y are the prediction, x_s, g_s, base_s its start (pending on return)
  *                RK_CORRECT: only the first part of RK_HOLD with `pending` (the step just finished had another
  *                substep than the next one): x, g_rhs become the state and right-hand side at its end
- *                RK_SEQUENCE: n_sub steps, step j to the inputs u_rows[j-1] (18 each) given at t0 + j hs (a whole
- *                library run in one call); the state after step j goes to x_rows[j-1] (2r each) if x_rows
+ *                RK_SEQUENCE: n_sub steps, step j to the inputs u_rows[j-1] (18 each) given at t0 + j hs from
+ *                u_rows[j-2] (u_prev for j = 1), interior nodes from `interp` (3 rows) (a whole library run in one
+ *                call); the state after step j goes to x_rows[j-1] (2r each) if x_rows
  *   n_sub        >= 1: substeps of this call
  * Scalars:
  *   t0 [s]       time at the start of the call; substep j ends at t0 + j hs
@@ -36,15 +40,18 @@
  *   speed [rad/s], g [m/s^2]
  * Model data (read only):
  *   Phi (2r x 2r), G1mG2 (2r x r), G2 (2r x r), F (10 x r), KA (10r x 2r: blocks 0..8 [K_j 0], block 9 [0 A])
+ *   QF (2r x 40): [Q_0 F^T, Q_1 F^T, Q_2 F^T, Q_3 F^T], the loads' curvature term for this hs and load basis
+ *                (rotor_model.solvers.state_space.load_curvature)
  *   O ((n_lin + 2 n_disk) x 2r) or NULL (then y is not written), disk_y (n_disk): disk positions on the shaft
  *   V (n_valid x r) or NULL: validity rows scaled by their limits (check[1] > 1 means a limit is exceeded)
- *   hold (n_sub x 3 x 6), RK_HOLD only: the input at the end of substep j = 1..n_sub, axis a (0..5),
- *                component c (0 value, 1 rate, 2 acceleration) is  sum_k hold[(3 (j-1) + c) 6 + k] z_k  with
+ *   hold (3 n_sub x 3 x 6), RK_HOLD only: the input at node i = 1..3 n_sub (node 3 (j-1) + m is at m/3 of
+ *                substep j), axis a (0..5), component c (0 value, 1 rate, 2 acceleration) is
+ *                sum_k hold[(3 (i-1) + c) 6 + k] z_k  with
  *                z = (u[3a], u[3a+1], u[3a+2], u_prev[3a], u_prev[3a+1], u_prev[3a+2]); the weights are made in
  *                Python (the one definition of the hold: rotor_model.solvers.hold.hold_weights)
- *   interp (n_prev x 3 x 6), RK_HOLD with pending and RK_CORRECT: the same layout, the inputs inside the step
+ *   interp (3 n_prev x 3 x 6), RK_HOLD with pending and RK_CORRECT: the same layout, the inputs inside the step
  *                just finished from its end (u) and start (u_prev) values (rotor_model.solvers.hold.
- *                interpolation_weights); its last substep takes u itself
+ *                interpolation_weights); its last node takes u itself. RK_EXACT, RK_SEQUENCE: 3 rows for one step
  *   pending      RK_HOLD: 1 = the step just finished (n_prev substeps of hs, from x_s, g_s, base_s) is to be
  *                integrated again first; set to 1 on return
  *   n_prev       >= 1 with pending / RK_CORRECT: its substeps
@@ -64,7 +71,7 @@
 #ifndef RK_KERNEL_H
 #define RK_KERNEL_H
 
-#define RK_ABI_VERSION 4
+#define RK_ABI_VERSION 5
 #define RK_EXACT 0
 #define RK_HOLD 1
 #define RK_SEQUENCE 2
@@ -76,7 +83,7 @@ enum { RK_OK = 0, RK_E_ABI = -1, RK_E_SIZE = -2, RK_E_NULL = -3, RK_E_MODE = -4 
 typedef struct rk_step {
     int abi, r, n_lin, n_disk, n_valid, corrections, gravity, mode, n_sub, pending, n_prev;
     double t0, hs, speed, g;
-    const double *Phi, *G1mG2, *G2, *F, *KA, *O, *disk_y, *V, *hold, *interp;
+    const double *Phi, *G1mG2, *G2, *QF, *F, *KA, *O, *disk_y, *V, *hold, *interp;
     double *x, *g_rhs, *x_s, *g_s, *base_s;
     const double *u, *u_prev;
     double *u_last, *y, *check, *work;

@@ -26,13 +26,13 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "_kernel.c"
-ABI_VERSION = 4            #: RK_ABI_VERSION of _kernel.h
+ABI_VERSION = 5            #: RK_ABI_VERSION of _kernel.h
 EXACT, HOLD, SEQUENCE, CORRECT = 0, 1, 2, 3   #: RK_EXACT, RK_HOLD, RK_SEQUENCE, RK_CORRECT
 _LIB = {}
 
 _INTS = ("abi", "r", "n_lin", "n_disk", "n_valid", "corrections", "gravity", "mode", "n_sub", "pending", "n_prev")
 _DOUBLES = ("t0", "hs", "speed", "g")
-_POINTERS = ("Phi", "G1mG2", "G2", "F", "KA", "O", "disk_y", "V", "hold", "interp", "x", "g_rhs", "x_s", "g_s",
+_POINTERS = ("Phi", "G1mG2", "G2", "QF", "F", "KA", "O", "disk_y", "V", "hold", "interp", "x", "g_rhs", "x_s", "g_s",
              "base_s", "u", "u_prev", "u_last", "y", "check", "work", "u_rows", "x_rows")
 
 
@@ -118,6 +118,14 @@ def _as_data(name, a, shape):
     return a
 
 
+def weights_address(W, n: int) -> int:
+    """Check a weight table (n, 3, 6) (rotor_model.solvers.hold) and return its address for
+    :meth:`KernelStep.run` (the array must stay alive: the caller keeps it)."""
+    if not isinstance(W, np.ndarray) or W.shape != (n, 3, 6) or not W.flags.c_contiguous or W.dtype != np.float64:
+        raise KernelError(f"weights: expected a C-contiguous float array of shape ({n}, 3, 6), got {np.shape(W)}")
+    return W.ctypes.data
+
+
 class KernelStep:
     """One ``rk_step`` struct with its arrays (kept alive here) for a model of ``r`` coordinates.
 
@@ -144,17 +152,20 @@ class KernelStep:
         for n in ("x", "g", "x_s", "g_s", "base_s", "u", "u_prev", "u_last", "check", "work"):
             setattr(s, "g_rhs" if n == "g" else n, getattr(self, n).ctypes.data)
         self.h = None
+        self.curvature_key = None
         self._addr = ctypes.addressof(s)
 
     def _bind(self, field, a):
         self._keep[field] = a
         setattr(self.s, field, None if a is None else a.ctypes.data)
 
-    def set_discretization(self, h, Phi, G1mG2, G2):
+    def set_discretization(self, h, Phi, G1mG2, G2, QF):
+        """The discretisation for substep h, with the loads' curvature term QF (2r x 40) for the load basis."""
         r = self.r
         self._bind("Phi", _as_data("Phi", Phi, (2 * r, 2 * r)))
         self._bind("G1mG2", _as_data("G1mG2", G1mG2, (2 * r, r)))
         self._bind("G2", _as_data("G2", G2, (2 * r, r)))
+        self._bind("QF", _as_data("QF", QF, (2 * r, 40)))
         self.h = float(h)
 
     def set_loads(self, F, KA):
@@ -175,18 +186,9 @@ class KernelStep:
         self.y = np.zeros(int(n_lin) + 3 * nd)
         self.s.y = self.y.ctypes.data
 
-    def hold_address(self, hold, n_sub: int) -> int:
-        """Check hold weights (n_sub, 3, 6) and return their address for :meth:`run` (the array must stay alive:
-        the caller keeps it)."""
-        if (not isinstance(hold, np.ndarray) or hold.shape != (n_sub, 3, 6) or not hold.flags.c_contiguous
-                or hold.dtype != np.float64):
-            raise KernelError(f"hold: expected a C-contiguous float array of shape ({n_sub}, 3, 6), got "
-                              f"{np.shape(hold)}")
-        return hold.ctypes.data
-
-    def run_sequence(self, t0: float, hs: float, U, X) -> None:
-        """Steps to the inputs ``U[j]`` (n x 18) given at t0 + (j + 1) hs; the states after each step go to ``X``
-        (n x 2r)."""
+    def run_sequence(self, t0: float, hs: float, U, X, *, interp_address: int) -> None:
+        """Steps to the inputs ``U[j]`` (n x 18) given at t0 + (j + 1) hs, from ``self.u_prev`` at t0; the states
+        after each step go to ``X`` (n x 2r); ``interp_address``: the interior nodes' weights (3 rows)."""
         n = U.shape[0] if isinstance(U, np.ndarray) and U.ndim == 2 else -1
         for name, a, shape in (("U", U, (n, 18)), ("X", X, (n, 2 * self.r))):
             if (not isinstance(a, np.ndarray) or a.shape != shape or not a.flags.c_contiguous
@@ -196,19 +198,20 @@ class KernelStep:
         s = self.s
         s.u_rows, s.x_rows = U.ctypes.data, X.ctypes.data
         try:
-            self.run(SEQUENCE, t0, hs, n)
+            self.run(SEQUENCE, t0, hs, n, interp_address=interp_address)
         finally:
             s.u_rows = s.x_rows = None
 
     def run(self, mode: int, t0: float, hs: float, n_sub: int, hold_address: int | None = None, *,
-            interp_address: int | None = None, n_prev: int = 0) -> None:
-        """One call of rk_advance on the buffers (inputs in ``self.u``, and ``self.u_prev`` for HOLD and CORRECT;
-        the weights from :meth:`hold_address`). ``interp_address`` (weights of ``n_prev`` substeps): HOLD first
-        integrates the step just finished again (from ``x_s, g_s, base_s``), CORRECT does only that."""
+            interp_address: int | None = None, n_prev: int = 0, pending: bool = False) -> None:
+        """One call of rk_advance on the buffers (inputs in ``self.u``, and ``self.u_prev``; the weight tables'
+        addresses from :func:`weights_address`). With ``pending``, HOLD first integrates the step just finished
+        again (``n_prev`` substeps from ``x_s, g_s, base_s``, weights ``interp_address``); CORRECT does only that.
+        EXACT and SEQUENCE take the interior nodes' weights (3 rows) from ``interp_address``."""
         s = self.s
         s.hold = hold_address
         s.interp = interp_address
-        s.pending, s.n_prev = int(interp_address is not None), int(n_prev)
+        s.pending, s.n_prev = int(bool(pending)), int(n_prev)
         s.mode, s.t0, s.hs, s.n_sub = mode, t0, hs, n_sub
         rc = self._f(self._addr)
         if rc:

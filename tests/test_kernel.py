@@ -89,31 +89,40 @@ def test_struct_sizes_are_checked():
     """Arrays of the wrong shape are refused by the binding with the field's name, and a struct with bad sizes
     by the kernel's own check (rk_check), never read out of bounds."""
     kb = kernel.KernelStep(4, speed=100.0, g=9.81, gravity=True, corrections=1)
+    Z84, Q = np.zeros((8, 4)), np.zeros((8, 40))
     with pytest.raises(kernel.KernelError, match=r"Phi: expected shape \(8, 8\), got \(8, 7\)"):
-        kb.set_discretization(1e-3, np.eye(8)[:, :7], np.zeros((8, 4)), np.zeros((8, 4)))
+        kb.set_discretization(1e-3, np.eye(8)[:, :7], Z84, Z84, Q)
+    with pytest.raises(kernel.KernelError, match=r"QF: expected shape \(8, 40\), got \(8, 10\)"):
+        kb.set_discretization(1e-3, np.eye(8), Z84, Z84, np.zeros((8, 10)))
     with pytest.raises(kernel.KernelError, match=r"KA: expected shape \(40, 8\)"):
         kb.set_loads(np.zeros((10, 4)), np.zeros((40, 4)))
+    W = np.zeros((3, 3, 6))
+    addr = kernel.weights_address(W, 3)
     with pytest.raises(kernel.KernelError, match="NULL"):
-        kb.run(kernel.EXACT, 0.0, 1e-3, 1)             # no matrices set yet
-    kb.set_discretization(1e-3, np.eye(8), np.zeros((8, 4)), np.zeros((8, 4)))
+        kb.run(kernel.EXACT, 0.0, 1e-3, 1, interp_address=addr)     # no matrices set yet
+    kb.set_discretization(1e-3, np.eye(8), Z84, Z84, Q)
     kb.set_loads(np.zeros((10, 4)), np.zeros((40, 8)))
     with pytest.raises(kernel.KernelError, match="mode"):
-        kb.run(kernel.EXACT, 0.0, 1e-3, 2)             # the exact-input mode takes one step per call
-    with pytest.raises(kernel.KernelError, match=r"hold: expected .* \(2, 3, 6\)"):
-        kb.hold_address(np.zeros((1, 3, 6)), 2)
+        kb.run(kernel.EXACT, 0.0, 1e-3, 2, interp_address=addr)     # the exact-input mode takes one step per call
     with pytest.raises(kernel.KernelError, match="mode"):
-        kb.run(kernel.SEQUENCE, 0.0, 1e-3, 3)          # no input rows
+        kb.run(kernel.EXACT, 0.0, 1e-3, 1)             # no interior-node weights
+    with pytest.raises(kernel.KernelError, match=r"weights: expected .* \(6, 3, 6\)"):
+        kernel.weights_address(np.zeros((3, 3, 6)), 6)
+    with pytest.raises(kernel.KernelError, match="mode"):
+        kb.run(kernel.SEQUENCE, 0.0, 1e-3, 3, interp_address=addr)  # no input rows
+    with pytest.raises(kernel.KernelError, match="mode"):
+        kb.run(kernel.CORRECT, 0.0, 1e-3, 1, pending=True)        # no interpolation weights
     with pytest.raises(kernel.KernelError, match=r"X: expected .* \(3, 8\)"):
-        kb.run_sequence(0.0, 1e-3, np.zeros((3, 18)), np.zeros((3, 7)))
+        kb.run_sequence(0.0, 1e-3, np.zeros((3, 18)), np.zeros((3, 7)), interp_address=addr)
     kb.s.r = 0
     with pytest.raises(kernel.KernelError, match="sizes"):
-        kb.run(kernel.EXACT, 0.0, 1e-3, 1)
+        kb.run(kernel.EXACT, 0.0, 1e-3, 1, interp_address=addr)
     kb.s.r, kb.s.abi = 4, kernel.ABI_VERSION + 1
     with pytest.raises(kernel.KernelError, match="abi"):
-        kb.run(kernel.EXACT, 0.0, 1e-3, 1)
+        kb.run(kernel.EXACT, 0.0, 1e-3, 1, interp_address=addr)
     kb.s.abi = kernel.ABI_VERSION
     kb.x[:] = 1.0
-    kb.run(kernel.EXACT, 0.0, 1e-3, 1)                 # Phi = I, no load: the state stays
+    kb.run(kernel.EXACT, 0.0, 1e-3, 1, interp_address=addr)     # Phi = I, no load: the state stays
     np.testing.assert_array_equal(kb.x, 1.0)
 
 

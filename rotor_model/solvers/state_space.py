@@ -7,6 +7,8 @@ diagnosis (modal FRFs).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
@@ -95,3 +97,33 @@ def foh_discretization(A, B, h: float):
     X = sla.expm(E)
     Phi, G1, G2 = X[:n, :n], X[:n, n:n + m], X[:n, n + m:]
     return np.ascontiguousarray(Phi), G1 - G2, np.ascontiguousarray(G2)
+
+
+#: the load nodes of a step (fractions of it): the loads are integrated as the cubic through their values there
+LOAD_NODES = (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)
+
+
+def load_curvature(A, B, h: float) -> np.ndarray:
+    """What integrating the loads exactly as the cubic through their values at :data:`LOAD_NODES` adds to the
+    first-order hold of :func:`foh_discretization`, over a step h: Q (4, n, m) such that
+
+        x1 = Phi x0 + (Gamma1 - Gamma2) f0 + Gamma2 f1 + sum_i Q[i] f(t0 + LOAD_NODES[i] h).
+
+    The moments P_k = int_0^h e^{A (h - s)} B (s/h)^k ds (k = 0..3) come from one augmented exponential (Van Loan,
+    a chain of three identity blocks: block k of its top row is P_k / k!); the cubic's Lagrange weights turn them
+    into node weights L_i, and Q = L - (the hold's weights Gamma1 - Gamma2 at node 0 and Gamma2 at node 3).
+    sum_i Q[i] = 0 and sum_i s_i Q[i] = 0: loads constant or linear over the step get nothing added."""
+    n, m = B.shape
+    E = np.zeros((n + 4 * m, n + 4 * m))
+    E[:n, :n] = A * h
+    E[:n, n:n + m] = B * h
+    for k in range(3):
+        E[n + k * m:n + (k + 1) * m, n + (k + 1) * m:n + (k + 2) * m] = np.eye(m)
+    X = sla.expm(E)
+    P = [X[:n, n + k * m:n + (k + 1) * m] * math.factorial(k) for k in range(4)]
+    s = np.array(LOAD_NODES)
+    C = np.linalg.inv(s[:, None] ** np.arange(4)[None, :])      # monomial coefficients of the Lagrange basis
+    L = [sum(C[k, i] * P[k] for k in range(4)) for i in range(4)]
+    L[0] = L[0] - (P[0] - P[1])
+    L[3] = L[3] - P[1]
+    return np.ascontiguousarray(np.array(L))

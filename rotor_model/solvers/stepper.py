@@ -342,8 +342,10 @@ class Stepper:
     # ---- stepping --------------------------------------------------------------------------------------------
     def step(self, u_next, h: float | None = None) -> None:
         """Advance one step of ``h`` (default the current step) to inputs ``u_next`` (18, or 20 with a variable
-        speed) at the new time. A variable speed's rotor angle grows by the cubic-Hermite integral of Omega from
-        its values and derivatives at both ends (exact for a speed cubic in time)."""
+        speed) at the new time. Inside the step the inputs are the quintic interpolation between both ends
+        (:func:`~.hold.interpolation_weights`; the load nodes). A variable speed's rotor angle grows by the
+        cubic-Hermite integral of Omega from its values and derivatives at both ends (exact for a speed cubic in
+        time)."""
         s = self.state
         if s.x_s is not None:
             # after a predicted communication step: continue from the prediction (its g evaluated at its end)
@@ -352,26 +354,29 @@ class Stepper:
         if h is not None and abs(h - s.h) > 1e-12 * s.h:
             # restart the counter at the current time with the new step
             s.t0, s.k, s.h = s.t0 + s.k * s.h, 0, float(h)
+        u1 = self._check_inputs(u_next)
+        t0, t1 = s.t0 + s.k * s.h, s.t0 + (s.k + 1) * s.h
+        Wi, Wi_addr = self._weights("interp", s.h / 3, 3, s.h)
         if self.variable_speed:
-            u1 = self._check_inputs(u_next)
-            t1 = s.t0 + (s.k + 1) * s.h
-            d0, d1 = s.u[18] - self.speed, u1[18] - self.speed
-            dphi1 = s.dphi + s.h * (d0 + d1) / 2 + s.h * s.h * (s.u[19] - u1[19]) / 12
-            cf, B = self._variable_terms(u1, t1, dphi1)
-            self._numpy_step(u1, cf, B, t1, dphi1)
+            span = self._angle_span(s.u, u1, s.h)
+            c = self._node_coefficients(self._axis_data(u1, s.u, span), Wi, 0, t1, s.h, s.dphi, s.u)
+            cf, B = self._variable_terms(u1, t1, s.dphi + span)
+            c[30:] = cf
+            self._numpy_step(u1, cf, B, t1, s.dphi + span, c=c)
             return
-        u1 = np.array(u_next, dtype=float)
-        t1 = s.t0 + (s.k + 1) * s.h
         cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
         if ck is not None and self._use_kernel:
             # rotating base: the compiled step (numpy's one stacked product is faster for the linear case)
             kb = self._kernel(s.h)
             kb.u[:] = u1
-            kb.run(kernel.EXACT, s.t0 + s.k * s.h, s.h, 1)
+            kb.u_prev[:] = s.u
+            kb.run(kernel.EXACT, t0, s.h, 1, interp_address=Wi_addr, n_prev=0, pending=False)
             s.u, s.k = u1, s.k + 1
             self._kernel_fresh = True
             return
-        self._numpy_step(u1, cf, self._operator(ck), t1)
+        c = self._node_coefficients(self._axis_data(u1, s.u), Wi, 0, t1, s.h, None, s.u)
+        c[30:] = cf
+        self._numpy_step(u1, cf, self._operator(ck), t1, c=c)
 
     def _operator(self, ck):
         """B (r x 2r) with K* q + D* q' = B x, from the coefficients ck (None: the base does not rotate)."""
@@ -385,6 +390,12 @@ class Stepper:
         n = U.shape[0]
         X = np.empty((n, 2 * self.r))
         s = self.state
+        if s.x_s is not None and n:          # after a predicted communication step: an ordinary first step
+            self.step(U[0])
+            X[0] = self.state.x
+            if n > 1:
+                X[1:] = self.run(U[1:])
+            return X
         linear = n > 1 and not self._eff_force and not self._eff_state and not self.variable_speed
         if linear:
             t = s.t0 + (s.k + 1 + np.arange(n)) * s.h
@@ -393,7 +404,9 @@ class Stepper:
         if not linear and self._use_kernel and n:
             kb = self._kernel(s.h)                 # the whole run in one call of the compiled kernel
             Uc = np.ascontiguousarray(U)
-            kb.run_sequence(s.t0 + s.k * s.h, s.h, Uc, X)
+            kb.u_prev[:] = s.u
+            _, Wi_addr = self._weights("interp", s.h / 3, 3, s.h)
+            kb.run_sequence(s.t0 + s.k * s.h, s.h, Uc, X, interp_address=Wi_addr)
             s.u, s.k = Uc[-1].copy(), s.k + n
             self._kernel_fresh = True
             return X
@@ -415,7 +428,20 @@ class Stepper:
             self.step(U[0])
             X[0], c0, first = self.state.x, cf[0], 1
         Phi, G1mG2F, G2F = self._load_discretization(self.state.h)
-        Fc = np.hstack([np.vstack([c0, cf[first:-1]]), cf[first:]]) @ np.vstack([G1mG2F.T, G2F.T])
+        QF = self._curvature(self.state.h)
+        # the load coefficients at the interior nodes of every step, from the interpolation between its ends
+        starts = np.vstack([s.u[None, :] if first == 0 else U[:1], U[first:-1]])
+        ends = U[first:]
+        t_start = self.state.t0 + (self.state.k + np.arange(n - first)) * self.state.h
+        Wi, _ = self._weights("interp", self.state.h / 3, 3, self.state.h)
+        inner = []
+        for m in (0, 1):
+            Um = self._interpolated(Wi[m], ends, starts)
+            inner.append(coefficient_arrays(Um, t_start + (m + 1) * self.state.h / 3, self.speed, self._g,
+                                            self._grav)[0])
+        cfs = np.vstack([c0, cf[first:-1]])
+        Fc = (np.hstack([cfs, cf[first:]]) @ np.vstack([G1mG2F.T, G2F.T])
+              + np.hstack([cfs, inner[0], inner[1], cf[first:]]) @ QF.T)
         x = self.state.x
         for k in range(first, n):
             np.dot(Phi, x, out=X[k])
@@ -426,6 +452,12 @@ class Stepper:
         self._run_cf = (s.g, self.fast, cf[-1])
         self._kernel_fresh = False
         return X
+
+    @staticmethod
+    def _interpolated(Wm, ends, starts):
+        """Inputs (rows) at one node from weights Wm (3 x 6) on (end, start) per axis, for many steps at once."""
+        E, S = ends.reshape(-1, 6, 3), starts.reshape(-1, 6, 3)
+        return (E @ Wm[:, :3].T + S @ Wm[:, 3:].T).reshape(-1, 18)
 
     def _load_discretization(self, h):
         """(Phi, (Gamma1 - Gamma2) F^T, Gamma2 F^T) for step h: the FOH discretisation with the load basis F as the
@@ -438,23 +470,36 @@ class Stepper:
                 A, state_space.input_matrix(self._Minv, self.fast.F), h))
         return d
 
-    def _numpy_step(self, u1, cf, B, t1, dphi1=None, *, base=None, start=None, passes=None):
+    def _curvature(self, h):
+        """QF (2r x 40) = [Q_0 F^T .. Q_3 F^T] of :func:`~.state_space.load_curvature` for step h and the load
+        basis, cached like :meth:`_load_discretization`."""
+        key = ("curvature", h)
+        q = self._stacked.get(key)
+        if q is None:
+            A = state_space.state_matrix(self.Mr, self.Kr, self.Cr, self._Minv)
+            Q = state_space.load_curvature(A, state_space.input_matrix(self._Minv, self.fast.F), h)
+            q = self._stacked[key] = _frozen(np.ascontiguousarray(np.hstack(list(Q))))
+        return q
+
+    def _numpy_step(self, u1, cf, B, t1, dphi1=None, *, base=None, start=None, passes=None, c=None):
         """One step to time t1: inputs u1, load coefficients cf, onboard operator B (or None) there; ``dphi1``
-        the variable speed's angle at t1. ``base``: Phi x + (Gamma1 - Gamma2) g when known; ``start``: where the
-        fixed point on the state-dependent terms starts (default the current state) and its ``passes`` (default
-        1 + corrections). The same algorithm as the kernel's ``substep``."""
+        the variable speed's angle at t1; ``c`` (40) the load coefficients at the step's nodes (the curvature term).
+        ``base``: Phi x + (Gamma1 - Gamma2) g when known; ``start``: where the fixed point on the state-dependent
+        terms starts (default the current state) and its ``passes`` (default 1 + corrections). The same algorithm
+        as the kernel's ``substep``."""
         s = self.state
         self._kernel_fresh = False
         if dphi1 is not None:
             s.dphi = dphi1
         d = self.discretization(s.h)
+        curv = self._curvature(s.h) @ c
         if base is None and B is None and not self._eff_state and not self._eff_force:
             # linear, time-invariant step: x1 = Phi x + (G1 - G2) g + G2 F^T cf1 in one product
             cfv = np.asarray(cf)
             S = self._stacked.get(d.h)
             if S is None:
                 S = self._stacked[d.h] = _frozen(np.hstack([d.Phi, d.G1mG2, d.G2 @ self.fast.F.T]))
-            s.x = S @ np.concatenate([s.x, s.g, cfv])
+            s.x = S @ np.concatenate([s.x, s.g, cfv]) + curv
             s.g, s.u, s.k = cfv @ self.fast.F, u1, s.k + 1
             return
         f1 = np.asarray(cf) @ self.fast.F
@@ -462,6 +507,7 @@ class Stepper:
             f1 = f1 + fn(t1)
         if base is None:
             base = d.Phi @ s.x + d.G1mG2 @ s.g
+        base = base + curv
         if B is None and not self._eff_state:
             g1 = f1
             x = base + d.G2 @ g1
@@ -488,10 +534,13 @@ class Stepper:
 
         1. The state at the start. When the previous call predicted the step that ends here, that step is
            integrated again from its start, now with its inputs interpolated between both ends
-           (:func:`~.hold.interpolation_weights`; its last substep takes ``u`` itself), so that the extrapolation
+           (:func:`~.hold.interpolation_weights`; its last node takes ``u`` itself), so that the extrapolation
            error of a prediction never accumulates. Otherwise g is re-evaluated with ``u``.
         2. The prediction to the step's end (what the outputs show until the next call): inputs extrapolated by
-           :func:`~.hold.hold_weights`, the onboard operator frozen at the start, one pass.
+           :func:`~.hold.hold_weights`, the base-motion operator frozen at the start, one pass.
+
+        Inside every substep the loads are integrated as the cubic through their values at the load nodes
+        (:data:`~.state_space.LOAD_NODES`), the inputs there coming from the same hold or interpolation.
         """
         s = self.state
         n_sub = int(n_sub)
@@ -507,10 +556,10 @@ class Stepper:
         t0 = s.t0 + s.k * s.h
         u = self._check_inputs(u)
         dtp = t0 - prev[0] if prev is not None and t0 - prev[0] > 0 and np.count_nonzero(u) else None
-        W, W_addr = self._weights("hold", s.h, n_sub, dtp)
+        W, W_addr = self._weights("hold", s.h / 3, 3 * n_sub, dtp)
         u_prev = prev[1] if prev is not None else np.zeros(self.n_inputs)
         if pending:
-            Wi, Wi_addr = self._weights("interp", s.h_s, s.n_s, s.n_s * s.h_s)
+            Wi, Wi_addr = self._weights("interp", s.h_s / 3, 3 * s.n_s, s.n_s * s.h_s)
         if self._use_kernel:
             kb = self._kernel(s.h)
             kb.u[:] = u
@@ -518,10 +567,10 @@ class Stepper:
             same = pending and abs(s.h_s - s.h) <= 1e-12 * s.h
             if pending and not same:          # the step just finished had another substep: its own call
                 self._kernel(s.h_s)
-                kb.run(kernel.CORRECT, t0, s.h_s, s.n_s, interp_address=Wi_addr, n_prev=s.n_s)
+                kb.run(kernel.CORRECT, t0, s.h_s, s.n_s, interp_address=Wi_addr, n_prev=s.n_s, pending=True)
                 self._kernel(s.h)
             kb.run(kernel.HOLD, t0, s.h, n_sub, W_addr, interp_address=Wi_addr if same else None,
-                   n_prev=s.n_s if same else 0)
+                   n_prev=s.n_s if same else 0, pending=same)
             s.u, s.k = kb.u_last.copy(), s.k + n_sub
             s.x_s, s.g_s, s.base_s = kb.x_s, kb.g_s, kb.base_s
             self._kernel_fresh = True
@@ -537,16 +586,16 @@ class Stepper:
 
     def _weights(self, kind, hs, n, d):
         """Hold (``kind`` "hold", previous point ``d`` before or None) or interpolation ("interp", over ``d``)
-        weights for n substeps of hs, cached with their address for the kernel."""
+        weights at n nodes hs apart, cached with their address for the kernel."""
         key = (kind, hs, n, d)
         cached = self._holds.get(key)
         if cached is None:
             if len(self._holds) > 64:
                 self._holds.clear()
             W = hold.hold_weights(hs, n, d) if kind == "hold" else hold.interpolation_weights(hs, n, d)
-            cached = self._holds[key] = (W, None)
+            cached = self._holds[key] = (np.ascontiguousarray(W, dtype=float), None)
         if cached[1] is None and self._use_kernel:
-            cached = self._holds[key] = (cached[0], self._kernel(hs).hold_address(cached[0], n))
+            cached = self._holds[key] = (cached[0], kernel.weights_address(cached[0], n))
         return cached
 
     def _axis_data(self, u, u_prev, dphi_span=None):
@@ -559,11 +608,23 @@ class Stepper:
             Z = np.vstack([Z, [p, u[18] - self.speed, u[19], 0.0, u_prev[18] - self.speed, u_prev[19]]])
         return Z
 
+    def _angle_span(self, u0, u1, d):
+        """Variable speed: the rotor angle (minus speed t) gained over d from inputs u0 to u1, the cubic Hermite
+        integral of Omega (exact for a speed cubic in time)."""
+        return d * (u0[18] + u1[18] - 2 * self.speed) / 2 + d * d * (u0[19] - u1[19]) / 12
+
     def _terms(self, u1, t1, dphi1):
         if self.variable_speed:
             return self._variable_terms(u1, t1, dphi1)
         cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
         return cf, self._operator(ck)
+
+    def _cf(self, u1, t1, dphi1):
+        """Load coefficients (10) at t1."""
+        if self.variable_speed:
+            return variable_speed_coefficients(tuple(u1[:18].tolist()), t1, float(u1[18]), self.speed,
+                                               float(u1[19]), dphi1, self._g, self._grav)[0]
+        return fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)[0]
 
     def _held(self, v, dphi0):
         """Inputs (and angle) from held axis values v (rows of _axis_data)."""
@@ -571,29 +632,42 @@ class Stepper:
             return np.concatenate([v[:6].ravel(), [self.speed + v[6, 1], v[6, 2]]]), dphi0 + v[6, 0]
         return v.ravel(), None
 
+    def _node_coefficients(self, Z, Wt, j, t1, hs, dphi_ref, u_start, dphi_start=None):
+        """The 40 load coefficients at the nodes 0, 1/3, 2/3, 1 of substep j (0-based) ending at t1, from axis data
+        Z and the weight table Wt (rows 3 j .. 3 j + 2 are the nodes 1/3, 2/3, 1); the start's from u_start (angle
+        dphi_start, default dphi_ref); the held angles relative to dphi_ref. Callers that know the end's inputs
+        exactly put its coefficients into c[30:]."""
+        c = np.empty(40)
+        c[:10] = self._cf(u_start, t1 - hs, dphi_ref if dphi_start is None else dphi_start)
+        for m in (0, 1, 2):
+            u_m, dphi_m = self._held(Z @ Wt[3 * j + m].T, dphi_ref)
+            tm = t1 - (2 - m) * hs / 3.0
+            c[10 * (m + 1):10 * (m + 2)] = self._cf(u_m, tm, dphi_m)
+        return c
+
     def _correct(self, u, u_prev, t0, Wi):
         """numpy path of advance's first part: the step just finished, integrated again (kernel: ``correct``)."""
         s = self.state
         n, hs = s.n_s, s.h_s
         pred, h_now = s.x, s.h
         s.x, s.g, s.h, s.dphi = s.x_s, s.g_s, hs, s.dphi_s
-        span = None
-        if self.variable_speed:       # the rotor angle over the step: cubic Hermite integral of Omega (as step)
-            d = n * hs
-            span = d * (u_prev[18] + u[18] - 2 * self.speed) / 2 + d * d * (u_prev[19] - u[19]) / 12
+        span = self._angle_span(u_prev, u, n * hs) if self.variable_speed else None
         Z = self._axis_data(u, u_prev, span)
         k0 = s.k
+        u_start, dphi_start = u_prev, s.dphi_s
         for j in range(1, n + 1):
             t1 = t0 - (n - j) * hs
-            if j == n:
+            last = j == n
+            if last:
                 u1, dphi1 = u, (s.dphi_s + span if self.variable_speed else None)
             else:
-                u1, dphi1 = self._held(Z @ Wi[j - 1].T, s.dphi_s)
+                u1, dphi1 = self._held(Z @ Wi[3 * (j - 1) + 2].T, s.dphi_s)
+            c = self._node_coefficients(Z, Wi, j - 1, t1, hs, s.dphi_s, u_start, dphi_start)
             cf, B = self._terms(u1, t1, dphi1)
-            last = j == n
+            c[30:] = cf
             self._numpy_step(u1, cf, B, t1, dphi1, base=s.base_s if j == 1 else None,
-                             start=pred if last else None,
-                             passes=self.corrections + 1 if last else None)
+                             start=pred if last else None, passes=self.corrections + 1 if last else None, c=c)
+            u_start, dphi_start = u1, dphi1
         s.k, s.h = k0, h_now
 
     def _split_terms(self, u1, t1, dphi1):
@@ -618,14 +692,20 @@ class Stepper:
         Z = self._axis_data(u, u_prev)
         x, g = s.x, s.g
         r = self.r
+        QF = self._curvature(s.h)
+        u_start, dphi_start = u, s.dphi_s
         for j in range(1, n + 1):
             t1 = s.t0 + (s.k + 1) * s.h
-            u1, dphi1 = self._held(Z @ W[j - 1].T, s.dphi_s)
+            u1, dphi1 = self._held(Z @ W[3 * (j - 1) + 2].T, s.dphi_s)
             cf, _, dj = self._split_terms(u1, t1, dphi1)
+            c = self._node_coefficients(Z, W, j - 1, t1, s.h, s.dphi_s, u_start, dphi_start)
+            c[30:] = cf
+            u_start, dphi_start = u1, dphi1
             f1 = np.asarray(cf) @ self.fast.F
             base = d.Phi @ x + d.G1mG2 @ g
             if j == 1:
                 s.base_s = base
+            base = base + QF @ c
             if effects:
                 g1 = f1 if B0 is None else f1 - B0 @ x
                 for fn in self._eff_force:
@@ -667,9 +747,10 @@ class Stepper:
             kb.set_loads(self.fast.F, self.fast.KA)
             if self._outmap is not None:
                 kb.set_outputs(*self._outmap[:4])
-        if kb.h is None or abs(kb.h - hs) > 1e-9 * hs:
+        if kb.h is None or abs(kb.h - hs) > 1e-9 * hs or kb.curvature_key != (hs, id(self.fast)):
             d = self.discretization(hs)
-            kb.set_discretization(d.h, d.Phi, d.G1mG2, d.G2)
+            kb.set_discretization(d.h, d.Phi, d.G1mG2, d.G2, self._curvature(hs))
+            kb.curvature_key = (hs, id(self.fast))
         s = self.state
         if s.x is not kb.x:
             kb.x[:] = s.x
