@@ -1,22 +1,22 @@
-"""Benchmark of the co-simulation input hold: error against the step, for the study's moving-base cases.
+"""Benchmark of the time integration at the study's step: error against the step, for the study's moving-base
+cases, in the library and on the co-simulation path of both FMUs.
 
 Run: ``OPENBLAS_NUM_THREADS=1 python bench/bench_hold.py [--t-end 0.3]`` (prints a table; exits 0).
 
-Each case runs the FMU's in-process twin (:class:`rotor_model.cosim.CosimRotor`, reduced model, one internal step
-per communication step h) with inputs sampled at the communication points, against the library's full-order
-0.1 ms run with exact inputs (``simulate``, 2 corrections). Error: max deviation over the run relative to each
-sensor channel's peak-to-peak, worst channel. Holds compared:
+Reference: the library's full-order model at 0.1 ms with exact inputs and 2 corrections (``simulate``; itself
+within 3.5e-7 of a 25 us run on the Fig. 11 case, tests/test_load_nodes.py). Error: max deviation over the run
+relative to each sensor channel's peak-to-peak, worst channel. Rows:
 
-* ``taylor``: the hold in use (``solvers.hold.hold_weights``): Taylor from the given derivatives, jerk from the
-  previous communication point;
-* ``taylor, exact 1st step``: the same after a first step with the exact inputs at its end. The first step has no
-  previous point (zero jerk); its error excites the lightly damped modes, which then ring for the whole run;
-* ``hermite5``: a candidate, the quintic Hermite polynomial through (value, rate, acceleration) now and at the
-  previous point, extrapolated over the step. Its inputs are far better on smooth motion, but it overshoots at an
-  acceleration jump (the impact pulse's edges), so it is not used.
+* ``library``: ``simulate`` at step h with the exact inputs (reduced model), the loads integrated as the cubic
+  through four nodes per step (physics.md 7.3 item 1);
+* ``co-simulation``: the FMU's in-process twin (:class:`rotor_model.cosim.CosimRotor`, one internal step per
+  communication step h) with the inputs sampled at the communication points only: each step predicted, then
+  integrated again once its end is known (physics.md 7.3 item 7). Both FMUs run this path (the pythonfmu FMU
+  calls CosimRotor; the native FMU's C runtime agrees with it to 1e-9, tests/test_native_fmu.py);
+* ``co-simulation, exact 1st step``: the same after a first step with the exact inputs at its end. The first
+  prediction has no previous point (no jerk estimate); it is the largest error of the smooth cases.
 """
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -28,55 +28,21 @@ from rotor_model import signals  # noqa: E402
 from rotor_model.assembly import build_model  # noqa: E402
 from rotor_model.cosim import CosimRotor  # noqa: E402
 from rotor_model.rig import default_rig  # noqa: E402
-from rotor_model.solvers import hold  # noqa: E402
 from rotor_model.solvers.time_response import simulate  # noqa: E402
 from rotor_model.units import rpm_to_rad_s  # noqa: E402
 
-TAYLOR = hold.hold_weights
-
-
-def hermite5_weights(hs, n_sub, dt_prev):
-    """Quintic Hermite hold (the candidate): weights in the layout of hold.hold_weights."""
-    if dt_prev is None:
-        return TAYLOR(hs, n_sub, None)
-    d = dt_prev
-    # P(s) = sum_k c_k s^k, s = tau / d; c as a linear map of z = (p, v, a, p_prev, v_prev, a_prev)
-    C = np.zeros((6, 6))
-    C[0, 0], C[1, 1], C[2, 2] = 1.0, d, d * d / 2
-    A = np.array([[-1.0, 1.0, -1.0], [3.0, -4.0, 5.0], [-6.0, 12.0, -20.0]])   # P, P', P'' at s = -1 for c3..c5
-    R = np.zeros((3, 6))
-    R[0, 3], R[1, 4], R[2, 5] = 1.0, d, d * d
-    R[0] -= C[0] - C[1] + C[2]
-    R[1] -= C[1] - 2 * C[2]
-    R[2] -= 2 * C[2]
-    C[3:] = np.linalg.solve(A, R)
-    k = np.arange(6)
-    W = np.zeros((n_sub, 3, 6))
-    for j in range(n_sub):
-        s = (j + 1) * hs / d
-        W[j, 0] = s ** k @ C
-        W[j, 1] = (k[1:] * s ** (k[1:] - 1)) @ C[1:] / d
-        W[j, 2] = (k[2:] * (k[2:] - 1) * s ** (k[2:] - 2)) @ C[2:] / (d * d)
-    W.setflags(write=False)
-    return W
-
-
-def sine(axis, amp, f_hz):
-    w = 2 * math.pi * f_hz
-
-    def u(t):
-        x = np.zeros(18)
-        x[axis:axis + 3] = amp * math.sin(w * t), amp * w * math.cos(w * t), -amp * w * w * math.sin(w * t)
-        return x
-    return u
-
 
 def cases():
-    yaw, pitch, roll = sine(15, 0.1, 16.53), sine(9, 0.05, 10.0), sine(12, 0.05, 2.0)
-    return {"pitch 0.05 rad, 10 Hz": pitch, "yaw 0.1 rad, 16.53 Hz (Fig. 11)": yaw, "roll 0.05 rad, 2 Hz": roll,
-            "yaw + pitch + roll": lambda t: yaw(t) + pitch(t) + roll(t),
+    yaw, pitch, roll = signals.sine(0.1, 16.53), signals.sine(0.05, 10.0), signals.sine(0.05, 2.0)
+    return {"pitch 0.05 rad, 10 Hz": signals.base_motion(ry=pitch),
+            "yaw 0.1 rad, 16.53 Hz (Fig. 11)": signals.base_motion(rz=yaw),
+            "roll 0.05 rad, 2 Hz": signals.base_motion(rx=roll),
+            "yaw + pitch + roll": signals.base_motion(rz=yaw, ry=pitch, rx=roll),
             "Fig. 11: yaw + x impact pulse": signals.base_motion(rz=signals.sine(0.1, 16.53),
-                                                                 x=signals.cosine_pulse(0.01, 0.1, 0.05))}
+                                                                 x=signals.cosine_pulse(0.01, 0.1, 0.05)),
+            "Fig. 12: roll + z impact pulses": signals.base_motion(
+                rx=signals.sine(0.1, 992 / 60), z=signals.total(signals.cosine_pulse(0.01, 0.05, 0.05),
+                                                                signals.cosine_pulse(0.05, 0.15, 0.05)))}
 
 
 def run_cosim(f, h, t_end, exact_first=False):
@@ -104,22 +70,23 @@ def main(argv=None):
     W = rpm_to_rad_s(992)
     names = [n for n, _ in model.sensors]
     steps = (1e-3, 5e-4, 2e-4)
-    holds = (("taylor", TAYLOR, False), ("taylor, exact 1st step", TAYLOR, True), ("hermite5", hermite5_weights, False))
-    print(f"{'case':34s} {'hold':24s} " + " ".join(f"{'h = %g ms' % (h * 1e3):>12s}" for h in steps))
+    print(f"error against a 0.1 ms full-order reference, {a.t_end:g} s, worst channel / its peak-to-peak")
+    print(f"{'case':34s} {'path':30s} " + " ".join(f"{'h = %g ms' % (h * 1e3):>12s}" for h in steps))
     for name, f in cases().items():
         ref = simulate(model, W, a.t_end, dt=1e-4, base=f, corrections=2)
-        for label, weights, exact_first in holds:
-            errs = []
-            for h in steps:
-                hold.hold_weights = weights
-                try:
-                    Y = run_cosim(f, h, a.t_end, exact_first)
-                finally:
-                    hold.hold_weights = TAYLOR
-                every = int(round(h / 1e-4))
-                errs.append(max(np.max(np.abs(Y[:, i] - ref.channels[c][every::every][:Y.shape[0]]))
-                                / np.ptp(ref.channels[c]) for i, c in enumerate(names)))
-            print(f"{name:34s} {label:24s} " + " ".join(f"{e:12.2e}" for e in errs), flush=True)
+        rows = {"library": [], "co-simulation": [], "co-simulation, exact 1st step": []}
+        for h in steps:
+            every = int(round(h / 1e-4))
+            lib = simulate(model, W, a.t_end, dt=h, base=f, reduction=1000.0)
+            for label, Y in (("library", np.column_stack([lib.channels[c][1:] for c in names])),
+                             ("co-simulation", run_cosim(f, h, a.t_end)),
+                             ("co-simulation, exact 1st step", run_cosim(f, h, a.t_end, True))):
+                err = max(np.max(np.abs(Y[:, i] - ref.channels[c][every::every][:Y.shape[0]]))
+                          / np.ptp(ref.channels[c]) for i, c in enumerate(names))
+                rows[label].append(err)
+        for label, errs in rows.items():
+            print(f"{name:34s} {label:30s} " + " ".join(f"{e:12.2e}" for e in errs), flush=True)
+    print("target (issue): <= 2e-3 at 1 ms for every case, both FMUs and the library")
     return 0
 
 

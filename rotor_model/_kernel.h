@@ -21,7 +21,7 @@
  *   gravity      0 or 1
  *   mode         RK_EXACT: one substep to the inputs u given at t0 + hs from u_prev given at t0 (library step;
  *                n_sub must be 1; the interior nodes from `interp`, 3 rows)
- *                RK_HOLD: a communication step (physics.md 7.4). u are the inputs at the communication point t0.
+ *                RK_HOLD: a communication step (physics.md 7.3 item 7). u are the inputs at the communication point t0.
  *                First the state at t0: with `pending`, the step just finished is integrated again from its
  *                start (x_s, g_s, base_s) in n_prev substeps of hs, its inputs now interpolated between
  *                u_prev and u (weights `interp`), the last substep's fixed point starting from the predicted x;

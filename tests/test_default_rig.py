@@ -62,20 +62,20 @@ def test_unbalance_response_with_start_up(model):
 
     The steady 1X amplitudes of the harmonic solve (``unbalance_response``) are checked against an independent
     path, the same run's last second: a least-squares fit of cos, sin and a constant at the spin frequency. The
-    time stepper holds the load first-order (linear between the 1 ms samples), which scales a sinusoidal load's
-    fundamental by the closed form sinc^2(W h / 2) = 1 - 9.0e-4 here; the fit must equal the harmonic amplitude
-    times that factor to 1e-4. What remains: the start-up transient of the least-damped mode (0.56 % at 31 Hz)
-    after 9 s, exp(-9.8) ~ 6e-5 of its initial size, and the Ritz reduction at 1 kHz (< 1e-5, test_updating);
-    measured 1e-6..3e-6."""
+    time stepper integrates the loads as the cubic through four nodes per 1 ms step (physics.md 7.3): a
+    sinusoid's interpolation error is at most (W h)^4 / 24 * 0.012 ~ 6e-8 of it (the cubic remainder term for
+    nodes h/3 apart), where the first-order hold it replaced scaled the fundamental by sinc^2(W h / 2) =
+    1 - 9.0e-4. So the fit must equal the harmonic amplitude to 1e-4; what remains is the start-up transient of
+    the least-damped mode (0.56 % at 31 Hz) after 9 s, exp(-9.8) ~ 6e-5 of its initial size, and the Ritz
+    reduction at 1 kHz (< 1e-5, test_updating); measured 1e-6..3e-6. The old hold's factor would fail this
+    (9e-4 > 1e-4)."""
     r = simulate(model, W, 10.0, reduction=1000.0)
     assert np.max(np.abs(r.channels["D1x"] - r.channels["D1x"][0])) == pytest.approx(1.6e-3, rel=0.05)
     assert np.max(np.abs(r.channels["D2x"] - r.channels["D2x"][0])) == pytest.approx(1.1e-3, rel=0.05)
     a = unbalance_response(model, W).amplitude
-    h = float(r.time[1] - r.time[0])
-    hold = (np.sin(W * h / 2) / (W * h / 2)) ** 2
     tail = r.time >= r.time[-1] - 1.0
     t = r.time[tail]
     basis = np.column_stack([np.cos(W * t), np.sin(W * t), np.ones_like(t)])
     for ch in ("D1x", "D1z", "D2x", "D2z"):
         c = np.linalg.lstsq(basis, r.channels[ch][tail], rcond=None)[0]
-        assert np.hypot(c[0], c[1]) == pytest.approx(a[ch] * hold, rel=1e-4), ch
+        assert np.hypot(c[0], c[1]) == pytest.approx(a[ch], rel=1e-4), ch

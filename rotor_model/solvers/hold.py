@@ -26,7 +26,11 @@ def hold_weights(hs: float, n_sub: int, dt_prev: float | None) -> np.ndarray:
     previous communication point, ``dt_prev`` before; None: no previous point, or inputs all zero).
 
     Taylor hold from the derivatives the master gives: values to third order, rates to second, accelerations to
-    first, with the jerk estimated as (a - a_prev) / dt_prev (zero without a previous point)."""
+    first, with the jerk estimated from the rates and the previous acceleration, 2 (v - v_prev - a_prev dt) /
+    dt^2: the constant jerk that takes (v_prev, a_prev) to v over dt (zero without a previous point). Unlike the
+    difference (a - a_prev) / dt of the accelerations (as accurate on smooth inputs: both are off by O(snap dt)),
+    it stays zero where the acceleration jumps at a communication point, where the rates show no jump; the
+    difference of accelerations would extrapolate such a jump a whole step further."""
     W = np.zeros((n_sub, 3, 6))
     for j in range(n_sub):
         tau = (j + 1) * hs
@@ -34,9 +38,9 @@ def hold_weights(hs: float, n_sub: int, dt_prev: float | None) -> np.ndarray:
         W[j, 1, 1:3] = 1.0, tau
         W[j, 2, 2] = 1.0
         if dt_prev is not None:
-            for c, w in enumerate((tau ** 3 / 6 / dt_prev, tau * tau / 2 / dt_prev, tau / dt_prev)):
-                W[j, c, 2] += w
-                W[j, c, 5] = -w
+            jerk = np.array([0.0, 2 / dt_prev ** 2, 0.0, 0.0, -2 / dt_prev ** 2, -2 / dt_prev])
+            for c, w in enumerate((tau ** 3 / 6, tau * tau / 2, tau)):
+                W[j, c] += w * jerk
     W.setflags(write=False)
     return W
 

@@ -4,16 +4,18 @@ Equation in physical (or reduced, q = T z) coordinates::
 
     M q'' + C0 q' + K0 q = f(t) - D*(t) q' - K*(t) q,      f = W(t) + F*(t) + F_u(t)
 
-* The time-invariant part is discretised exactly with a first-order hold on the right-hand side
-  (:func:`~.state_space.foh_discretization`, once per step size):
-  ``x_{k+1} = Phi x_k + (Gamma1 - Gamma2) g_k + Gamma2 g_{k+1}``, x = [q; q'].
+* The time-invariant part is discretised exactly (:func:`~.state_space.foh_discretization`, once per step
+  size), with the loads integrated as the cubic through their values at four nodes per step
+  (:func:`~.state_space.load_curvature`):
+  ``x_{k+1} = Phi x_k + (Gamma1 - Gamma2) g_k + Gamma2 g_{k+1} + sum_i Q_i f(t_k + s_i h)``, x = [q; q'].
 * The time-varying onboard terms -D* q' - K* q are moved into g and handled by a predictor-corrector
   (``corrections`` passes, default 1: a second pass changed the 1 ms error by <0.2 % in a roll+yaw check); they
-  are small perturbations (physics.md 6.3 remarks). When the base does not rotate they vanish and the step is exact
-  for piecewise-linear forcing.
-* Two ways to advance: :meth:`Stepper.step` to inputs known at the new time (library runs), and
-  :meth:`Stepper.advance` over a communication step from inputs received at its start (co-simulation), with the
-  input hold of :func:`~.hold.hold_weights` and equal substeps.
+  are small perturbations (physics.md 6.3 remarks).
+* Two ways to advance: :meth:`Stepper.step` to inputs known at the new time (library runs; inside a step the
+  inputs are interpolated between both ends, :func:`~.hold.interpolation_weights`), and :meth:`Stepper.advance`
+  over a communication step from inputs received at its start (co-simulation): the step just finished is
+  integrated again once its end is known, then the new one is predicted with the hold of
+  :func:`~.hold.hold_weights` (physics.md 7.3 item 7).
 * Time is ``t0 + k h`` from an integer counter (no drift); the state can be saved and restored exactly.
 * The compiled kernel (:mod:`rotor_model.kernel`) runs the same algorithm when the right-hand side has no
   Python-only terms (effects); otherwise, or when it is not built, numpy does.
@@ -530,7 +532,7 @@ class Stepper:
     def advance(self, u, h: float, n_sub: int = 1, *, t: float | None = None) -> None:
         """Advance over a communication step ``h`` [s] in ``n_sub`` equal substeps, from the inputs ``u`` (18, or 20
         with a variable speed) received at its start: the current time, or ``t``, where the counter then restarts
-        (a master's time). physics.md 7.4:
+        (a master's time). physics.md 7.3 item 7:
 
         1. The state at the start. When the previous call predicted the step that ends here, that step is
            integrated again from its start, now with its inputs interpolated between both ends
