@@ -9,9 +9,9 @@ Speed: wall time of ``simulate`` (setup included) for the reduced model (modes <
 FMU's default) and the full 272-state model; ratio = simulated time / wall time (targets: >= 20; >= 100 for
 the moving base, reduced, the FMU's model).
 Accuracy: max deviation of the 1 ms run from a full-order 0.1 ms run, relative to each channel's
-peak-to-peak, worst channel. For the Fig. 11 case the error (5.5e-3) comes from the impact pulse: a 1 - cos pulse
-of displacement has a jump of acceleration (79 m/s^2 here) at its edges, which the first-order hold at 1 ms
-smears over one step; the base rotation alone gives 5e-4 (measured the same way), in line with physics.md 7.3.
+peak-to-peak, worst channel. The Fig. 11 case's impact pulse has a jump of acceleration (79 m/s^2) at its
+edges; the loads integrated as the cubic through four interpolated nodes per step take it (6e-5 at 1 ms), where
+the first-order hold the stepper had before read it as a ramp (5.5e-3; physics.md 7.3 item 1).
 """
 import argparse
 import os

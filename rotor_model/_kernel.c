@@ -218,7 +218,8 @@ static void interior_inputs(const double *rows, const double *u, const double *u
 
 /* The step just finished, integrated again from its start (x_s, g_s, base_s) with the inputs interpolated between
  * its start (u_prev, at t0 - n_prev hs) and end (u, at t0): x, g_rhs become its end. The last substep's fixed
- * point starts from the prediction (x on entry), the others from their start, each with corrections + 1 passes.
+ * point starts from the prediction (x on entry) with max(corrections, 1) passes (it is one step of the
+ * extrapolation away from the fixed point), the others from their start with corrections + 1.
  * Returns whether the base rotates at the end (then B there is in the scratch); cf0 = the end's load
  * coefficients, ck its operator coefficients. */
 static int correct(rk_step *s, const rk_work *w, double *cf0, double *ck)
@@ -237,7 +238,8 @@ static int correct(rk_step *s, const rk_work *w, double *cf0, double *ck)
         interior_inputs(rows, s->u, s->u_prev, ui);
         if (j == n) {
             memcpy(u1, s->u, sizeof u1);
-            rot = substep(s, w, u1, ui, t1, x, gv, j == 1, w->pred, s->corrections + 1, cf0, ck);
+            rot = substep(s, w, u1, ui, t1, x, gv, j == 1, w->pred, s->corrections > 1 ? s->corrections : 1, cf0,
+                          ck);
         } else {
             weighted_inputs(rows + 36, s->u, s->u_prev, u1);
             rot = substep(s, w, u1, ui, t1, x, gv, j == 1, NULL, s->corrections + 1, cf0, ck);

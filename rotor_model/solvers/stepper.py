@@ -668,7 +668,7 @@ class Stepper:
             cf, B = self._terms(u1, t1, dphi1)
             c[30:] = cf
             self._numpy_step(u1, cf, B, t1, dphi1, base=s.base_s if j == 1 else None,
-                             start=pred if last else None, passes=self.corrections + 1 if last else None, c=c)
+                             start=pred if last else None, passes=max(self.corrections, 1) if last else None, c=c)
             u_start, dphi_start = u1, dphi1
         s.k, s.h = k0, h_now
 
