@@ -476,6 +476,7 @@ class Stepper(CommunicationStep):
     def _curvature(self, h):
         """QF (2r x 40) = [Q_0 F^T .. Q_3 F^T] of :func:`~.state_space.load_curvature` for step h and the load
         basis, cached like :meth:`_load_discretization`."""
+        h = self.discretization(h).h          # the cached step within 1e-9 (a master's steps jitter in the last bit)
         key = ("curvature", h)
         q = self._stacked.get(key)
         if q is None:
@@ -540,10 +541,10 @@ class Stepper(CommunicationStep):
             kb.set_loads(self.fast.F, self.fast.KA)
             if self._outmap is not None:
                 kb.set_outputs(*self._outmap[:4])
-        if kb.h is None or abs(kb.h - hs) > 1e-9 * hs or kb.curvature_key != (hs, id(self.fast)):
+        if kb.h is None or abs(kb.h - hs) > 1e-9 * hs or kb.curvature_key != id(self.fast):
             d = self.discretization(hs)
-            kb.set_discretization(d.h, d.Phi, d.G1mG2, d.G2, self._curvature(hs))
-            kb.curvature_key = (hs, id(self.fast))
+            kb.set_discretization(d.h, d.Phi, d.G1mG2, d.G2, self._curvature(d.h))
+            kb.curvature_key = id(self.fast)
         s = self.state
         if s.x is not kb.x:
             kb.x[:] = s.x
