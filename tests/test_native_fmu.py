@@ -454,12 +454,17 @@ def test_bad_serialized_states_give_error(unzipped, md):
     nan_state = bytearray(good)
     nan_state[112:120] = struct.pack("<d", float("nan"))
     nan_state[-8:] = struct.pack("<Q", fnv1a64(bytes(nan_state[:-8])))
+    old_version = bytearray(good)       # the format before the predicted step was part of the state
+    old_version[8:12] = struct.pack("<I", 1)
+    old_version[-8:] = struct.pack("<Q", fnv1a64(bytes(old_version[:-8])))
     rng = np.random.default_rng(3)
     for bad in (b"", b"x" * 7, rng.bytes(len(good)), good[:-1], good[: len(good) // 2], good + b"\0",
-                bytes(wrong_version), bytes(damaged), bytes(nan_state), b"ORNSTATE" + good[8:40]):
+                bytes(wrong_version), bytes(damaged), bytes(nan_state), b"ORNSTATE" + good[8:40],
+                bytes(old_version)):
         n0 = len(s.errors())
         assert _fmi_status(s.fmu.deSerializeFMUstate, bad) == 3
         assert len(s.errors()) == n0 + 1
+    assert "earlier version of this FMU" in s.errors()[-1]
     st2 = s.fmu.deSerializeFMUstate(good)
     s.fmu.setFMUstate(st2)
     s.fmu.doStep(0.0, 1e-3)
@@ -694,6 +699,59 @@ def test_hold_table_represents_other_holds(monkeypatch):
     monkeypatch.setattr(hold, "hold_weights", lambda hs, n, dtp: _hermite_hold(hs * n, n, dtp), raising=False)
     with pytest.raises(ExportError, match="hold"):
         export.hold_table(1e-3)
+
+
+def test_interpolation_table_reproduces_the_library_interpolation(monkeypatch):
+    """Reference: rotor_model.solvers.hold.interpolation_weights itself at the load nodes of n = 1, 2, 7 substeps
+    (not fitting points) and at random points 0 < tau <= d: the exported table gives its weights to 1e-10 of the
+    dimensionless weights (W[c, k] h^(c - order_k), the exporter's acceptance test), the nodes' layout being the
+    runtime's (a = (i + 1) (hs / 3) / dt). An interpolation that depends on the substep count beyond tau and d is
+    refused."""
+    from rotor_model.native import export
+    from rotor_model.solvers import hold
+    h = 1e-3
+    p, q, C = export.interpolation_table(h)
+    scale = h ** (np.arange(3)[:, None] - np.array([0, 1, 2, 0, 1, 2])[None, :])
+    rng = np.random.default_rng(7)
+    for n, hs in ((1, 1e-3), (2, 0.85e-3), (7, 1e-3), (1, 0.4e-3)):
+        W = hold.interpolation_weights(hs / 3, 3 * n, n * hs)
+        for i in range(3 * n):
+            a, b = (i + 1) * (hs / 3) / h, n * hs / h
+            fit = np.tensordot(C[0], a ** p * b ** -q, axes=1)
+            assert np.max(np.abs((fit - W[i]) * scale)) < 1e-10 * max(1.0, np.abs(W[i] * scale).max())
+    for _ in range(20):
+        b = rng.uniform(0.2, 10.0)
+        a = rng.uniform(0.01, 1.0) * b
+        W = hold.interpolation_weights(a * h, 1, b * h)[0]
+        fit = np.tensordot(C[0], a ** p * b ** -q, axes=1)
+        assert np.max(np.abs((fit - W) * scale)) < 1e-10 * max(1.0, np.abs(W * scale).max())
+    monkeypatch.setattr(hold, "interpolation_weights",
+                        lambda hs, n, d: np.asarray(hold.hold_weights(hs * n, n, d)), raising=False)
+    with pytest.raises(ExportError, match="interpolation"):
+        export.interpolation_table(h)
+
+
+def test_model_file_carries_the_library_curvature_term():
+    """Reference: rotor_model.solvers.state_space.load_curvature for the stepper's own A and load basis F (what
+    CosimRotor's stepper uses, Stepper._curvature): the exported Q for the input matrix [0; M^-1], times F^T,
+    gives it to round-off (the curvature is linear in the input matrix; 1e-12 of its largest entry allows for the
+    two exponentials' rounding)."""
+    nm = export_model()
+    info = check_file(nm.data)
+    r = info["r"]
+    rotor = CosimRotor()
+    rotor.initialize(0.0, np.zeros(18))
+    st = rotor.stepper
+    ref = st._curvature(float(rotor.params["dt_internal"]))          # 2r x 40
+    # Q sits after the hold table: find it by its size from the end of the arrays (names and message follow)
+    n2 = 2 * r
+    nh, ni = info["hold_terms"], info["interp_terms"]
+    tail = len(nm.data) - 8 - info["names"] - info["message"]
+    q_end = tail - 8 * (2 * ni + 18 * ni)
+    Q = np.frombuffer(nm.data[q_end - 8 * 4 * n2 * r:q_end], dtype="<f8").reshape(4, n2, r)
+    assert nh > 0
+    QF = np.hstack([Q[i] @ st.fast.F.T for i in range(4)])
+    assert np.max(np.abs(QF - ref)) < 1e-12 * np.abs(ref).max()
 
 
 @pytest.mark.slow

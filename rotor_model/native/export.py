@@ -11,7 +11,8 @@ File layout (``resources/model.bin``; little-endian; read by ``runtime/fmu_runti
     u32      header size in bytes (HEADER.size)
     u64      total file size in bytes (including the trailing checksum)
     char[40] GUID of the FMU (NUL padded; must equal the GUID the master passes)
-    i32 x 12 r, n_lin, nd, nu, nv, n_trans, corrections, gravity default, names size, message size, n_nodes, 0
+    i32 x 14 r, n_lin, nd, nu, nv, n_trans, corrections, gravity default, names size, message size, n_nodes,
+             nh (hold table terms), ni (interpolation table terms), 0
     f64 x 8  speed [rad/s], g [m/s2], dt_internal [s], reduction_f_max [Hz], displacement limit [m],
              tilt limit [rad], 0, 0
     f64      Phi (2r x 2r), G1 - G2 (2r x r), G2 (2r x r)   exact FOH discretisation at dt_internal
@@ -19,8 +20,11 @@ File layout (``resources/model.bin``; little-endian; read by ``runtime/fmu_runti
              Kr (r x r), F0 (6 x r), SX (nu x r), SZ (nu x r), md (nu) [kg m], phase (nu) [deg],
              KA (10 r x 2 r), O ((n_lin + 2 nd) x 2r), disk_y (nd) [m], V (nv x r),
              bounds (nu x 4): md min, md max [kg m], phase min, phase max [deg],
-             hold table (nh = the header's 12th integer terms; see hold_table): exponents p (nh), q (nh),
-             coefficients (2 x 3 x 6 x nh: without, with a previous communication point)
+             hold table (see hold_table): exponents p (nh), q (nh), coefficients (2 x 3 x 6 x nh: without,
+             with a previous communication point),
+             Q (4 x 2r x r): the loads' curvature term at dt_internal for the input matrix [0; Minv]
+             (rotor_model.solvers.state_space.load_curvature; the runtime forms [Q_i F^T] for its load basis),
+             interpolation table (see interpolation_table): p (ni), q (ni), coefficients (3 x 6 x ni)
     char     names: every output name, then the unbalance parameter names (md, phase per disk), NUL-terminated
     char     stability message (empty when the speed is stable)
     u64      FNV-1a 64 checksum of every byte before it
@@ -37,8 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 
 MAGIC = b"ORNMODEL"
-FORMAT_VERSION = 1
-HEADER = struct.Struct("<8sIIQ40s12i8d")
+FORMAT_VERSION = 2
+HEADER = struct.Struct("<8sIIQ40s14i8d")
 #: the rotor_model.cosim parameters that the C runtime applies exactly (the rest are fixed at build time)
 RUNTIME_PARAMETERS = ("gravity_on", "unbalance", "unbalance_phase_deg")
 #: exposed as constants: their value is part of the exported discretisation
@@ -88,6 +92,7 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
     import uuid
 
     from ..cosim import CosimRotor
+    from ..solvers import state_space
 
     rotor = CosimRotor(rig)
     if rotor.rig0.effects:
@@ -104,10 +109,8 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
     r = st.r
     dtv = float(rotor.params["dt_internal"])
     d = st.discretization(dtv)
-    A = np.zeros((2 * r, 2 * r))
-    A[:r, r:] = np.eye(r)
-    A[r:, :r] = -st._Minv @ st.Kr
-    A[r:, r:] = -st._Minv @ st.Cr
+    A = state_space.state_matrix(st.Mr, st.Kr, st.Cr, st._Minv)
+    Q = state_space.load_curvature(A, state_space.input_matrix(st._Minv), dtv)
     op = st.op
     model = rotor.model
     nu = op.unb_sel.shape[1] // 2
@@ -129,6 +132,7 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
     V = rotor._valid_scaled_all
     corrections = int(getattr(st, "_n_corr", st.corrections))
     hold = hold_table(dtv)
+    interp = interpolation_table(dtv)
     out_names = tuple(rotor.output_names)
     if len(out_names) != n_lin + 3 * nd:
         raise ExportError(f"internal: {len(out_names)} outputs, expected {n_lin + 3 * nd}")
@@ -138,7 +142,7 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
     speed_v = float(rotor.params["rotor_speed"])
     head = HEADER.pack(MAGIC, FORMAT_VERSION, HEADER.size, 0, guid.encode().ljust(40, b"\0")[:40],
                        r, n_lin, nd, nu, V.shape[0], rotor._n_trans, corrections, int(bool(st._grav)),
-                       len(names), len(msg), model.n_nodes, len(hold[0]),
+                       len(names), len(msg), model.n_nodes, len(hold[0]), len(interp[0]), 0,
                        speed_v, float(st._g), dtv, float(rotor.params["reduction_f_max"]), float(rotor._lim_disp),
                        _tilt_limit(), 0.0, 0.0)
     n2 = 2 * r
@@ -149,6 +153,9 @@ def export_model(rig=None, *, speed: float | None = None, dt: float | None = Non
         _mat(st.fast.KA, (10 * r, n2)), _mat(O, (n_lin + 2 * nd, n2)), _mat(disk_y, (nd,)),
         _mat(V, (V.shape[0], r)), _mat([u[4] + u[5] for u in unb], (nu, 4)),
         _mat(hold[0], (len(hold[0]),)), _mat(hold[1], (len(hold[0]),)), _mat(hold[2], (2, 3, 6, len(hold[0]))),
+        _mat(Q, (4, n2, r)),
+        _mat(interp[0], (len(interp[0]),)), _mat(interp[1], (len(interp[0]),)),
+        _mat(interp[2], (1, 3, 6, len(interp[0]))),
         names, msg])
     total = len(head) + len(body) + 8
     head = head[:16] + struct.pack("<Q", total) + head[24:]
@@ -176,6 +183,61 @@ def _output_rows(rotor):
 _HOLD_BASES = (tuple((p, q) for q in (0, 1) for p in range(4)),
                tuple((p, q) for q in (0, 1, 2) for p in range(6)),
                tuple((p, q) for q in (-1, 0, 1, 2, 3) for p in range(8)))
+#: ... and of the interpolation table: a^p b^-(p + m), i.e. (tau / d)^p d^-m, polynomials of the fraction of the
+#: step times the powers of d that the dimensions of value, rate and acceleration weights can carry
+_INTERP_BASES = (tuple((p, p + m) for p in range(6) for m in range(-2, 3)),
+                 tuple((p, p + m) for p in range(8) for m in range(-2, 3)))
+#: derivative order of the six columns z = (value, rate, acceleration now, then at the other point)
+_COLUMN_ORDER = np.array([0, 1, 2, 0, 1, 2])
+
+
+def _fit_table(weights, variants, bases, fit_pts, chk_pts, h_ref, what):
+    """Fit weights(a, b, v) (3 x 6, SI) as sum_t C[v, c, k, t] a^p_t b^-q_t for each variant v; returns (p, q, C)
+    with C in SI units, or None when no basis represents the weights to 1e-10.
+
+    The fit is made on dimensionless weights (W[c, k] h_ref^(c - order_k): a rate weight on a value is 1/s, an
+    acceleration weight on a value 1/s^2), with equilibrated columns; coefficients below 1e-8 of their entry's
+    largest are then dropped and the rest fitted again (a weight polynomial has a few exact terms: the dropped
+    ones are fit noise, which would grow with a^p far from the fitting points), kept if the check still passes."""
+    scale = float(h_ref) ** (np.arange(3)[:, None] - _COLUMN_ORDER[None, :])     # SI -> dimensionless
+
+    def check(C, p, q, v):
+        for a, b in chk_pts(v):
+            W = weights(a, b, v) * scale
+            fit = np.tensordot(C, a ** p * (1.0 if b is None else b ** -q), axes=1)
+            if np.max(np.abs(fit - W)) > 1e-10 * max(1.0, np.max(np.abs(W))):
+                return False
+        return True
+    for basis in bases:
+        p = np.array([t[0] for t in basis], dtype=float)
+        q = np.array([t[1] for t in basis], dtype=float)
+        C = np.zeros((len(variants), 3, 6, len(basis)))
+        ok = True
+        for iv, v in enumerate(variants):
+            pts = fit_pts(v)
+            use = np.ones(len(basis), bool) if pts[0][1] is not None else (q == 0)
+            X = np.array([[a ** pp * (1.0 if b is None else b ** -qq) for pp, qq in zip(p[use], q[use])]
+                          for a, b in pts])
+            Y = np.array([(weights(a, b, v) * scale).ravel() for a, b in pts])
+            nrm = np.linalg.norm(X, axis=0)          # equilibrated columns: a^7 and b^-3 differ by 1e5
+            sol = (np.linalg.lstsq(X / nrm, Y, rcond=None)[0] / nrm[:, None]).T
+            pruned = np.zeros_like(sol)
+            for e in range(sol.shape[0]):
+                keep = np.abs(sol[e]) > 1e-8 * np.max(np.abs(sol[e]))
+                if keep.any():
+                    pruned[e, keep] = np.linalg.lstsq(X[:, keep] / nrm[keep], Y[:, e], rcond=None)[0] / nrm[keep]
+            for cand in (pruned, sol):
+                Cv = np.zeros((3, 6, len(basis)))
+                Cv[..., use] = cand.reshape(3, 6, -1)
+                if check(Cv, p, q, v):
+                    C[iv] = Cv
+                    break
+            else:
+                ok = False
+        if ok:
+            return p, q, C / scale[None, :, :, None]
+    raise ExportError(f"{what} is not a polynomial in the time into the step and 1/(the other length) of the "
+                      "degrees the native runtime tabulates")
 
 
 def hold_table(h_ref: float):
@@ -185,18 +247,16 @@ def hold_table(h_ref: float):
         W[v, c, k](tau, dt_prev) = sum_t C[v, c, k, t] a^p_t b^-q_t,   a = tau / h_ref, b = dt_prev / h_ref
 
     (v = 0: no previous point, v = 1: with one). The hold stays defined once, in Python: this fits its weights
-    on sample points and checks the fit on others (to 1e-10 of the weights, 10x below the FMU's 1e-9 agreement
-    with the library; a Taylor hold fits to round-off, a cubic Hermite extrapolation to ~1e-12); a hold that
-    depends on more than tau and dt_prev, or is not such a polynomial, is refused. Empty when the library has no ``hold_weights`` (its kernel then
-    holds the inputs itself)."""
+    on sample points and checks the fit on others (to 1e-10 of the dimensionless weights, 10x below the FMU's
+    1e-9 agreement with the library; a Taylor hold fits to round-off, a cubic Hermite extrapolation to ~1e-12); a
+    hold that depends on more than tau and dt_prev, or is not such a polynomial, is refused."""
     from ..solvers import hold
-    hw = getattr(hold, "hold_weights", None)
-    if hw is None:
-        return np.zeros(0), np.zeros(0), np.zeros((2, 3, 6, 0))
+    hw = hold.hold_weights
 
-    def weights(a, b):
-        W = np.asarray(hw(a * h_ref, 1, None if b is None else b * h_ref), dtype=float)[0]
-        W2 = np.asarray(hw(a * h_ref / 2, 2, None if b is None else b * h_ref), dtype=float)[1]
+    def weights(a, b, v):
+        bb = None if v == 0 else b * h_ref
+        W = np.asarray(hw(a * h_ref, 1, bb), dtype=float)[0]
+        W2 = np.asarray(hw(a * h_ref / 2, 2, bb), dtype=float)[1]
         if not np.allclose(W, W2, rtol=1e-13, atol=1e-13):
             raise ExportError("the input hold (rotor_model.solvers.hold.hold_weights) depends on more than the "
                               "time into the step and the previous step; the native runtime cannot tabulate it")
@@ -204,30 +264,37 @@ def hold_table(h_ref: float):
     rng = np.random.default_rng(0)
     fit_a, fit_b = np.linspace(0.1, 4.0, 17), np.array([0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0])
     chk = [(rng.uniform(0.05, 5.0), rng.uniform(0.3, 5.0)) for _ in range(40)]
-    for basis in _HOLD_BASES:
-        p = np.array([t[0] for t in basis], dtype=float)
-        q = np.array([t[1] for t in basis], dtype=float)
-        C = np.zeros((2, 3, 6, len(basis)))
-        ok = True
-        for v in (0, 1):
-            pts = [(a, None if v == 0 else b) for a in fit_a for b in (fit_b if v else fit_b[:1])]
-            use = np.ones(len(basis), bool) if v else (q == 0)
-            X = np.array([[a ** pp * (1.0 if b is None else b ** -qq) for pp, qq in zip(p[use], q[use])]
-                          for a, b in pts])
-            Y = np.array([weights(a, b).ravel() for a, b in pts])
-            nrm = np.linalg.norm(X, axis=0)          # equilibrated columns: a^7 and b^-3 differ by 1e5
-            sol = np.linalg.lstsq(X / nrm, Y, rcond=None)[0] / nrm[:, None]
-            C[v][..., use] = sol.T.reshape(3, 6, -1)
-            for a, b in chk:
-                bb = None if v == 0 else b
-                W = weights(a, bb)
-                fit = np.tensordot(C[v], a ** p * (1.0 if bb is None else bb ** -q), axes=1)
-                if np.max(np.abs(fit - W)) > 1e-10 * max(1.0, np.max(np.abs(W))):
-                    ok = False
-        if ok:
-            return p, q, C
-    raise ExportError("the input hold (rotor_model.solvers.hold.hold_weights) is not a polynomial in the time "
-                      "into the step and 1/dt_prev of the degrees the native runtime tabulates")
+    return _fit_table(weights, (0, 1), _HOLD_BASES,
+                      lambda v: [(a, b if v else None) for a in fit_a for b in (fit_b if v else fit_b[:1])],
+                      lambda v: [(a, b if v else None) for a, b in chk], h_ref,
+                      "the input hold (rotor_model.solvers.hold.hold_weights)")
+
+
+def interpolation_table(h_ref: float):
+    """The library's interpolation inside a step whose both ends are known (the correction of a communication
+    step and the interior load nodes, :func:`rotor_model.solvers.hold.interpolation_weights`) as data for the C
+    runtime: ``(p, q, C)`` with, at time tau into a step of length d,
+
+        W[c, k](tau, d) = sum_t C[0, c, k, t] a^p_t b^-q_t,   a = tau / h_ref, b = d / h_ref
+
+    in the layout of :func:`hold_table` (z: the end's value, rate, acceleration, then the start's). Fitted on
+    sample points 0 < tau <= d and checked on others, to 1e-10 of the dimensionless weights; refused (like the
+    hold) when the interpolation depends on more than tau and d or is not such a polynomial."""
+    from ..solvers import hold
+    iw = hold.interpolation_weights
+
+    def weights(a, b, v):
+        W = np.asarray(iw(a * h_ref, 1, b * h_ref), dtype=float)[0]
+        W2 = np.asarray(iw(a * h_ref / 2, 2, b * h_ref), dtype=float)[1]
+        if not np.allclose(W, W2, rtol=1e-12, atol=1e-12 * max(1.0, np.max(np.abs(W)))):
+            raise ExportError("the interpolation (rotor_model.solvers.hold.interpolation_weights) depends on more "
+                              "than the time into the step and the step; the native runtime cannot tabulate it")
+        return W
+    rng = np.random.default_rng(1)
+    fit = [(f * b, b) for b in (0.3, 0.5, 1.0, 2.0, 3.0, 5.0, 8.0) for f in np.linspace(0.05, 1.0, 11)]
+    chk = [(f * b, b) for f, b in zip(rng.uniform(0.02, 1.0, 40), rng.uniform(0.2, 10.0, 40))]
+    return _fit_table(weights, (0,), _INTERP_BASES, lambda v: fit, lambda v: chk, h_ref,
+                      "the interpolation (rotor_model.solvers.hold.interpolation_weights)")
 
 
 def _tilt_limit() -> float:
@@ -246,5 +313,5 @@ def check_file(data: bytes) -> dict:
     if struct.unpack_from("<Q", data, len(data) - 8)[0] != fnv1a64(data[:-8]):
         raise ExportError("model file: checksum mismatch")
     keys = ("r", "n_lin", "nd", "nu", "nv", "n_trans", "corrections", "gravity", "names", "message", "n_nodes",
-            "hold_terms")
-    return {"guid": h[4].rstrip(b"\0").decode(), **dict(zip(keys, h[5:17])), "speed": h[17], "dt": h[19]}
+            "hold_terms", "interp_terms")
+    return {"guid": h[4].rstrip(b"\0").decode(), **dict(zip(keys, h[5:18])), "speed": h[19], "dt": h[21]}

@@ -6,9 +6,13 @@
  * resources/model.bin at fmi2Instantiate (format: rotor_model/native/export.py), with magic, version, size,
  * checksum and GUID checks.
  *
- * Semantics are those of rotor_model.cosim.CosimRotor (docs/native_fmu.md): Taylor input hold from the 18 base
- * inputs and the jerk estimated from the last two communication points, n = ceil(h / dt_internal) equal
- * substeps, static equilibrium at the start, outputs computed by the kernel.
+ * Semantics are those of rotor_model.cosim.CosimRotor (docs/native_fmu.md): n = ceil(h / dt_internal) equal
+ * substeps; each communication step first integrates the step just finished again from its saved start with
+ * the inputs interpolated between both ends, then predicts the new step under the input hold (Taylor, with the
+ * jerk from the last two communication points); loads integrated as the cubic through four nodes per substep;
+ * static equilibrium at the start; outputs computed by the kernel. The weight tables (hold, interpolation) and
+ * the loads' curvature term at dt_internal come from the model file; for other substeps the runtime computes
+ * the discretisation and the curvature term itself (linalg.c).
  *
  * No global mutable data: every instance owns its model copy, its state and its caches. Nothing aborts the
  * host: every failure is a status with a log message naming the variable and the value.
@@ -29,22 +33,17 @@
 #include "_kernel.c"
 #include "linalg.c"
 
-/* The kernel's API: the one-struct rk_step (RK_ABI_VERSION, _kernel.h) when this _kernel.c has it, else the
- * earlier cosim_advance. Both are the library's own step; only the calling convention differs. */
-#ifdef RK_ABI_VERSION
-#define KERNEL_COEFFICIENTS rk_coefficients
-#define KERNEL_ABI RK_ABI_VERSION
-#define MAX_SUBSTEPS 100000     /* the hold weights of one call are n_sub x 18 doubles */
-#else
-#define KERNEL_COEFFICIENTS coeffs
-#define KERNEL_ABI 1
-#define MAX_SUBSTEPS 100000000
+/* The kernel's API: the one-struct rk_step of _kernel.h, the method of ABI 5 (four load nodes per substep,
+ * prediction and correction of a communication step); another kernel is refused at compile time. */
+#if !defined(RK_ABI_VERSION) || RK_ABI_VERSION != 5
+#error "fmu_runtime.c is written for the step kernel of RK_ABI_VERSION 5 (rotor_model/_kernel.h)"
 #endif
+#define MAX_SUBSTEPS 100000     /* the weights of one call are 3 n_sub x 18 doubles (hold and interpolation) */
 
 #define MODEL_MAGIC "ORNMODEL"
-#define MODEL_VERSION 1u
+#define MODEL_VERSION 2u
 #define STATE_MAGIC "ORNSTATE"
-#define STATE_VERSION 1u
+#define STATE_VERSION 2u
 #define N_INPUTS 18
 #define N_DISC 4          /* cached discretisations per instance (fmpy's step sizes jitter in the last bits) */
 #define N_INTS 8          /* integer part of the FMU state */
@@ -64,8 +63,8 @@ typedef struct {
     int r, n_lin, nd, nu, nv, n_trans, corrections, grav_default, n_nodes, n_out;
     double speed, g, dt, red, lim_disp, tilt_limit;
     double *Phi, *G1mG2, *G2, *A, *Minv, *Kr, *F0, *SX, *SZ, *md0, *ph0, *KA, *O, *disk_y, *V, *bounds;
-    int nh;                  /* terms of the hold table (0: the kernel holds the inputs itself) */
-    double *hold_p, *hold_q, *hold_C;
+    int nh, ni;              /* terms of the hold and interpolation tables */
+    double *hold_p, *hold_q, *hold_C, *Q, *interp_p, *interp_q, *interp_C;
     const char **names;
     char *names_block;
     double *data;            /* every array above, one block */      /* n_out output names, then md and phase names per unbalance */
@@ -77,9 +76,20 @@ typedef struct {
 typedef struct {
     double h;
     double *Phi, *G1mG2, *G2;
+    double *Q;               /* 4 x 2r x r: the loads' curvature term for the input matrix [0; Minv] */
+    double *QF;              /* 2r x 40: [Q_i F^T] for the instance's load basis F */
+    long qf_stamp;           /* loads_stamp QF was formed for (-1: not yet) */
 } Disc;
 
-/* state: ints [mode, gravity, flags, started, 0...], doubles (layout below), all in one block */
+/* a weight table evaluated at 3 n nodes (3 n x 18 doubles) and what it was evaluated for */
+typedef struct {
+    double *w;
+    long cap;
+    int n, variant;
+    double hs, b;
+} Weights;
+
+/* state: ints [mode, gravity, flags, pending, n_prev, 0...], doubles (layout below), all in one block */
 typedef struct {
     uint64_t tag;
     int ints[N_INTS];
@@ -96,17 +106,16 @@ typedef struct {
     int ints[N_INTS];
     double *sd;              /* the state's doubles */
     /* views into sd */
-    double *t, *t_start, *x, *gv, *ulast, *prev, *u, *y, *md, *ph;
+    double *t, *t_start, *x, *gv, *ulast, *prev, *u, *y, *md, *ph, *x_s, *g_s, *base_s, *hs_prev;
     double *F;               /* load basis (10 x r): F0 and the unbalance rows from md, ph */
-    double *work, *jerk, check[2];
+    long loads_stamp;        /* counts the changes of F (the discretisations' QF follow it) */
+    double *work, check[2];
     double *colmax;          /* column maxima of the active rows of V (check_limits) */
-    double *hold;            /* hold weights of one call (RK kernel): n_hold x 18 */
-    long n_hold;
-    int hold_n, hold_has;    /* the weights in hold are for (hold_n, hold_hs, hold_dtp, hold_has) */
-    double hold_hs, hold_dtp;
+    Weights hold, interp;    /* the hold's and the interpolation's weights of the last call */
     double *eye, *zeros, *scratch;   /* identity / zero discretisation and scratch state (outputs at init) */
     int colmax_flags;        /* FLAGS they were computed for (-1: not yet) */
     double *backup;          /* the state's doubles before a step (restored when the step fails) */
+    int backup_ints[N_INTS]; /* ... and its integers */
     Disc disc[N_DISC];
     int n_disc, next_slot;
     double *disc_work;
@@ -117,6 +126,8 @@ static void initial_outputs(Instance *c);
 #define MODE(c) ((c)->ints[0])
 #define GRAV(c) ((c)->ints[1])
 #define FLAGS(c) ((c)->ints[2])
+#define PENDING(c) ((c)->ints[3])   /* a predicted step to integrate again at the next communication point */
+#define N_PREV(c) ((c)->ints[4])    /* its substeps (of *hs_prev) */
 
 /* ------------------------------------------------------------------------------------------ utilities */
 static void *mem_alloc(const Instance *c, size_t n, size_t size)
@@ -191,7 +202,7 @@ static int uri_to_path(const char *uri, char *out, size_t size)
 }
 
 /* ------------------------------------------------------------------------------------------ model file */
-#define HEADER_SIZE (8 + 4 + 4 + 8 + 40 + 12 * 4 + 8 * 8)
+#define HEADER_SIZE (8 + 4 + 4 + 8 + 40 + 14 * 4 + 8 * 8)
 
 /* Read and check resources/model.bin into c->m; returns 0 or -1 (logged). */
 static int load_model(Instance *c, const char *path, const char *guid)
@@ -238,30 +249,33 @@ static int load_model(Instance *c, const char *path, const char *guid)
         return -1;
     }
     const unsigned char *p = b + 64;
-    int iv[12];
-    for (int i = 0; i < 12; i++) iv[i] = rd_i32(p + 4 * i);
-    p += 48;
+    int iv[14];
+    for (int i = 0; i < 14; i++) iv[i] = rd_i32(p + 4 * i);
+    p += 56;
     double dv[8];
     for (int i = 0; i < 8; i++) dv[i] = rd_f64(p + 8 * i);
     p += 64;
     m->r = iv[0]; m->n_lin = iv[1]; m->nd = iv[2]; m->nu = iv[3]; m->nv = iv[4]; m->n_trans = iv[5];
-    m->corrections = iv[6]; m->grav_default = iv[7]; m->n_nodes = iv[10]; m->nh = iv[11];
+    m->corrections = iv[6]; m->grav_default = iv[7]; m->n_nodes = iv[10]; m->nh = iv[11]; m->ni = iv[12];
     int names_size = iv[8], msg_size = iv[9];
     m->speed = dv[0]; m->g = dv[1]; m->dt = dv[2]; m->red = dv[3]; m->lim_disp = dv[4]; m->tilt_limit = dv[5];
     const int r = m->r;
     if (r < 1 || r > 4096 || m->n_lin < 0 || m->nd < 0 || m->nu < 0 || m->nv < 0 || m->n_trans < 0 ||
-        m->n_trans > m->nv || m->corrections < 0 || m->corrections > 16 || names_size < 0 || msg_size < 0 || m->nh < 0 || m->nh > 64 ||
+        m->n_trans > m->nv || m->corrections < 0 || m->corrections > 16 || names_size < 0 || msg_size < 0 || m->nh < 1 || m->nh > 64 ||
+        m->ni < 1 || m->ni > 64 ||
         !(m->dt > 0) || !isfinite(m->speed)) {
         logmsg(c, fmi2Error, "fmi2Instantiate: model file %s: inconsistent sizes (r = %d)", path, r);
         return -1;
     }
     const size_t n2 = 2 * (size_t)r;
-    size_t counts[19] = {n2 * n2, n2 * r, n2 * r, n2 * n2, (size_t)r * r, (size_t)r * r, 6 * (size_t)r,
-                         (size_t)m->nu * r, (size_t)m->nu * r, (size_t)m->nu, (size_t)m->nu, 10 * (size_t)r * n2,
-                         (size_t)(m->n_lin + 2 * m->nd) * n2, (size_t)m->nd, (size_t)m->nv * r, 4 * (size_t)m->nu,
-                         (size_t)m->nh, (size_t)m->nh, 36 * (size_t)m->nh};
+#define N_ARRAYS 23
+    size_t counts[N_ARRAYS] = {n2 * n2, n2 * r, n2 * r, n2 * n2, (size_t)r * r, (size_t)r * r, 6 * (size_t)r,
+                               (size_t)m->nu * r, (size_t)m->nu * r, (size_t)m->nu, (size_t)m->nu,
+                               10 * (size_t)r * n2, (size_t)(m->n_lin + 2 * m->nd) * n2, (size_t)m->nd,
+                               (size_t)m->nv * r, 4 * (size_t)m->nu, (size_t)m->nh, (size_t)m->nh,
+                               36 * (size_t)m->nh, 4 * n2 * r, (size_t)m->ni, (size_t)m->ni, 18 * (size_t)m->ni};
     size_t need = HEADER_SIZE + 8 + (size_t)names_size + (size_t)msg_size;
-    for (int i = 0; i < 19; i++) need += 8 * counts[i];
+    for (int i = 0; i < N_ARRAYS; i++) need += 8 * counts[i];
     if (need != (size_t)len) {
         logmsg(c, fmi2Error, "fmi2Instantiate: model file %s: %ld bytes, the sizes in its header need %zu", path,
                len, need);
@@ -269,30 +283,24 @@ static int load_model(Instance *c, const char *path, const char *guid)
     }
     /* the arrays: copied into aligned memory */
     size_t nd_total = 0;
-    for (int i = 0; i < 19; i++) nd_total += counts[i];
+    for (int i = 0; i < N_ARRAYS; i++) nd_total += counts[i];
     double *arr = mem_alloc(c, nd_total, sizeof(double));
     if (!arr) { logmsg(c, fmi2Error, "fmi2Instantiate: out of memory"); return -1; }
     memcpy(arr, p, nd_total * sizeof(double));
     p += nd_total * sizeof(double);
     m->data = arr;
-    double **dst[19] = {&m->Phi, &m->G1mG2, &m->G2, &m->A, &m->Minv, &m->Kr, &m->F0, &m->SX, &m->SZ, &m->md0,
-                        &m->ph0, &m->KA, &m->O, &m->disk_y, &m->V, &m->bounds, &m->hold_p, &m->hold_q,
-                        &m->hold_C};
+    double **dst[N_ARRAYS] = {&m->Phi, &m->G1mG2, &m->G2, &m->A, &m->Minv, &m->Kr, &m->F0, &m->SX, &m->SZ,
+                              &m->md0, &m->ph0, &m->KA, &m->O, &m->disk_y, &m->V, &m->bounds, &m->hold_p,
+                              &m->hold_q, &m->hold_C, &m->Q, &m->interp_p, &m->interp_q, &m->interp_C};
     double *q = arr;
-    for (int i = 0; i < 19; i++) { *dst[i] = q; q += counts[i]; }
+    for (int i = 0; i < N_ARRAYS; i++) { *dst[i] = q; q += counts[i]; }
+#undef N_ARRAYS
     for (size_t i = 0; i < nd_total; i++)
         if (!isfinite(arr[i])) {
             logmsg(c, fmi2Error, "fmi2Instantiate: model file %s holds a non-finite number", path);
             return -1;
         }
     m->n_out = m->n_lin + 3 * m->nd;
-#ifdef RK_ABI_VERSION
-    if (m->nh == 0) {
-        logmsg(c, fmi2Error, "fmi2Instantiate: model file %s has no input-hold table, which this kernel needs "
-               "(the file was exported by another rotor_model version)", path);
-        return -1;
-    }
-#endif
     int n_names = m->n_out + 2 * m->nu;
     m->names = mem_alloc(c, (size_t)n_names, sizeof(char *));
     char *names = m->names_block = mem_alloc(c, (size_t)names_size + (size_t)msg_size + 2, 1);
@@ -333,6 +341,7 @@ static void rebuild_loads(Instance *c)
         }
         Xs[i] = xs; Xc[i] = xc; Zc[i] = zc; Zs[i] = zs;
     }
+    c->loads_stamp++;        /* every discretisation's QF is formed again for this F */
 }
 
 /* start values: inputs 0, unbalances and gravity of the build, time 0, nothing computed yet */
@@ -351,24 +360,24 @@ static int layout(Instance *c)
 {
     const Model *m = &c->m;
     const int r = m->r;
-    /* t, t_start, x (2r), gv (r), ulast (18), prev (20: t, has, accelerations (6) or inputs (18)), u (18),
-     * y (n_out), md (nu), ph (nu) */
-    c->ns = 2 + 3 * r + 18 + 20 + 18 + m->n_out + 2 * m->nu;
+    /* t, t_start, x (2r), gv (r), ulast (18), prev (20: t, has, inputs (18) at the previous communication
+     * point), u (18), y (n_out), md (nu), ph (nu), x_s (2r), g_s (r), base_s (2r) (the start of the predicted
+     * step), hs_prev (its substep) */
+    c->ns = 2 + 3 * r + 18 + 20 + 18 + m->n_out + 2 * m->nu + 5 * r + 1;
     c->sd = mem_alloc(c, (size_t)c->ns, sizeof(double));
     c->backup = mem_alloc(c, (size_t)c->ns, sizeof(double));
     c->F = mem_alloc(c, 10 * (size_t)r, sizeof(double));
-    c->work = mem_alloc(c, 6 * (size_t)r + 2 * (size_t)r * r + 6, sizeof(double));
+    c->work = mem_alloc(c, (size_t)RK_WORK_SIZE(r), sizeof(double));
     c->colmax = mem_alloc(c, (size_t)r, sizeof(double));
     c->colmax_flags = -1;
     if (!c->sd || !c->backup || !c->F || !c->work || !c->colmax) return -1;
-#ifdef RK_ABI_VERSION
     const size_t n2 = 2 * (size_t)r;
     c->eye = mem_alloc(c, n2 * n2, sizeof(double));
-    c->zeros = mem_alloc(c, n2 * r, sizeof(double));
-    c->scratch = mem_alloc(c, 3 * (size_t)r + 18, sizeof(double));
-    if (!c->eye || !c->zeros || !c->scratch) return -1;
+    c->zeros = mem_alloc(c, n2 * (r > 40 ? (size_t)r : 40), sizeof(double));   /* G1mG2, G2 and QF of zero */
+    c->scratch = mem_alloc(c, 8 * (size_t)r + 18 + 54, sizeof(double));
+    c->disc[0].QF = mem_alloc(c, n2 * 40, sizeof(double));
+    if (!c->eye || !c->zeros || !c->scratch || !c->disc[0].QF) return -1;
     for (size_t i = 0; i < n2; i++) c->eye[i * n2 + i] = 1.0;
-#endif
     double *p = c->sd;
     c->t = p++; c->t_start = p++;
     c->x = p; p += 2 * r;
@@ -379,9 +388,13 @@ static int layout(Instance *c)
     c->y = p; p += m->n_out;
     c->md = p; p += m->nu;
     c->ph = p; p += m->nu;
-    c->jerk = c->work + 6 * (size_t)r + 2 * (size_t)r * r;
+    c->x_s = p; p += 2 * r;
+    c->g_s = p; p += r;
+    c->base_s = p; p += 2 * r;
+    c->hs_prev = p; p += 1;
     c->disc[0].h = m->dt;
-    c->disc[0].Phi = m->Phi; c->disc[0].G1mG2 = m->G1mG2; c->disc[0].G2 = m->G2;
+    c->disc[0].Phi = m->Phi; c->disc[0].G1mG2 = m->G1mG2; c->disc[0].G2 = m->G2; c->disc[0].Q = m->Q;
+    c->disc[0].qf_stamp = -1;
     c->n_disc = 1;
     return 0;
 }
@@ -390,13 +403,15 @@ static void free_instance(Instance *c)
 {
     if (!c) return;
     for (int i = 1; i < c->n_disc; i++) mem_free(c, c->disc[i].Phi);
+    mem_free(c, c->disc[0].QF);
     mem_free(c, c->disc_work);
     mem_free(c, c->sd);
     mem_free(c, c->backup);
     mem_free(c, c->F);
     mem_free(c, c->work);
     mem_free(c, c->colmax);
-    mem_free(c, c->hold);
+    mem_free(c, c->hold.w);
+    mem_free(c, c->interp.w);
     mem_free(c, c->eye);
     mem_free(c, c->zeros);
     mem_free(c, c->scratch);
@@ -510,7 +525,7 @@ static int equilibrium(Instance *c)
     const Model *m = &c->m;
     const int r = m->r, n2 = 2 * r;
     double cf[10], ck[10];
-    int rot = KERNEL_COEFFICIENTS(c->u, *c->t, m->speed, m->g, GRAV(c), cf, ck);
+    int rot = rk_coefficients(c->u, *c->t, m->speed, m->g, GRAV(c), cf, ck);
     double *K = mem_alloc(c, (size_t)r * r + r, sizeof(double));
     if (!K) return -1;
     double *f = K + (size_t)r * r;
@@ -544,8 +559,9 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c_)
         return fmi2Error;
     }
     memcpy(c->ulast, c->u, sizeof(double) * 18);
-    memset(c->prev, 0, sizeof(double) * 8);
-    memset(c->gv, 0, sizeof(double) * c->m.r);    /* re-evaluated at the first step (reeval = 1) */
+    memset(c->prev, 0, sizeof(double) * 20);      /* no previous communication point yet */
+    memset(c->gv, 0, sizeof(double) * c->m.r);    /* re-evaluated at the first step (nothing pending) */
+    PENDING(c) = 0; N_PREV(c) = 0; *c->hs_prev = 0.0;
     initial_outputs(c);
     FLAGS(c) = 0;
     MODE(c) = MODE_STEP;
@@ -726,111 +742,185 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 { (void)value; return no_vars(c, "fmi2SetString", vr, nvr); }
 
 /* ------------------------------------------------------------------------------------------ stepping */
-/* One communication step in the library's kernel: the right-hand side re-evaluated at t with the inputs
- * received, n substeps of hs under the input hold, the outputs at the end. The linear-range check is done in
- * check_limits (same rows, same test as the kernel's). Returns 0 or -1. */
-static int kernel_step(Instance *c, double t, double hs, int n, const Disc *d)
+/* x^e for the integer exponents of the weight tables (repeated products; pow otherwise) */
+static double ipow(double x, double e)
 {
-    const Model *m = &c->m;
-#ifdef RK_ABI_VERSION
-    /* the hold of rotor_model.solvers.stepper.advance: weights from the exported table (hold_table), the
-     * previous communication point counted only when an input is non-zero */
-    int moving = 0;
-    for (int i = 0; i < 18; i++) if (c->u[i] != 0.0) { moving = 1; break; }
-    const double *prev_u = c->prev + 2;
-    const int has_prev = c->prev[1] != 0.0 && moving && t - c->prev[0] > 0.0;
-    const double dtp = has_prev ? t - c->prev[0] : 0.0;
-    if (c->n_hold < n) {
-        mem_free(c, c->hold);
-        c->hold = mem_alloc(c, (size_t)n * 18, sizeof(double));
-        if (!c->hold) { c->n_hold = 0; return -1; }
-        c->n_hold = n;
-        c->hold_n = 0;
+    if (e == floor(e) && fabs(e) <= 16.0) {
+        int k = (int)fabs(e);
+        double v = 1.0;
+        for (int i = 0; i < k; i++) v *= x;
+        return e < 0 ? 1.0 / v : v;
     }
-    const double *C = m->hold_C + (has_prev ? 18 * (size_t)m->nh : 0);
-    const double b = dtp / m->dt;
-    const int same = c->hold_n == n && c->hold_hs == hs && c->hold_dtp == dtp && c->hold_has == has_prev;
-    for (int j = 0; j < n && !same; j++) {
-        const double a = (j + 1) * hs / m->dt;
-        double mono[64];
-        for (int k = 0; k < m->nh; k++)
-            mono[k] = pow(a, m->hold_p[k]) * (has_prev ? pow(b, -m->hold_q[k]) : (m->hold_q[k] == 0.0 ? 1.0 : 0.0));
+    return pow(x, e);
+}
+
+/* A weight table of the model file (exponents p, q and coefficients C of nt terms per entry, 18 entries;
+ * rotor_model.native.export.hold_table / interpolation_table) evaluated at the 3 n nodes of n substeps of hs,
+ * node i = 0 .. 3n - 1 at a = (i + 1) (hs / 3) / dt_internal, with b = (the other length) / dt_internal
+ * (b = 0: no previous point, the terms without b only), into w (3 n x 18, the kernel's layout). The last
+ * call's weights are kept when n, hs, b and the table are the same. Returns 0 or -1 (out of memory). */
+static int table_weights(Instance *c, Weights *w, const double *p, const double *q, const double *C, int nt,
+                         int variant, int n, double hs, double b)
+{
+    if (w->w && w->n == n && w->hs == hs && w->b == b && w->variant == variant) return 0;
+    const long rows = 3 * (long)n;
+    if (w->cap < rows) {
+        mem_free(c, w->w);
+        w->w = mem_alloc(c, (size_t)rows * 18, sizeof(double));
+        w->cap = w->w ? rows : 0;
+        w->n = 0;
+        if (!w->w) return -1;
+    }
+    const double h3 = hs / 3.0, dt = c->m.dt;
+    double bq[64], mono[64];
+    for (int k = 0; k < nt; k++) bq[k] = b > 0.0 ? ipow(b, -q[k]) : (q[k] == 0.0 ? 1.0 : 0.0);
+    for (long i = 0; i < rows; i++) {
+        const double a = (double)(i + 1) * h3 / dt;
+        for (int k = 0; k < nt; k++) mono[k] = ipow(a, p[k]) * bq[k];
         for (int e = 0; e < 18; e++) {
-            double w = 0.0;
-            for (int k = 0; k < m->nh; k++) w += C[(size_t)e * m->nh + k] * mono[k];
-            c->hold[(size_t)j * 18 + e] = w;
+            const double *Ce = C + (size_t)e * nt;
+            double s = 0.0;
+            for (int k = 0; k < nt; k++) s += Ce[k] * mono[k];
+            w->w[i * 18 + e] = s;
         }
     }
-    c->hold_n = n; c->hold_hs = hs; c->hold_dtp = dtp; c->hold_has = has_prev;   /* weights of the last call */
-    double zero_prev[18] = {0};
+    w->n = n; w->hs = hs; w->b = b; w->variant = variant;
+    return 0;
+}
+
+/* the kernel's struct for this instance with the discretisation d (mode and step fields are the caller's) */
+static void kernel_struct(Instance *c, const Disc *d, rk_step *s)
+{
+    const Model *m = &c->m;
+    memset(s, 0, sizeof *s);
+    s->abi = RK_ABI_VERSION; s->r = m->r; s->n_lin = m->n_lin; s->n_disk = m->nd; s->n_valid = 0;
+    s->corrections = m->corrections; s->gravity = GRAV(c); s->speed = m->speed; s->g = m->g;
+    s->Phi = d->Phi; s->G1mG2 = d->G1mG2; s->G2 = d->G2; s->QF = d->QF; s->F = c->F; s->KA = m->KA; s->O = m->O;
+    s->disk_y = m->disk_y; s->V = NULL;
+    s->x = c->x; s->g_rhs = c->gv; s->x_s = c->x_s; s->g_s = c->g_s; s->base_s = c->base_s; s->u = c->u;
+    s->u_last = c->ulast; s->y = c->y; s->check = c->check; s->work = c->work;
+}
+
+static Disc *discretization(Instance *c, double hs);
+
+/* One communication step from t over n substeps of hs with the inputs received at t, as
+ * rotor_model.solvers.stepper.Stepper.advance runs it in the kernel: the step just finished (pending: its end
+ * is t) integrated again from its saved start with the inputs interpolated between both ends (in its own call,
+ * RK_CORRECT, when its substep was another), then the prediction under the hold; the outputs at the end. The
+ * linear-range check is done in check_limits (same rows, same test as the kernel's). Returns 0 or -1. */
+static int kernel_step(Instance *c, double t, double hs, int n)
+{
+    const Model *m = &c->m;
+    /* the hold's previous point counts only when an input is non-zero (Stepper.advance) */
+    int moving = 0;
+    for (int i = 0; i < 18; i++) if (c->u[i] != 0.0) { moving = 1; break; }
+    const double zero_prev[18] = {0};
+    const int has_prev = c->prev[1] != 0.0;
+    const double dtp = has_prev && moving && t - c->prev[0] > 0.0 ? t - c->prev[0] : 0.0;
+    const int n_prev = N_PREV(c);
+    const double hs_prev = *c->hs_prev;
+    const int pending = PENDING(c) && has_prev && n_prev >= 1 && hs_prev > 0.0
+                        && fabs(t - (c->prev[0] + n_prev * hs_prev)) <= 1e-6 * hs_prev;
+    const int same = pending && fabs(hs_prev - hs) <= 1e-12 * hs;
+    if (table_weights(c, &c->hold, m->hold_p, m->hold_q, m->hold_C + (dtp > 0.0 ? 18 * (size_t)m->nh : 0), m->nh,
+                      dtp > 0.0, n, hs, dtp / m->dt) != 0)
+        return -1;
+    if (pending && table_weights(c, &c->interp, m->interp_p, m->interp_q, m->interp_C, m->ni, 0, n_prev, hs_prev,
+                                 n_prev * hs_prev / m->dt) != 0)
+        return -1;
     rk_step s;
-    memset(&s, 0, sizeof s);
-    s.abi = RK_ABI_VERSION; s.r = m->r; s.n_lin = m->n_lin; s.n_disk = m->nd; s.n_valid = 0;
-    s.corrections = m->corrections; s.gravity = GRAV(c); s.mode = RK_HOLD; s.n_sub = n;
-    s.t0 = t; s.hs = hs; s.speed = m->speed; s.g = m->g;
-    s.Phi = d->Phi; s.G1mG2 = d->G1mG2; s.G2 = d->G2; s.F = c->F; s.KA = m->KA; s.O = m->O; s.disk_y = m->disk_y;
-    s.V = NULL; s.hold = c->hold;
-    s.x = c->x; s.g_rhs = c->gv; s.u = c->u; s.u_prev = c->prev[1] != 0.0 ? prev_u : zero_prev;
-    s.u_last = c->ulast; s.y = c->y; s.check = c->check; s.work = c->work;
+    if (pending && !same) {
+        const Disc *dp = discretization(c, hs_prev);
+        if (!dp) return -1;
+        kernel_struct(c, dp, &s);
+        s.mode = RK_CORRECT; s.n_sub = n_prev; s.t0 = t; s.hs = hs_prev; s.u_prev = has_prev ? c->prev + 2 : zero_prev;
+        s.interp = c->interp.w; s.n_prev = n_prev; s.pending = 1;
+        if (rk_advance(&s) != RK_OK) return -1;
+    }
+    const Disc *d = discretization(c, hs);
+    if (!d) return -1;
+    kernel_struct(c, d, &s);
+    s.mode = RK_HOLD; s.n_sub = n; s.t0 = t; s.hs = hs; s.u_prev = has_prev ? c->prev + 2 : zero_prev;
+    s.hold = c->hold.w;
+    s.interp = same ? c->interp.w : NULL; s.n_prev = same ? n_prev : 0; s.pending = same;
     if (rk_advance(&s) != RK_OK) return -1;
+    PENDING(c) = 1; N_PREV(c) = n; *c->hs_prev = hs;
     c->prev[0] = t; c->prev[1] = 1.0;
     memcpy(c->prev + 2, c->u, sizeof(double) * 18);
     return 0;
-#else
-    cosim_advance(m->r, n, t, hs, m->speed, m->g, GRAV(c), m->corrections, c->u, c->jerk, 1, d->Phi, d->G1mG2,
-                  d->G2, c->F, m->KA, c->x, c->gv, c->ulast, c->work, m->n_lin, m->nd, m->O, m->disk_y, c->y,
-                  c->prev, 0, NULL, c->check);
-    return 0;
-#endif
 }
 
-/* The outputs for the state and inputs at initialisation, by the kernel's own output code. */
+/* The outputs for the state and inputs at initialisation, by the kernel's own output code: an exact-input call
+ * on a copy of the state with Phi = I and Gamma1 - Gamma2 = Gamma2 = QF = 0 leaves the state as it is and
+ * evaluates the outputs at the inputs u. */
 static void initial_outputs(Instance *c)
 {
     const Model *m = &c->m;
-#ifdef RK_ABI_VERSION
-    /* an exact-input call on a copy of the state with Phi = I, Gammas = 0 leaves the state as it is and
-     * evaluates the outputs at the inputs u */
     const int r = m->r;
-    double *x = c->scratch, *g = x + 2 * r, *ul = g + r;
+    double *x = c->scratch, *g = x + 2 * r, *ul = g + r, *iw = ul + 18;
     memcpy(x, c->x, sizeof(double) * 2 * (size_t)r);
     memset(g, 0, sizeof(double) * (size_t)r);
+    memset(iw, 0, sizeof(double) * 54);          /* interior nodes: their loads meet QF = 0 */
+    Disc d0 = {0.0, c->eye, c->zeros, c->zeros, NULL, c->zeros, 0};
     rk_step s;
-    memset(&s, 0, sizeof s);
-    s.abi = RK_ABI_VERSION; s.r = r; s.n_lin = m->n_lin; s.n_disk = m->nd; s.corrections = m->corrections;
-    s.gravity = GRAV(c); s.mode = RK_EXACT; s.n_sub = 1; s.t0 = *c->t; s.hs = 0.0; s.speed = m->speed; s.g = m->g;
-    s.Phi = c->eye; s.G1mG2 = c->zeros; s.G2 = c->zeros; s.F = c->F; s.KA = m->KA; s.O = m->O;
-    s.disk_y = m->disk_y; s.x = x; s.g_rhs = g; s.u = c->u; s.u_last = ul; s.y = c->y; s.check = c->check;
-    s.work = c->work;
+    kernel_struct(c, &d0, &s);
+    s.mode = RK_EXACT; s.n_sub = 1; s.t0 = *c->t; s.hs = 0.0; s.x = x; s.g_rhs = g; s.u_prev = c->u;
+    s.interp = iw; s.u_last = ul; s.x_s = s.g_s = s.base_s = NULL;
     rk_advance(&s);
-#else
-    outputs(2 * m->r, m->n_lin, m->nd, m->O, m->disk_y, c->u, c->x, c->y);
-#endif
 }
 
-static const Disc *discretization(Instance *c, double hs)
+/* QF = [Q_0 F^T, .., Q_3 F^T] (2r x 40) of d for the instance's load basis F (10 x r) */
+static void form_qf(Instance *c, Disc *d)
 {
-    for (int i = 0; i < c->n_disc; i++)
-        if (fabs(c->disc[i].h - hs) <= 1e-9 * hs) return &c->disc[i];
-    const int r = c->m.r;
-    const size_t n2 = 2 * (size_t)r;
-    if (!c->disc_work) {
-        c->disc_work = mem_alloc(c, 9 * 16 * (size_t)r * r + 4 * (size_t)r, sizeof(double));
-        if (!c->disc_work) return NULL;
+    const int r = c->m.r, n2 = 2 * r;
+    for (int k = 0; k < 4; k++) {
+        const double *Qk = d->Q + (size_t)k * n2 * r;
+        for (int i = 0; i < n2; i++) {
+            const double *row = Qk + (size_t)i * r;
+            for (int l = 0; l < 10; l++) {
+                const double *f = c->F + (size_t)l * r;
+                double v = 0.0;
+                for (int j = 0; j < r; j++) v += row[j] * f[j];
+                d->QF[(size_t)i * 40 + 10 * k + l] = v;
+            }
+        }
     }
-    /* slot 0 is the exported discretisation; the others are reused round robin */
-    int slot = c->n_disc < N_DISC ? c->n_disc : 1 + (c->next_slot++ % (N_DISC - 1));
-    Disc *d = &c->disc[slot];
-    if (slot == c->n_disc) {
-        d->Phi = mem_alloc(c, n2 * n2 + 2 * n2 * r, sizeof(double));
-        if (!d->Phi) return NULL;
-        d->G1mG2 = d->Phi + n2 * n2;
-        d->G2 = d->G1mG2 + n2 * r;
-        c->n_disc++;
+    d->qf_stamp = c->loads_stamp;
+}
+
+/* The discretisation for the substep hs: the exported one (slot 0), one computed before (kept in up to
+ * N_DISC - 1 slots, reused round robin), or computed now (foh_discretize, load_curvature); its QF formed for the
+ * current load basis. NULL when out of memory or not finite. */
+static Disc *discretization(Instance *c, double hs)
+{
+    Disc *d = NULL;
+    for (int i = 0; i < c->n_disc && !d; i++)
+        if (fabs(c->disc[i].h - hs) <= 1e-9 * hs) d = &c->disc[i];
+    if (!d) {
+        const int r = c->m.r;
+        const size_t n2 = 2 * (size_t)r;
+        if (!c->disc_work) {
+            c->disc_work = mem_alloc(c, 9 * 36 * (size_t)r * r + 6 * (size_t)r, sizeof(double));
+            if (!c->disc_work) return NULL;
+        }
+        int slot = c->n_disc < N_DISC ? c->n_disc : 1 + (c->next_slot++ % (N_DISC - 1));
+        d = &c->disc[slot];
+        if (slot == c->n_disc) {
+            d->Phi = mem_alloc(c, n2 * n2 + 2 * n2 * r + 4 * n2 * r + 40 * n2, sizeof(double));
+            if (!d->Phi) return NULL;
+            d->G1mG2 = d->Phi + n2 * n2;
+            d->G2 = d->G1mG2 + n2 * r;
+            d->Q = d->G2 + n2 * r;
+            d->QF = d->Q + 4 * n2 * r;
+            c->n_disc++;
+        }
+        d->h = -1.0;
+        d->qf_stamp = -1;
+        if (foh_discretize(r, c->m.A, c->m.Minv, hs, d->Phi, d->G1mG2, d->G2, c->disc_work) != 0) return NULL;
+        if (load_curvature(r, c->m.A, c->m.Minv, hs, d->Q, c->disc_work) != 0) return NULL;
+        d->h = hs;
     }
-    d->h = -1.0;
-    if (foh_discretize(r, c->m.A, c->m.Minv, hs, d->Phi, d->G1mG2, d->G2, c->disc_work) != 0) return NULL;
-    d->h = hs;
+    if (d->qf_stamp != c->loads_stamp) form_qf(c, d);
     return d;
 }
 
@@ -931,23 +1021,20 @@ fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real h, fmi2Boolean noSe
         n = (int)nn;
     }
     const double hs = h / n;
-    const Disc *d = discretization(c, hs);
-    if (!d) {
-        logmsg(c, fmi2Error, "fmi2DoStep: no discretisation for the substep %.17g s (out of memory or not "
-               "finite)", hs);
-        return fmi2Error;
-    }
     memcpy(c->backup, c->sd, sizeof(double) * (size_t)c->ns);
-    if (kernel_step(c, t, hs, n, d) != 0) {
+    memcpy(c->backup_ints, c->ints, sizeof c->ints);
+    if (kernel_step(c, t, hs, n) != 0) {
         memcpy(c->sd, c->backup, sizeof(double) * (size_t)c->ns);
-        logmsg(c, fmi2Error, "fmi2DoStep(t = %.17g s, h = %.17g s): the step kernel refused the call (out of "
-               "memory or inconsistent sizes)", t, h);
+        memcpy(c->ints, c->backup_ints, sizeof c->ints);
+        logmsg(c, fmi2Error, "fmi2DoStep(t = %.17g s, h = %.17g s): no discretisation for the substep %.17g s, or "
+               "the step kernel refused the call (out of memory, not finite or inconsistent sizes)", t, h, hs);
         return fmi2Error;
     }
     int finite = isfinite(c->check[0]);
     for (int i = 0; i < m->n_out && finite; i++) finite = isfinite(c->y[i]);
     if (!finite) {
         memcpy(c->sd, c->backup, sizeof(double) * (size_t)c->ns);
+        memcpy(c->ints, c->backup_ints, sizeof c->ints);
         logmsg(c, fmi2Error, "fmi2DoStep(t = %.17g s, h = %.17g s): the state became non-finite: the model left "
                "its validity (unstable or diverging); step discarded, state and outputs kept at t = %.17g s", t, h,
                *c->t);
@@ -1110,7 +1197,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c_, fmi2FMUstate FMUstate, fmi2By
         return fmi2Error;
     }
     unsigned char *p = (unsigned char *)out;
-    uint32_t version = STATE_VERSION, zero = KERNEL_ABI;    /* the state's meaning depends on the kernel's hold */
+    uint32_t version = STATE_VERSION, zero = RK_ABI_VERSION;    /* the state's meaning depends on the kernel's hold */
     uint64_t total = ser_size(c);
     int32_t dims[4] = {c->m.r, c->m.n_out, c->m.nu, c->ns};
     memcpy(p, STATE_MAGIC, 8);
@@ -1143,9 +1230,11 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c_, const fmi2Byte in[], size_t
         return fmi2Error;
     }
     uint32_t version = rd_u32(p + 8);
-    if (version != STATE_VERSION || rd_u32(p + 12) != KERNEL_ABI) {
+    if (version != STATE_VERSION || rd_u32(p + 12) != RK_ABI_VERSION) {
         logmsg(c, fmi2Error, "fmi2DeSerializeFMUstate: state format version %u (kernel %u), this FMU reads "
-               "version %u (kernel %u)", version, rd_u32(p + 12), STATE_VERSION, (unsigned)KERNEL_ABI);
+               "version %u (kernel %u)%s", version, rd_u32(p + 12), STATE_VERSION, (unsigned)RK_ABI_VERSION,
+               version < STATE_VERSION ? ": the state was saved by an earlier version of this FMU, whose step "
+               "did not keep the predicted step's start; it cannot be continued" : "");
         return fmi2Error;
     }
     if (size != want || rd_u64(p + 16) != want) {
@@ -1168,9 +1257,15 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c_, const fmi2Byte in[], size_t
     int ints[N_INTS];
     for (int i = 0; i < N_INTS; i++) ints[i] = rd_i32(p + 80 + 4 * i);
     if (ints[0] < MODE_INSTANTIATED || ints[0] > MODE_ERROR || (ints[1] != 0 && ints[1] != 1) ||
-        ints[2] < 0 || ints[2] > 3) {
-        logmsg(c, fmi2Error, "fmi2DeSerializeFMUstate: invalid mode/gravity/flags (%d, %d, %d)", ints[0], ints[1],
-               ints[2]);
+        ints[2] < 0 || ints[2] > 3 || (ints[3] != 0 && ints[3] != 1) || ints[4] < 0 || ints[4] > MAX_SUBSTEPS) {
+        logmsg(c, fmi2Error, "fmi2DeSerializeFMUstate: invalid mode/gravity/flags/pending/substeps (%d, %d, %d, %d, "
+               "%d)", ints[0], ints[1], ints[2], ints[3], ints[4]);
+        return fmi2Error;
+    }
+    const double hs_prev = rd_f64(p + SER_HEAD + 8 * (size_t)(c->hs_prev - c->sd));
+    if (ints[3] && (ints[4] < 1 || !(hs_prev > 0.0))) {
+        logmsg(c, fmi2Error, "fmi2DeSerializeFMUstate: a pending step of %d substeps of %g s (expected >= 1 "
+               "substep of > 0 s)", ints[4], hs_prev);
         return fmi2Error;
     }
     for (int i = 0; i < c->ns; i++)

@@ -10,6 +10,7 @@
  *   the augmented matrix of the rotor is badly scaled (1-norm ~1e6 at 1 ms, ~1e4 balanced), and squaring it
  *   20 times instead of 11 costs 1e-6 of Phi; balanced, the result agrees with scipy.linalg.expm to ~1e-13;
  * - foh_discretize: the augmented-matrix construction of rotor_model.solvers.stepper.Stepper.discretization.
+ * - load_curvature: the same for the loads' curvature term (rotor_model.solvers.state_space.load_curvature).
  * Row-major doubles. Work memory comes from the caller (no allocation here).
  */
 #include <math.h>
@@ -165,5 +166,53 @@ static int foh_discretize(int r, const double *A, const double *Minv, double h, 
             G1mG2[(size_t)i * r + j] = row[n + j] - row[n + r + j];
         }
     }
+    return 0;
+}
+
+/* The loads' curvature term for step h (rotor_model.solvers.state_space.load_curvature) for the input matrix
+ * B = [0; Minv] (2r x r): Q (4 x 2r x r) such that x1 = Phi x0 + (G1 - G2) f0 + G2 f1 + sum_i Q_i f(t0 + s_i h),
+ * s = 0, 1/3, 2/3, 1, integrates the loads exactly as the cubic through those nodes. The moments
+ * P_k = int_0^h e^{A (h - s)} B (s/h)^k ds (k = 0..3) come from one augmented exponential (a chain of three
+ * identity blocks: block k of its top row is P_k / k!); the cubic's Lagrange weights turn them into node weights
+ * L_i, and Q = L minus the first-order hold's weights (P0 - P1 at node 0, P1 at node 3). work: (6r)^2 * 9 + 6r
+ * doubles. Returns 0 or -1. */
+static int load_curvature(int r, const double *A, const double *Minv, double h, double *Q, double *work)
+{
+    const int n = 2 * r, N = 6 * r;
+    const size_t NN = (size_t)N * N, nr = (size_t)n * r;
+    double *E = work, *X = E + NN, *w = X + NN, *d = w + 7 * NN;
+    memset(E, 0, NN * sizeof(double));
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) E[(size_t)i * N + j] = A[(size_t)i * n + j] * h;
+    for (int i = 0; i < r; i++)
+        for (int j = 0; j < r; j++) E[(size_t)(r + i) * N + n + j] = Minv[(size_t)i * r + j] * h;
+    for (int k = 0; k < 3; k++)
+        for (int i = 0; i < r; i++) E[(size_t)(n + k * r + i) * N + n + (k + 1) * r + i] = 1.0;
+    balance(N, E, d);
+    if (expm_pade13(N, E, X, w) != 0) return -1;
+    /* the Lagrange basis of the nodes in monomial coefficients: V^-1, V[i][k] = s_i^k */
+    double V[16], Cl[16];
+    for (int i = 0; i < 4; i++)
+        for (int k = 0; k < 4; k++) {
+            V[4 * i + k] = k == 0 ? 1.0 : pow(i / 3.0, k);
+            Cl[4 * i + k] = i == k ? 1.0 : 0.0;
+        }
+    if (lu_solve(4, V, Cl, 4) != 0) return -1;
+    static const double fact[4] = {1.0, 1.0, 2.0, 6.0};
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < r; j++) {
+            double P[4];
+            for (int k = 0; k < 4; k++) {          /* exp(E) = D exp(D^-1 E D) D^-1 */
+                const int col = n + k * r + j;
+                P[k] = X[(size_t)i * N + col] * (d[i] / d[col]) * fact[k];
+            }
+            for (int m = 0; m < 4; m++) {
+                double L = 0.0;
+                for (int k = 0; k < 4; k++) L += Cl[4 * k + m] * P[k];
+                if (m == 0) L -= P[0] - P[1];
+                if (m == 3) L -= P[1];
+                Q[(size_t)m * nr + (size_t)i * r + j] = L;
+            }
+        }
     return 0;
 }
