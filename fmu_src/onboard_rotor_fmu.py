@@ -88,6 +88,13 @@ def _shapes(obj):
     return {k: getattr(v, "shape", None) for k, v in fields.items()}
 
 
+def _shapes_differ(a, b) -> bool:
+    """Whether two solver states hold arrays of different shapes under one name (a field that one of them does
+    not hold yet, None, such as the saved start of a predicted step before the first step, does not count)."""
+    sa, sb = _shapes(a), _shapes(b)
+    return set(sa) != set(sb) or any(sa[k] is not None and sb[k] is not None and sa[k] != sb[k] for k in sa)
+
+
 class OnboardRotor(Fmi2Slave):
     """Flexible composite-shaft rotor on a moving base (FMI 2.0 co-simulation)."""
 
@@ -348,7 +355,7 @@ class OnboardRotor(Fmi2Slave):
             raise FmiError(f"fmi2SetFMUstate: {exc}; not restored") from None
         backup = self._get_fmu_state()
         mine, theirs = backup["rotor"], state["rotor"]
-        if mine["params"] == theirs["params"] and _shapes(mine["stepper"]) != _shapes(theirs["stepper"]) \
+        if mine["params"] == theirs["params"] and _shapes_differ(mine["stepper"], theirs["stepper"]) \
                 and mine["stepper"] is not None and theirs["stepper"] is not None:
             raise FmiError("fmi2SetFMUstate: the solver state's array sizes do not match this model's "
                            f"({_shapes(theirs['stepper'])} instead of {_shapes(mine['stepper'])}); not restored")
