@@ -202,6 +202,11 @@ def main(argv=None) -> int:
               "time):")
         print(f"  base at rest:                 {rest:6.2f} us/step  (target <= 5)")
         print(f"  base moving on all six axes:  {moving:6.2f} us/step  (target <= 5)")
+        # what fmpy itself costs per step: the native run at rest minus that FMU's own set+step+get in the C host
+        floor = min(tr) / n * 1e6 - rest
+        print(f"fmpy's own loop (input interpolation, calls, recording): {floor:.1f} us/step, i.e. a ratio of "
+              f"{floor / (min(tt) / n * 1e6):.2f} to the trivial slave for an FMU whose functions cost nothing: the "
+              "fmpy target <= 0.5 is below what fmpy.simulate_fmu allows any FMU on this machine")
         if not a.no_agreement:
             print("agreement with the library (CosimRotor in process), study's cases at 1 ms, 10 s, max |diff| / "
                   "range over all outputs:")

@@ -33,7 +33,7 @@ class CommunicationStep:
         s = self.state
         n_sub = int(n_sub)
         hs = h / n_sub
-        prev = self.hold_memory
+        prev = None if s.t_prev is None else (s.t_prev, s.u_prev)      # the hold's memory (not copied)
         pending = (s.x_s is not None and prev is not None
                    and abs(s.t0 + s.k * s.h - (prev[0] + s.n_s * s.h_s)) <= 1e-6 * s.h_s)
         if t is not None:
