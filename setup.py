@@ -8,4 +8,4 @@ from setuptools import Extension, setup
 setup(ext_modules=[Extension("rotor_model._kernel", sources=["rotor_model/_kernel.c"],
                              depends=["rotor_model/_kernel.h", "rotor_model/_kernel_coeffs.h"],
                              include_dirs=["rotor_model"], define_macros=[("RK_PYTHON_EXTENSION", "1")],
-                             extra_compile_args=["-std=gnu99", "-O3"])])
+                             extra_compile_args=["-std=gnu99", "-O3", "-funroll-loops"])])

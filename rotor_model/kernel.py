@@ -57,8 +57,8 @@ def compile_kernel(dest: Path, source: Path = SOURCE) -> Path:
     dest.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / dest.name
-        subprocess.run([cc, "-std=c99", "-O3", "-shared", "-fPIC", f"-I{Path(source).parent}", f"-I{HERE}",
-                        "-o", str(out), str(source), "-lm"], check=True, capture_output=True)
+        subprocess.run([cc, "-std=c99", "-O3", "-funroll-loops", "-shared", "-fPIC", f"-I{Path(source).parent}",
+                        f"-I{HERE}", "-o", str(out), str(source), "-lm"], check=True, capture_output=True)
         shutil.move(str(out), dest)
     return dest
 

@@ -37,7 +37,7 @@ UNITS = {"m": {"m": "1"}, "m/s": {"m": "1", "s": "-1"}, "m/s2": {"m": "1", "s": 
          "rad/s": {"rad": "1", "s": "-1"}, "rad/s2": {"rad": "1", "s": "-2"}, "N": {"kg": "1", "m": "1", "s": "-2"},
          "kg.m": {"kg": "1", "m": "1"}, "deg": {"rad": "1", "factor": repr(3.141592653589793 / 180.0)},
          "s": {"s": "1"}, "Hz": {"s": "-1"}}
-CFLAGS = ("-O3", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", "-D_DEFAULT_SOURCE")
+CFLAGS = ("-O3", "-funroll-loops", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", "-D_DEFAULT_SOURCE")
 
 
 class BuildError(RuntimeError):
