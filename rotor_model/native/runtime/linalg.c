@@ -139,25 +139,38 @@ static int expm_pade13(int n, double *E, double *X, double *work)
     return 0;
 }
 
+/* exp(h [[A, [0; Minv], 0 .. 0], [0, 0, I, ..], ..]) for a chain of `chain` identity blocks after the input
+ * block (the Van Loan matrix of the polynomial-hold integrals): X (N x N, N = 2r + (chain + 1) r), balanced and
+ * unbalanced again. work: N^2 * 8 + N doubles. Returns N, or -1. */
+static int augmented_expm(int r, const double *A, const double *Minv, double h, int chain, double *X, double *work)
+{
+    const int n = 2 * r, N = n + (chain + 1) * r;
+    const size_t NN = (size_t)N * N;
+    double *E = work, *w = E + NN, *d = w + 7 * NN;
+    memset(E, 0, NN * sizeof(double));
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) E[(size_t)i * N + j] = A[(size_t)i * n + j] * h;
+    for (int i = 0; i < r; i++)
+        for (int j = 0; j < r; j++) E[(size_t)(r + i) * N + n + j] = Minv[(size_t)i * r + j] * h;
+    for (int k = 0; k < chain; k++)
+        for (int i = 0; i < r; i++) E[(size_t)(n + k * r + i) * N + n + (k + 1) * r + i] = 1.0;
+    balance(N, E, d);
+    if (expm_pade13(N, E, X, w) != 0) return -1;
+    for (int i = 0; i < N; i++)          /* exp(E) = D exp(D^-1 E D) D^-1 */
+        for (int j = 0; j < N; j++) X[(size_t)i * N + j] *= d[i] / d[j];
+    return N;
+}
+
 /* Exact FOH discretisation for step h (Stepper.discretization): with the continuous system matrix A (2r x 2r)
  * and input matrix [0; Minv], exp of the augmented matrix gives Phi (2r x 2r), G1 and G2 (2r x r).
  * work: (4r)^2 * 9 + 4r doubles. Returns 0 or -1. */
 static int foh_discretize(int r, const double *A, const double *Minv, double h, double *Phi, double *G1mG2,
                           double *G2, double *work)
 {
-    const int n = 2 * r, N = 4 * r;
-    const size_t NN = (size_t)N * N;
-    double *E = work, *X = E + NN, *w = X + NN, *d = w + 7 * NN;
-    memset(E, 0, NN * sizeof(double));
-    for (int i = 0; i < n; i++)
-        for (int j = 0; j < n; j++) E[(size_t)i * N + j] = A[(size_t)i * n + j] * h;
-    for (int i = 0; i < r; i++)
-        for (int j = 0; j < r; j++) E[(size_t)(r + i) * N + n + j] = Minv[(size_t)i * r + j] * h;
-    for (int i = 0; i < r; i++) E[(size_t)(n + i) * N + n + r + i] = 1.0;
-    balance(N, E, d);
-    if (expm_pade13(N, E, X, w) != 0) return -1;
-    for (int i = 0; i < N; i++)          /* exp(E) = D exp(D^-1 E D) D^-1 */
-        for (int j = 0; j < N; j++) X[(size_t)i * N + j] *= d[i] / d[j];
+    const int n = 2 * r;
+    double *X = work;
+    const int N = augmented_expm(r, A, Minv, h, 1, X, X + (size_t)16 * r * r);
+    if (N < 0) return -1;
     for (int i = 0; i < n; i++) {
         const double *row = X + (size_t)i * N;
         for (int j = 0; j < n; j++) Phi[(size_t)i * n + j] = row[j];
@@ -178,18 +191,11 @@ static int foh_discretize(int r, const double *A, const double *Minv, double h, 
  * doubles. Returns 0 or -1. */
 static int load_curvature(int r, const double *A, const double *Minv, double h, double *Q, double *work)
 {
-    const int n = 2 * r, N = 6 * r;
-    const size_t NN = (size_t)N * N, nr = (size_t)n * r;
-    double *E = work, *X = E + NN, *w = X + NN, *d = w + 7 * NN;
-    memset(E, 0, NN * sizeof(double));
-    for (int i = 0; i < n; i++)
-        for (int j = 0; j < n; j++) E[(size_t)i * N + j] = A[(size_t)i * n + j] * h;
-    for (int i = 0; i < r; i++)
-        for (int j = 0; j < r; j++) E[(size_t)(r + i) * N + n + j] = Minv[(size_t)i * r + j] * h;
-    for (int k = 0; k < 3; k++)
-        for (int i = 0; i < r; i++) E[(size_t)(n + k * r + i) * N + n + (k + 1) * r + i] = 1.0;
-    balance(N, E, d);
-    if (expm_pade13(N, E, X, w) != 0) return -1;
+    const int n = 2 * r;
+    const size_t nr = (size_t)n * r;
+    double *X = work;
+    const int N = augmented_expm(r, A, Minv, h, 3, X, X + (size_t)36 * r * r);
+    if (N < 0) return -1;
     /* the Lagrange basis of the nodes in monomial coefficients: V^-1, V[i][k] = s_i^k */
     double V[16], Cl[16];
     for (int i = 0; i < 4; i++)
@@ -202,10 +208,7 @@ static int load_curvature(int r, const double *A, const double *Minv, double h, 
     for (int i = 0; i < n; i++)
         for (int j = 0; j < r; j++) {
             double P[4];
-            for (int k = 0; k < 4; k++) {          /* exp(E) = D exp(D^-1 E D) D^-1 */
-                const int col = n + k * r + j;
-                P[k] = X[(size_t)i * N + col] * (d[i] / d[col]) * fact[k];
-            }
+            for (int k = 0; k < 4; k++) P[k] = X[(size_t)i * N + n + k * r + j] * fact[k];
             for (int m = 0; m < 4; m++) {
                 double L = 0.0;
                 for (int k = 0; k < 4; k++) L += Cl[4 * k + m] * P[k];
