@@ -101,19 +101,22 @@ static void combine(int k, int n, const double *c, const double *M, double *y)
 }
 
 /* B (r x 2r) = sum_j ck_j KA_j; the right half (ck_9 A) is left unwritten when ck_9 == 0 (load_minus_B then
- * skips it) */
+ * skips it). Each element is summed over the nine blocks at once (one store per element instead of nine
+ * read-modify-writes: 15 % of a moving-base communication step); a zero ck_j adds zeros. */
 static void form_B(int r, const double *ck, const double *KA, double *B)
 {
     const int n2 = 2 * r;
+    const size_t blk = (size_t)r * n2;
+    const double c0 = ck[0], c1 = ck[1], c2 = ck[2], c3 = ck[3], c4 = ck[4], c5 = ck[5], c6 = ck[6], c7 = ck[7],
+                 c8 = ck[8];
     for (int i = 0; i < r; i++) {
         double *row = B + (size_t)i * n2;
-        for (int c = 0; c < r; c++) row[c] = 0.0;
-        for (int j = 0; j < 9; j++) {
-            const double cj = ck[j];
-            if (cj == 0.0) continue;
-            const double *src = KA + ((size_t)j * r + i) * n2;
-            for (int c = 0; c < r; c++) row[c] += cj * src[c];
-        }
+        const double *k0 = KA + (size_t)i * n2;
+        const double *k1 = k0 + blk, *k2 = k1 + blk, *k3 = k2 + blk, *k4 = k3 + blk, *k5 = k4 + blk, *k6 = k5 + blk,
+                     *k7 = k6 + blk, *k8 = k7 + blk;
+        for (int c = 0; c < r; c++)        /* the terms in the order j = 0 .. 8, as a sum from zero */
+            row[c] = ((((((((0.0 + c0 * k0[c]) + c1 * k1[c]) + c2 * k2[c]) + c3 * k3[c]) + c4 * k4[c]) + c5 * k5[c])
+                      + c6 * k6[c]) + c7 * k7[c]) + c8 * k8[c];
         if (ck[9] == 0.0) continue;
         const double *srcA = KA + ((size_t)9 * r + i) * n2 + r;
         for (int c = 0; c < r; c++) row[r + c] = ck[9] * srcA[c];
