@@ -382,6 +382,16 @@ def test_reject_non_monotonic_first_column(tmp_path, value):
     e = _reject(f)
     assert (e.file, e.column, e.row) == ("run_992.csv", "time_s", 7)
     assert "strictly increasing" in str(e)
+    assert "np.float64" not in str(e)            # plain numbers in the message, not numpy reprs
+
+
+def test_reject_negative_speed(tmp_path):
+    """Reference: format doc -- speed_rpm is the spin speed, >= 0 (a negative one was read and refused only later,
+    by the analyses). The message names the record's key, the range and the value."""
+    f = _good(tmp_path)
+    _edit_json(f, lambda d: d["records"][0].update(speed_rpm=-992))
+    e = _reject(f)
+    assert e.file == "measurement.json" and "speed_rpm" in str(e) and ">= 0" in str(e) and "-992" in str(e)
 
 
 @pytest.mark.parametrize("n", [0, 1])
@@ -582,7 +592,7 @@ def records_strategy(draw):
         noise = draw(st.one_of(st.none(), st.floats(0, 1e-3)))
         if draw(st.booleans()):
             recs.append(FrfRecord(
-                id=f"frf{i}", speed_rpm=draw(st.floats(-1e4, 1e4)),
+                id=f"frf{i}", speed_rpm=draw(st.floats(0.0, 1e4)),
                 station=draw(st.sampled_from(STATION_POOL)), direction=draw(st.sampled_from("xz")),
                 frequency_hz=axis - axis[0], noise_std=noise,
                 channels={c: scale * (rng.normal(size=n) + 1j * rng.normal(size=n)) for c in chans}))
@@ -594,7 +604,7 @@ def records_strategy(draw):
                 tb = np.cumsum(rng.uniform(1e-3, 1.0, m))
                 bm = BaseMotion.from_columns(tb, {c: rng.normal(size=m) for c in cols})
             recs.append(TimeRecord(
-                id=f"run {i}/x", speed_rpm=draw(st.floats(-1e4, 1e4)), time_s=axis,
+                id=f"run {i}/x", speed_rpm=draw(st.floats(0.0, 1e4)), time_s=axis,
                 channels={c: scale * rng.normal(size=n) for c in chans}, base_motion=bm,
                 dc_valid=draw(st.booleans()), steady=draw(st.booleans()), noise_std=noise,
                 meta={"comment": draw(st.text(max_size=5))}))

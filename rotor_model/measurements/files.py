@@ -88,8 +88,8 @@ def _read_csv(path: Path, fname: str) -> tuple[list[str], np.ndarray]:
     d = np.diff(first)
     if np.any(d <= 0):
         i = int(np.argmax(d <= 0)) + 1
-        raise MeasurementError(f"first column must be strictly increasing; value {first[i]!r} "
-                               f"follows {first[i - 1]!r} in row {i}", file=fname,
+        raise MeasurementError(f"first column must be strictly increasing; value {float(first[i])!r} "
+                               f"follows {float(first[i - 1])!r} in row {i}", file=fname,
                                column=header[0], row=i + 1)
     return header, data
 
@@ -175,7 +175,7 @@ def _resolve_file(folder: Path, value: str, ctx: _JsonCtx, key: str) -> tuple[Pa
 def _read_frf(obj: Mapping, folder: Path, stations: _Stations, ctx: _JsonCtx) -> FrfRecord:
     ctx.keys(obj, _FRF_REQUIRED, _FRF_OPTIONAL)
     rid = obj["id"]
-    speed = ctx.real(obj, "speed_rpm")
+    speed = ctx.real(obj, "speed_rpm", min_value=0.0)
     exc = obj["excitation"]
     if not isinstance(exc, Mapping):
         raise ctx.err(f"expected an object {{\"station\": ..., \"direction\": ...}}, got {exc!r}",
@@ -208,7 +208,7 @@ def _read_frf(obj: Mapping, folder: Path, stations: _Stations, ctx: _JsonCtx) ->
     col = {n: j for j, n in enumerate(header)}
     f = data[:, 0]
     if f[0] < 0:
-        raise MeasurementError(f"frequency must be >= 0 Hz, got {f[0]!r}", file=fname,
+        raise MeasurementError(f"frequency must be >= 0 Hz, got {float(f[0])!r}", file=fname,
                                column="frequency_hz", row=1)
     channels = {}
     for c in names:
@@ -250,7 +250,7 @@ def _meta(obj: Mapping, ctx: _JsonCtx) -> dict[str, Any]:
 def _read_time(obj: Mapping, folder: Path, stations: _Stations, ctx: _JsonCtx) -> TimeRecord:
     ctx.keys(obj, _TIME_REQUIRED, _TIME_OPTIONAL)
     rid = obj["id"]
-    speed = ctx.real(obj, "speed_rpm")
+    speed = ctx.real(obj, "speed_rpm", min_value=0.0)
     names = _channel_list(obj, stations, ctx)
     noise = ctx.real(obj, "noise_std", min_value=0.0, allow_none=True)
     dc_valid = ctx.flag(obj, "dc_valid")

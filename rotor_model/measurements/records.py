@@ -129,7 +129,7 @@ class FrfRecord(_RecordCommon):
             raise ValueError(f"FrfRecord id: expected a non-empty string, got {self.id!r}")
         what = f"FrfRecord {self.id!r}"
         s = object.__setattr__
-        s(self, "speed_rpm", _check_real(self.speed_rpm, f"{what} speed_rpm", unit="rpm"))
+        s(self, "speed_rpm", _check_real(self.speed_rpm, f"{what} speed_rpm", min_value=0.0, unit="rpm"))
         if isinstance(self.station, (int, str)):
             s(self, "station", normalise_station(self.station))
         if not isinstance(self.station, str) or not self.station:
@@ -352,7 +352,7 @@ class TimeRecord(_RecordCommon):
             raise ValueError(f"TimeRecord id: expected a non-empty string, got {self.id!r}")
         what = f"TimeRecord {self.id!r}"
         s = object.__setattr__
-        s(self, "speed_rpm", _check_real(self.speed_rpm, f"{what} speed_rpm", unit="rpm"))
+        s(self, "speed_rpm", _check_real(self.speed_rpm, f"{what} speed_rpm", min_value=0.0, unit="rpm"))
         t = _frozen_array(self.time_s, f"{what} time_s")
         _check_axis(t, f"{what} time_s")
         s(self, "time_s", t)
