@@ -187,11 +187,9 @@ def test_fmpy_simulate_default_experiment_with_validation():
 @pytest.mark.slow
 def test_fmpy_cli_simulate_validate(tmp_path):
     """Reference: the `fmpy simulate --validate` command line, which must exit 0 for the default
-    experiment and write every result row (to the experiment's stop time, finite values).
-
-    One retry, only when the process was killed by a signal after it had written the complete result: the
-    native exit-time crash of FMU binaries in Python hosts (docs/fmu.md; seen once in ~15 CI runs as glibc's
-    "corrupted double-linked list" at exit, 0 of 12 reruns). A crash during the simulation, or twice, fails."""
+    experiment and write every result row (to the experiment's stop time, finite values), and the process must exit
+    normally. (It used to be retried once after a signal at exit: pythonfmu's binary double-released the slave
+    after exceptions; the project's own FMI layer does not, so a crash at exit now fails.)"""
     out = tmp_path / "cli.csv"
 
     def run():
@@ -208,9 +206,6 @@ def test_fmpy_cli_simulate_validate(tmp_path):
             np.all(np.isfinite(data[n])) for n in data.dtype.names)
 
     p = run()
-    if p.returncode < 0 and complete():
-        print(f"fmpy CLI killed by signal {-p.returncode} after a complete result ({p.stderr.strip()!r}); rerun")
-        p = run()
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     assert complete()
 
