@@ -160,8 +160,17 @@ def test_diagnose_command_on_a_synth_set_names_parameter_drift(tmp_path):
     r = _run_cli("diagnose", str(s), "--out", str(out), "--workers", "2")
     assert r.returncode == 0, r.stderr
     doc = json.loads((out / "report.json").read_text())
-    assert doc["format"] == "rotor-diagnosis/1"
+    assert doc["format"] == "rotor-diagnosis/2"
     assert doc["cause"] == "parameter_drift"
+    # the drift explains the set (synth: the same model, so nothing is left well above the noise)
+    assert doc["explained"] is True and doc["left"] == []
+    assert doc["extended_model"]["J_held_out"] == pytest.approx(doc["gain"]["extended"], rel=1e-12)
+    tol = doc["method"]["model_tolerance"]
+    assert set(tol) == {"frf", "run"} and all(3e-4 <= v <= 3e-3 for v in tol.values())
+    for rid, r in doc["records"].items():
+        assert ("noise_model" in r) == rid.startswith("frf"), rid
+        if rid.startswith("run"):
+            assert r["speed"]["nominal_rpm"] == pytest.approx(float(rid[4:]))
     assert [f["effect"] for f in doc["findings"]][0] == "parameter_drift"
     _check_findings(doc)
     assert set(doc["baseline"]["residual"]) == {"frf_d2x", "frf_d2z", "run_400", "run_700", "run_992"}

@@ -36,13 +36,13 @@ from ..effects import searched_ids
 from ..errors import AnalysisError
 from ..rig import rig_from_dict, rig_to_dict
 from .candidates import Candidate, Param, candidates, drift_params
-from .data import DEFAULT_MODEL_TOLERANCE, reduce_set, split_held_out
+from .data import reduce_set, split_held_out
 from .extended import unbalance_values
 from .forward import Forward, FrfSpec, RunSpec
+from .selection import (RHO_FLOOR, SIGNIFICANCE, accepted, calibrate_tolerance, cells, findings,  # noqa: F401
+                        held_score, left_over, mean_size, significant)
 
 PENALTY_PER_PARAMETER = 2.0
-#: false-alarm probability of the likelihood-ratio test that admits an extension (per extension and set)
-SIGNIFICANCE = 1e-4
 #: least-squares budgets (iterations; each adds a finite-difference Jacobian): joint fits, screening fits
 MAX_ITERATIONS = 30
 SCREEN_ITERATIONS = 15
@@ -70,6 +70,7 @@ class Fit:
     params: tuple = ()               #: the fitted nonlinear Params (restart points of a refit)
     fixed: dict = field(default_factory=dict)   #: values set, not fitted
     cv: dict | None = None           #: held-out record -> chi^2 of the model fitted without it
+    folds: tuple = ()                #: the fit of each fold (on that fold's training records only)
 
     def total(self, ids):
         return float(sum(self.chi2[i] for i in ids))
@@ -116,7 +117,7 @@ class Diagnosis:
 class Problem:
     """The records, the forward model and the residuals of the diagnosis of one set against one rig."""
 
-    def __init__(self, rig, mset, *, held_out=None, model_tolerance: float = DEFAULT_MODEL_TOLERANCE,
+    def __init__(self, rig, mset, *, held_out=None, model_tolerance: float = RHO_FLOOR,
                  harmonics: int = 3):
         self.rig0 = rig
         self.model0 = build_model(rig, with_split=False)
@@ -129,18 +130,25 @@ class Problem:
             self.folds = [([i for i in ids if i != h], [h]) for h in self.held]
         else:
             self.folds = [(train, list(self.held))]
-        self.train = self.folds[0][0]          # screening and the admission test use the first fold's training
+        self.train = self.folds[0][0]          # the first fold's training (reported J train)
+        # screening, location choice and the tolerance see only the records no fold holds out (leak-free)
+        self.screen = [i for i in ids if not any(i in held for _, held in self.folds)]
         self.all_ids = ids
-        self.rho = float(model_tolerance)
+        self.harmonics = harmonics
         self.forward = Forward([FrfSpec(it.id, it.in_dof, it.out_dofs, it.f) for it in self.frfs],
                                [RunSpec(it.id, it.speed, it.out_dofs) for it in self.runs], harmonics=harmonics)
-        self.scale = {it.id: np.sqrt(it.sigma ** 2 + (self.rho * np.abs(it.data)) ** 2) for it in self.frfs}
-        self.scale.update({it.id: np.sqrt(it.std[:, :harmonics] ** 2 + (self.rho * np.abs(it.data)) ** 2)
-                           for it in self.runs})
+        self.set_tolerance({"frf": float(model_tolerance), "run": float(model_tolerance)})
         self.items = {it.id: it for it in self.frfs + self.runs}
         self.n_data = {k: it.n_data for k, it in self.items.items()}
         self._dict0 = rig_to_dict(rig)
         self.nfev = 0
+
+    def set_tolerance(self, rho: dict):
+        """Comparison scales sqrt(sigma^2 + (rho |measured|)^2) with rho per record kind ("frf", "run")."""
+        self.rho = dict(rho)
+        self.scale = {it.id: np.sqrt(it.sigma ** 2 + (self.rho["frf"] * np.abs(it.data)) ** 2) for it in self.frfs}
+        self.scale.update({it.id: np.sqrt(it.std[:, :self.harmonics] ** 2 + (self.rho["run"] * np.abs(it.data)) ** 2)
+                           for it in self.runs})
 
     # ---- rigs ----------------------------------------------------------------------------------------------
     def structure(self, cand: Candidate | None):
@@ -273,14 +281,13 @@ class Problem:
             fixed = dict(fit.fixed)
         return self.fit(fit.label, fit.effect, fit.candidate, params, fixed, basis=fit.basis, train=train)
 
-    def cross_validate(self, fit) -> Fit:
-        """``fit`` with ``cv``: the chi^2 of every held-out record predicted by the model fitted without it (fold
-        by fold). The first fold's fit is ``fit`` itself (it was fitted on the first fold's training)."""
-        cv = {}
-        for k, (train, held) in enumerate(self.folds):
-            f = fit if (k == 0 or fit.n_params == 0) else self.refit(fit, train)
-            cv.update({h: f.chi2[h] for h in held})
-        return replace(fit, cv=cv)
+    def per_fold(self, make) -> Fit:
+        """The model fitted in every fold by ``make(train)`` on that fold's training records only: the first
+        fold's fit with ``folds`` (every fold's fit) and ``cv`` (each held-out record's chi^2 from the fold that
+        left it out). ``make`` must start from values that no held-out record influenced."""
+        fits = tuple(make(train) for train, _ in self.folds)
+        cv = {h: fits[k].chi2[h] for k, (_, held) in enumerate(self.folds) for h in held} if self.held else None
+        return replace(fits[0], folds=fits, cv=cv)
 
     def _grid_start(self, params, rig_s, fixed_values, basis, nonlin_unb, lin_eff, train):
         """Evaluate the training chi^2 on the grid of the parameters that have one (the others at their start)
@@ -314,14 +321,17 @@ class Problem:
             out.append(Param(f"{d.key}.unbalance_phase_deg", ph, ph - 180.0, ph + 180.0, log=False))
         return out
 
-    def baseline(self) -> Fit:
-        pred, _, basis = self.predict(self.rig0, linear=False)
-        return Fit("baseline (rig as given)", "none", None, {}, {}, self.chi2(pred), 0, self.rig0, 1,
-                   basis=basis, prediction=pred)
+    def baseline(self, train=None, basis=None) -> Fit:
+        """The rig as given with its unbalances fitted (linear, closed form) on ``train``: the unbalance is
+        a nuisance, not a cause, so a clean set is ``none`` whatever the rig file's unbalance."""
+        train = self.train if train is None else train
+        pred, coef, basis = self.predict(self.rig0, basis=basis, linear=True, train=train)
+        return Fit("baseline (rig as given, unbalances fitted)", "none", None, {}, coef, self.chi2(pred),
+                   2 * len(self.rig0.disks), self.rig0, 1, basis=basis, prediction=pred)
 
 
 def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
-             model_tolerance: float = DEFAULT_MODEL_TOLERANCE, workers: int = 1) -> Diagnosis:
+             model_tolerance: float | None = None, workers: int = 1) -> Diagnosis:
     """Diagnose a measurement set against a baseline rig (see the module docstring). ``effects``: the ids to look
     for (default: every searched id of the effect registry)."""
     t0 = time.perf_counter()
@@ -331,18 +341,25 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     unknown = [e for e in effects if e not in searched]
     if unknown:
         raise AnalysisError(f"effects: expected ids among {list(searched)}, got {unknown}")
-    P = Problem(rig, mset, held_out=held_out, model_tolerance=model_tolerance)
-    base = P.baseline()
-    say(f"baseline: J train {_J(P, base, P.train):.3g}, held-out {_J(P, base, P.held):.3g}")
+    P = Problem(rig, mset, held_out=held_out, model_tolerance=model_tolerance or RHO_FLOOR)
     dparams = drift_params(rig)
-    drift = P.fit("parameter drift (bearings, unbalances)", "parameter_drift", None, dparams)
-    say(f"drift: J train {_J(P, drift, P.train):.3g}, held-out {_J(P, drift, P.held):.3g} ({drift.nfev} evaluations)")
-    # screening: each candidate with the drift subset frozen
+    S = P.screen
+    label_d = "parameter drift (bearings, unbalances)"
+    # the model-form tolerance: calibrated on the drift fit's residuals on the screening records, unless given
+    drift_s = P.fit(label_d, "parameter_drift", None, dparams, train=S)
+    tolerance = None
+    if model_tolerance is None:
+        tolerance = calibrate_tolerance(P, drift_s, S)
+        P.set_tolerance({k: v["rho"] for k, v in tolerance.items()})
+        drift_s = P.fit(label_d, "parameter_drift", None, [_restart(p, drift_s.values[p.name]) for p in dparams],
+                        train=S)
+    say(f"tolerance {P.rho}; drift on the screening records: J {_J(P, drift_s, S):.3g}")
+    base_s = P.baseline(train=S)
+    # screening (screening records only): each candidate with the drift subset frozen at the baseline values
     screening = {}
     t1 = time.perf_counter()
-    # the drift subset is frozen at the baseline values: a drift fit may have absorbed part of the effect
     fixed = {p.name: p.start for p in dparams}
-    fixed_unb = unbalance_values(drift.coefficients, rig)
+    fixed_unb = unbalance_values(drift_s.coefficients, rig)
     with _Pool(P, workers) as pool:
         # coarse pass: every candidate without a location grid, every 3rd node/element of the others
         pending = {}
@@ -350,7 +367,7 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
             allc = candidates(rig, eff)
             pending[eff] = (allc, [c for c in allc if _coarse(c)])
         jobs = [(eff, c) for eff in effects for c in pending[eff][1]]
-        results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb) for eff, c in jobs])
+        results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb, S) for eff, c in jobs])
         by_eff = {eff: [] for eff in effects}
         for (eff, c), f in zip(jobs, results):
             by_eff[eff].append(f)
@@ -360,23 +377,27 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
             allc, coarse = pending[eff]
             if len(coarse) == len(allc):
                 continue
-            ranked = sorted(by_eff[eff], key=lambda f: f.total(P.train))
+            ranked = sorted(by_eff[eff], key=lambda f: f.total(S))
             near = set()
             for f in ranked[:2]:
                 g = _grid(f.candidate)
                 near.update(range(g - 2, g + 3))
             jobs += [(eff, c) for c in allc if not _coarse(c) and _grid(c) in near]
-        results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb) for eff, c in jobs])
+        results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb, S) for eff, c in jobs])
         for (eff, c), f in zip(jobs, results):
             by_eff[eff].append(f)
     for eff in effects:
         fl = by_eff[eff]
-        best = min(fl, key=lambda f: f.total(P.train))
+        best = min(fl, key=lambda f: f.total(S))
         screening[eff] = (best, len(fl))
-        say(f"screen {eff}: best {best.label}, J train {_J(P, best, P.train):.4g} ({len(fl)} candidates)")
+        say(f"screen {eff}: best {best.label}, J screening records {_J(P, best, S):.4g} ({len(fl)} candidates)")
     t2 = time.perf_counter()
-    # joint fits of the leading effects
-    gain = {e: drift.total(P.train) - s[0].total(P.train) - PENALTY_PER_PARAMETER * s[0].candidate.n_params
+    # every fold refits each model on its own training records, from starts no held-out record influenced
+    base = P.per_fold(lambda tr: P.baseline(train=tr, basis=base_s.basis))
+    drift = P.per_fold(lambda tr: P.fit(label_d, "parameter_drift", None,
+                                        [_restart(p, drift_s.values[p.name]) for p in dparams], train=tr))
+    say(f"baseline: J train {_J(P, base, P.train):.3g}; drift: J train {_J(P, drift, P.train):.3g}")
+    gain = {e: drift_s.total(S) - s[0].total(S) - PENALTY_PER_PARAMETER * s[0].candidate.n_params
             for e, s in screening.items()}
     lead = [e for e in sorted(gain, key=gain.get, reverse=True)][:n_joint]
     fits = {}
@@ -384,84 +405,48 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
         s = screening[eff][0]
         c = s.candidate
         start = {p.name: s.values[p.name] for p in c.params}
-        params = [_restart(p, start[p.name]) for p in c.params] + [_restart(p, p.start) for p in dparams]
-        f = P.fit(c.label, eff, c, params, _unbalance_start(c, s, rig))
+        params = [_restart(p, start[p.name]) for p in c.params] + [_restart(p, drift_s.values[p.name])
+                                                                     for p in dparams]
+        f = P.per_fold(lambda tr: P.fit(c.label, eff, c, params, _unbalance_start(c, s, rig), train=tr))
         fits[eff] = f
-        say(f"joint {eff}: J train {_J(P, f, P.train):.4g}, held-out {_J(P, f, P.held):.4g} ({f.nfev} evaluations)")
-    # cross-validation: each held-out record predicted by the model fitted without it
+        say(f"joint {eff}: J train {_J(P, f, P.train):.4g} ({sum(x.nfev for x in f.folds)} evaluations)")
     models = {"none": base, "parameter_drift": drift, **fits}
-    if P.held:
-        models = {k: P.cross_validate(f) for k, f in models.items()}
-        base, drift = models["none"], models["parameter_drift"]
-        fits = {k: models[k] for k in fits}
     t3 = time.perf_counter()
     # selection
     ids = P.held if P.held else P.train
-    nbar = _mean_size(P)
-    score = {k: _held_score(P, f) + PENALTY_PER_PARAMETER * f.n_params / nbar for k, f in models.items()}
-    accepted = _accepted(P, base, drift, fits)
-    best = min(accepted, key=score.get)
-    findings = _findings(P, models, score, screening, ids, accepted)
-    # the extended model: the chosen one refitted on every record (its held-out gain is the cross-validated one)
+    nbar = mean_size(P)
+    score = {k: held_score(P, f) + PENALTY_PER_PARAMETER * f.n_params / nbar for k, f in models.items()}
+    acc = accepted(P, base, drift, fits)
+    best = min(acc, key=score.get)
+    # none stays reachable: when the baseline leaves no record well above the noise, nothing is named
+    base_cells = cells(P, base, P.all_ids)
+    base_left = left_over(base_cells)
+    if not base_left:
+        best = "none"
+    finds = findings(P, models, score, screening, ids, acc, base_s)
+    chosen = models[best]
+    held_cells = cells(P, chosen, ids)
+    left = left_over(held_cells)
+    # the extended model: the chosen one refitted on every record (its held-out J is the cross-validated one)
     if best != "none":
-        final = replace(P.refit(models[best], P.all_ids), cv=models[best].cv if P.held else None)
+        final = replace(P.refit(chosen, P.all_ids), cv=chosen.cv, folds=chosen.folds)
         models[best] = final
         if best == "parameter_drift":
             drift = final
         else:
             fits[best] = final
-        for entry in findings:
+        for entry in finds:
             if entry["effect"] == best:
                 entry["fit"] = final
-    say(f"cause {best}: {time.perf_counter() - t0:.1f} s")
+    say(f"cause {best} (explained: {not left}): {time.perf_counter() - t0:.1f} s")
     stats = {"seconds": time.perf_counter() - t0, "screening_s": t2 - t1, "joint_s": t3 - t2,
              "evaluations": P.nfev, "selection_records": ids,
              "selection_on": "held-out records" if P.held else "training records (nothing held out)",
-             "model_tolerance": P.rho, "score": score}
-    return Diagnosis(best, findings, base, drift, fits, screening, P.train, P.held, P.n_data, P.frfs, P.runs,
+             "model_tolerance": P.rho, "tolerance_calibration": tolerance, "score": score,
+             "screening_records": list(S), "explained": not left, "left": left, "held_out_cells": held_cells,
+             "baseline_left": base_left, "J_held_out_extended": held_score(P, chosen) / len(ids)}
+    return Diagnosis(best, finds, base, drift, fits, screening, P.train, P.held, P.n_data, P.frfs, P.runs,
                      P.skipped, stats, P)
-
-
-def significant(P, ref: Fit, ext: Fit) -> tuple:
-    """Likelihood-ratio test of a nested extension on the training records: (passes, delta chi^2, threshold).
-
-    Under the null (the extension is not needed) the drop in chi^2 is chi^2-distributed with the number of added
-    parameters; the threshold is its 1 - ``SIGNIFICANCE`` quantile."""
-    from scipy.stats import chi2 as chi2_dist
-    dp = max(ext.n_params - ref.n_params, 1)
-    drop = ref.total(P.train) - ext.total(P.train)
-    thr = float(chi2_dist.ppf(1.0 - SIGNIFICANCE, dp))
-    return drop > thr, float(drop), thr
-
-
-def _held_score(P, f):
-    """Sum over the held-out records of their J (mean square in noise units), each record predicted by the model
-    fitted without it; every record counts once, whatever its size (an FRF has ~3000 numbers, a run's harmonics
-    24: pooling them would let a small systematic FRF shift outweigh a run the model fails). Training records
-    when nothing is held out."""
-    if not P.held:
-        return float(sum(f.chi2[i] / P.n_data[i] for i in P.train))
-    return float(sum(v / P.n_data[k] for k, v in f.cv.items()))
-
-
-def _mean_size(P):
-    ids = P.held or P.train
-    return sum(P.n_data[i] for i in ids) / len(ids)
-
-
-def _accepted(P, base, drift, fits):
-    """Models that improve on their reference beyond the noise: significant on the training records (likelihood
-    ratio) and better on the held-out records (cross-validated). The baseline is always a candidate."""
-    acc = {"none": base}
-    h = {k: _held_score(P, f) for k, f in (("none", base), ("parameter_drift", drift), *fits.items())}
-    ok, _, _ = significant(P, base, drift)
-    if ok and h["parameter_drift"] < h["none"]:
-        acc["parameter_drift"] = drift
-    for e, f in fits.items():
-        ok, _, _ = significant(P, drift, f)
-        if ok and h[e] < h["parameter_drift"] and h[e] < h["none"]:
-            acc[e] = f
-    return acc
 
 
 def _restart(p, value):
@@ -490,12 +475,12 @@ _PROBLEM = None
 
 
 def _screen_one(args):
-    eff, cand, fixed, fixed_unb = args
+    eff, cand, fixed, fixed_unb, train = args
     P = _PROBLEM
     fx = dict(fixed)
     if cand.nonlinear_unbalance:
         fx.update(fixed_unb)
-    f = P.fit(cand.label, eff, cand, cand.params, fx, max_nfev=SCREEN_ITERATIONS)
+    f = P.fit(cand.label, eff, cand, cand.params, fx, max_nfev=SCREEN_ITERATIONS, train=train)
     return replace(f, basis=None, prediction=None)      # keep what travels between processes small
 
 
@@ -534,40 +519,3 @@ def _J(P, fit, ids):
     if not ids:
         return float("nan")
     return fit.total(ids) / sum(P.n_data[i] for i in ids)
-
-
-def _findings(P, models, score, screening, ids, accepted):
-    """Ranked findings: the admitted models by Akaike weight exp(-(score - best) n/2) (n the mean held-out record
-    size: the score in chi^2 units), normalised over the admitted; then the models that were not admitted
-    (weight 0: not significant, or no better on the held-out records), then the screened-only effects."""
-    best = min(score[k] for k in accepted)
-    nbar = _mean_size(P)
-    w = {k: (math.exp(max(-0.5 * (s - best) * nbar, -700.0)) if k in accepted else 0.0) for k, s in score.items()}
-    tot = sum(w.values())
-    out = []
-    nh = len(P.held or P.train)
-    for k, f in models.items():
-        entry = {"effect": k, "score": w[k] / tot, "label": f.label, "n_params": f.n_params,
-                 "selection_score": score[k], "J_train": _J(P, f, P.train), "J_held_out": _held_score(P, f) / nh,
-                 "fit": f, "admitted": k in accepted}
-        if k != "none":
-            ref = models["none"] if k == "parameter_drift" else models["parameter_drift"]
-            ok, drop, thr = significant(P, ref, f)
-            entry.update(reference="baseline" if k == "parameter_drift" else "drift-only fit",
-                         J_ref_train=_J(P, ref, P.train), J_ref_held_out=_held_score(P, ref) / nh,
-                         lr={"significant": ok, "chi2_drop": drop, "threshold": thr,
-                             "added_parameters": max(f.n_params - ref.n_params, 1)})
-        out.append(entry)
-    for e, (s, n) in screening.items():
-        if e in models:
-            continue
-        ok, drop, thr = significant(P, models["none"], s)
-        out.append({"effect": e, "score": 0.0, "label": s.label, "n_params": s.n_params,
-                    "selection_score": None, "J_train": _J(P, s, P.train), "J_held_out": None, "fit": s,
-                    "screened_only": True, "n_candidates": n, "reference": "baseline",
-                    "J_ref_train": _J(P, models["none"], P.train),
-                    "lr": {"significant": ok, "chi2_drop": drop, "threshold": thr,
-                           "added_parameters": max(s.n_params, 1)}})
-    out.sort(key=lambda d: (-d["score"], not d.get("admitted", False), d["selection_score"] is None,
-                            d["selection_score"] if d["selection_score"] is not None else d["J_train"]))
-    return out

@@ -1,5 +1,6 @@
 """``onboard-rotor diagnose SET_DIR --out DIR`` (pipeline: diagnosis engine -> **job** -> CLI): run the engine on a
-measurement set, write ``report.json`` (format "rotor-diagnosis/1"), ``report.md``, ``extended_rig.toml`` and the
+measurement set, write ``report.json`` (format "rotor-diagnosis/2": /1 plus ``explained``, ``left``, the extended model's held-out J,
+the calibrated model-form tolerance, each run's estimated speed and each FRF's noise model), ``report.md``, ``extended_rig.toml`` and the
 figures (FRF overlays and residuals, orbits, residual spectra with the harmonics of the rotation marked).
 
 Residuals are in noise units everywhere (J = mean square of (model - measured) / scale per record; 1 = the
@@ -18,7 +19,7 @@ from ..rig import save_rig
 from .engine import diagnose
 from .extended import effect_parameters, extended_rig, unbalance_values
 
-FORMAT = "rotor-diagnosis/1"
+FORMAT = "rotor-diagnosis/2"
 GAIN_METRIC = ("mean over the held-out records of J, the mean square of (model - measured)/scale over the record's "
                "numbers (FRF real and imaginary parts per line and channel; 1X..3X harmonic amplitudes of a run); "
                "1 = the noise level. Each held-out record is predicted by the model fitted without it (one fold "
@@ -213,11 +214,15 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
         "format": FORMAT,
         "set": None if set_dir is None else str(set_dir),
         "cause": d.cause,
+        "explained": bool(d.stats["explained"]),
+        "left": d.stats["left"],
         "findings": findings,
         "baseline": {"residual": {k: v["J"] for k, v in char_base.items()},
                      "where": char_base},
         "extended_model": {"effect": d.cause, "label": ext.label, "parameters": ext_params,
                            "rig_file": rig_file, "residual": {k: v["J"] for k, v in char_ext.items()},
+                           "J_held_out": d.stats["J_held_out_extended"],
+                           "held_out_cells": d.stats["held_out_cells"],
                            "where": char_ext},
         "gain": {"metric": GAIN_METRIC if held else GAIN_METRIC.replace("held-out", "training") +
                  " (nothing could be held out: too few records)",
@@ -225,12 +230,18 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                  "held_out_records": held},
         "records": {k: {"kind": "frf" if k in {i.id for i in P.frfs} else "run",
                         "use": "held out" if k in held else "training", "n_numbers": P.n_data[k],
-                        "noise": float(P.items[k].sigma_level if hasattr(P.items[k], "sigma") else P.items[k].sigma_t)}
+                        "noise": float(P.items[k].sigma_level if hasattr(P.items[k], "sigma") else P.items[k].sigma_t),
+                        **({"noise_model": P.items[k].noise_summary()} if hasattr(P.items[k], "noise_summary")
+                           else {"speed": P.items[k].speed_summary()})}
                     for k in P.items},
         "skipped_records": [{"id": i, "reason": r} for i, r in P.skipped],
         "method": {"selection": d.stats["selection_on"], "penalty_per_parameter": 2.0,
                    "significance": "likelihood-ratio test at p = 1e-4 on the training records",
-                   "model_tolerance": P.rho, "harmonics_compared": P.runs[0].harmonics if P.runs else None},
+                   "model_tolerance": dict(P.rho), "tolerance_calibration": d.stats["tolerance_calibration"],
+                   "screening_records": d.stats["screening_records"],
+                   "well_above_noise": ("a cell (FRF channel, run harmonic) of n numbers whose J exceeds "
+                                        "max(2, chi2_(n, 0.999) / n)"),
+                   "harmonics_compared": P.runs[0].harmonics if P.runs else None},
         "stats": {"seconds": d.stats["seconds"], "screening_s": d.stats["screening_s"],
                   "joint_s": d.stats["joint_s"], "evaluations": d.stats["evaluations"]},
     }
@@ -310,10 +321,15 @@ def report_md(doc, figs=()) -> str:
              f"{', '.join(g['held_out_records']) or 'none'}. Gain ({'held-out' if g['held_out_records'] else 'training'}"
              f" J, 1 = noise): baseline {g['baseline']:.4g} -> extended {g['extended']:.4g}.")
     L.append("")
-    if g["extended"] > 1.2:
-        L.append(f"Note: the extended model still leaves J = {g['extended']:.3g} (above the noise level 1): the named "
-                 f"cause explains most of the discrepancy, not all of it (a model-form difference, e.g. a crack "
-                 f"shorter than an element, or a second effect). Read the per-record table below.")
+    if not doc["explained"]:
+        L.append(f"**Not explained**: even the best model (`{doc['cause']}`, the nearest, not a diagnosis) leaves "
+                 f"held-out records well above the noise ({doc['method']['well_above_noise']}). What is left:")
+        L.append("")
+        L += ["| record | cell | J | threshold | where |", "|---|---|---|---|---|"]
+        for c in doc["left"]:
+            where = (f"largest {c['peak_sigma']:.3g} sigma at {c['peak_hz']:.1f} Hz" if "peak_hz" in c
+                     else f"{c['speed_rpm']:g} rpm, worst channel {c['worst_channel']}")
+            L.append(f"| {c['record']} | {c['cell']} | {c['J']:.3g} | {c['threshold']:.3g} | {where} |")
         L.append("")
     L.append(f"Metric: {g['metric']}")
     L.append("")
@@ -353,13 +369,25 @@ def report_md(doc, figs=()) -> str:
                       f"peak {ns['sigma']:.3g} at {ns['hz']:.2f} Hz ({ns['order']:.2f}X)")
         L.append(f"| {rid} | {r['use']} | {wb['J']:.4g} | {we['J']:.4g} | {where} |")
     L.append("")
+    L += ["## Noise and speed from the data", ""]
+    for rid, r in doc["records"].items():
+        if "noise_model" in r:
+            nm = r["noise_model"]
+            ch = "; ".join(f"{c}: " + ", ".join(f"{k} {v:.3g}" for k, v in x.items() if isinstance(v, float))
+                           for c, x in (nm.get("channels") or {}).items())
+            L.append(f"- {rid}: noise {nm['source']}, RMS sigma {nm['rms_sigma']:.3g}; {ch}")
+        elif r.get("speed"):
+            L.append(f"- {rid}: speed " + ", ".join(f"{k} {v:.6g}" if isinstance(v, float) else f"{k} {v}"
+                                                     for k, v in r["speed"].items()))
+    L.append("")
     if doc["skipped_records"]:
         L += ["Skipped records: " + "; ".join(f"{s['id']} ({s['reason']})" for s in doc["skipped_records"]), ""]
     m = doc["method"]
     L += ["## Method", "",
           f"Selection on {m['selection']}: score = chi^2 + {m['penalty_per_parameter']:g} per fitted parameter; an "
           f"extension is admitted only if {m['significance']} and it improves the held-out chi^2. Residual scale: "
-          f"noise and a model tolerance of {m['model_tolerance']:g} x |measured|. "
+          f"noise and a model tolerance of " + ", ".join(f"{v:.3g} ({k})" for k, v in m["model_tolerance"].items())
+          + " x |measured| (calibrated on the drift fit's residuals, see docs/diagnosis.md). "
           f"{doc['stats']['evaluations']} model evaluations in {doc['stats']['seconds']:.1f} s.", ""]
     if figs:
         L += ["## Figures", ""] + [f"![{Path(f).stem}]({Path(f).name})" for f in figs] + [""]

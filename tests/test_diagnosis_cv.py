@@ -1,0 +1,72 @@
+"""Leak-free cross-validation of the diagnosis (docs/diagnosis.md, steps 3 and 6-8): no record held out in a fold
+may influence that fold's screening, location choice or fit.
+
+Reference: the definition itself. With two folds (fold 0 holds out the median-speed run, fold 1 the last FRF),
+a perturbation of the last FRF's data must leave every fit of fold 1 exactly as it was (same location, same
+parameters to 1e-9 relative: the fits are deterministic, and an influence through a start point or a
+screening choice moves them by far more than that; a least-squares fit stopped at xtol 1e-10 reproduces its
+values to round-off), while fold 0, which trains on that FRF, moves (so the perturbation is one the engine
+sees, and the test can fail)."""
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+
+import numpy as np
+
+from rotor_model.diagnosis.engine import diagnose
+from rotor_model.updating.jobs import load_set
+
+
+def _synth(tmp_path):
+    s = tmp_path / "set"
+    r = subprocess.run([sys.executable, "-m", "rotor_model.cli", "synth", str(s), "--records",
+                        "frf_d2x,frf_d2z,run_400,run_700,run_992", "--n-freq", "200", "--set",
+                        "bearing2.kzz=13000", "--seed", "5"], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    return load_set(s)
+
+
+def _perturbed(mset, rid, factor):
+    recs = []
+    for rec in mset.records:
+        if rec.id == rid:
+            rec = dataclasses.replace(rec, channels={k: np.asarray(v) * factor for k, v in rec.channels.items()})
+        recs.append(rec)
+    return dataclasses.replace(mset, records=tuple(recs))
+
+
+def _fold_values(d, k):
+    out = {"none": d.baseline.folds[k].coefficients, "parameter_drift": d.drift.folds[k].values}
+    for e, f in d.fits.items():
+        out[e] = (f.candidate.label, f.folds[k].values)
+    return out
+
+
+def test_a_held_out_record_does_not_influence_its_fold(tmp_path):
+    rig, _, mset = _synth(tmp_path)
+    kw = dict(effects=("bearing_cross_coupling", "added_mass"), n_joint=2, workers=1)
+    d0 = diagnose(rig, mset, **kw)
+    P = d0.problem
+    assert [h for _, h in P.folds] == [["run_700"], ["frf_d2z"]]
+    assert "frf_d2z" not in P.screen and "run_700" not in P.screen
+    d1 = diagnose(rig, _perturbed(mset, "frf_d2z", 1.05), **kw)
+    # the screening (every candidate's fit and the location kept per effect) saw neither held-out record
+    for e in d0.screening:
+        s0, s1 = d0.screening[e][0], d1.screening[e][0]
+        assert s0.candidate.label == s1.candidate.label
+        for k, v in s0.values.items():
+            assert np.isclose(s1.values[k], v, rtol=1e-9, atol=0), (e, k)
+    # fold 1 (frf_d2z held out): the same fits
+    a, b = _fold_values(d0, 1), _fold_values(d1, 1)
+    assert a.keys() == b.keys()
+    for e in a:
+        va, vb = (a[e][1], b[e][1]) if isinstance(a[e], tuple) else (a[e], b[e])
+        if isinstance(a[e], tuple):
+            assert a[e][0] == b[e][0]
+        for k, v in va.items():
+            assert np.isclose(vb[k], v, rtol=1e-9, atol=0), (e, k)
+    # fold 0 trains on frf_d2z: its drift fit moves
+    a0, b0 = _fold_values(d0, 0)["parameter_drift"], _fold_values(d1, 0)["parameter_drift"]
+    assert max(abs(b0[k] / a0[k] - 1) for k in a0 if a0[k]) > 1e-6
