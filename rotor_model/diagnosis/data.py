@@ -14,8 +14,9 @@ e(t) beyond the noise is reported as non-synchronous content.
 FRFs: noise std per line sigma = sqrt(floor^2 + (p |H|)^2) per channel, estimated from the data
 (:mod:`noise`), or the record's ``noise_std`` (white) when the file gives it.
 
-Comparison scale: sqrt(sigma^2 + (rho |data|)^2) per number, with rho = ``model_tolerance`` (default 3e-4): the
-diagnosis does not claim discrepancies below 0.03 % of the signal. What a different discretisation of the same
+Comparison scale: sqrt(sigma^2 + (rho |data|)^2) per number, with rho the model-form tolerance, calibrated on the
+records per record kind (:func:`selection.calibrate_tolerance`) above a floor of 3e-4: the diagnosis does not
+claim discrepancies below 0.03 % of the signal. What a different discretisation of the same
 physics leaves is below that: 33 vs 66 elements change the 1X by 5e-9 and the FRFs by 2e-6 of their peak;
 time integration with a first-order-hold step h attenuates a harmonic at w by (w h)^2 / 12, 5.6e-5 for 1X at
 992 rpm and h = 0.25 ms (the battery's truths). Data simulated with coarser steps need a larger tolerance:

@@ -4,20 +4,24 @@ report).
 
 Procedure (the choices and their reasons are in docs/diagnosis.md):
 
-1. Reduce the records (``data``): FRFs at rest, runs to harmonics 1X..3X; split into training and held-out records
-   (default: the median-speed run and the last FRF are held out).
-2. Baseline: the rig as given (its own unbalances). Residuals in noise units; J = mean square (1 = noise).
-3. Drift: refit the drift subset (bearing stiffness and damping, unbalances) on the training records.
+1. Reduce the records (``data``): FRFs at rest, runs to harmonics 1X..3X; split into folds, each holding out one
+   record (default: the median-speed run, then the last FRF). The *screening records* are those no fold holds
+   out: steps 3-5 see only them, so no held-out record influences a fold's screening, location or fit.
+2. Baseline: the rig as given, its unbalances fitted (a nuisance, not a cause). J = mean square (1 = noise).
+3. Drift: the drift subset (bearing stiffness and damping, unbalances) fitted on the screening records; the
+   model-form tolerance calibrated on its residuals (``selection.calibrate_tolerance``), the drift refitted.
 4. Screening: every candidate of every effect id (``candidates``: locations x starts) is fitted with the drift
-   subset frozen at step 3's values (its own parameters, the unbalances and its linear loads free), on the
-   training records; per effect the best location is kept.
-5. Joint fit: the best ``n_joint`` effects by screening gain are refitted together with the drift subset.
-6. Admission: a likelihood-ratio test on the training records (p = 1e-4) against the nested reference, and a
-   better cross-validated prediction of the held-out records (each predicted by the model fitted without it).
+   subset frozen at the baseline values (its own parameters, the unbalances and its linear loads free), on the
+   screening records; per effect the best location is kept.
+5. Joint fit: the best ``n_joint`` effects by screening gain are refitted together with the drift subset, in
+   every fold on that fold's training records, from the screening's values.
+6. Admission: a likelihood-ratio test (p = 1e-4) against the nested reference in every fold, and a better
+   cross-validated prediction of the held-out records (each predicted by the fold fit that left it out).
 7. Selection among the admitted: score = sum over held-out records of J + 2 x (fitted real parameters) / n
-   (Akaike's penalty per number, n the mean held-out record size), for the baseline (0 parameters), drift,
-   and each jointly fitted effect. The lowest score names the cause: ``none`` if the baseline as given wins,
-   ``parameter_drift`` if drift alone wins; the chosen model is then refitted on every record. Findings are
+   (Akaike's penalty per number, n the mean held-out record size). The lowest score names the cause: ``none``
+   if the baseline wins, ``parameter_drift`` if drift alone wins, and ``none`` whenever the baseline leaves no
+   cell (FRF channel, run harmonic) well above the noise. ``explained``: the chosen model leaves no held-out
+   cell well above the noise (``selection``). The chosen model is then refitted on every record. Findings are
    ranked by Akaike weight. Without held-out records the training records are used (the report says so).
 """
 from __future__ import annotations
@@ -321,13 +325,17 @@ class Problem:
             out.append(Param(f"{d.key}.unbalance_phase_deg", ph, ph - 180.0, ph + 180.0, log=False))
         return out
 
-    def baseline(self, train=None, basis=None) -> Fit:
-        """The rig as given with its unbalances fitted (linear, closed form) on ``train``: the unbalance is
-        a nuisance, not a cause, so a clean set is ``none`` whatever the rig file's unbalance."""
+    def baseline(self, train=None, basis=None, *, fit_unbalance=True) -> Fit:
+        """The rig as given; with ``fit_unbalance`` its unbalances fitted (linear, closed form) on ``train``
+        (the unbalance is a nuisance, not a cause, so a clean set is ``none`` whatever the rig file's
+        unbalance)."""
         train = self.train if train is None else train
-        pred, coef, basis = self.predict(self.rig0, basis=basis, linear=True, train=train)
-        return Fit("baseline (rig as given, unbalances fitted)", "none", None, {}, coef, self.chi2(pred),
-                   2 * len(self.rig0.disks), self.rig0, 1, basis=basis, prediction=pred)
+        pred, coef, basis = self.predict(self.rig0, basis=basis, linear=fit_unbalance, train=train)
+        if fit_unbalance:
+            return Fit("baseline (rig as given, unbalances fitted)", "none", None, {}, coef, self.chi2(pred),
+                       2 * len(self.rig0.disks), self.rig0, 1, basis=basis, prediction=pred)
+        return Fit("baseline (rig as given)", "none", None, {}, {}, self.chi2(pred), 0, self.rig0, 1,
+                   basis=basis, prediction=pred)
 
 
 def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
@@ -341,7 +349,7 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     unknown = [e for e in effects if e not in searched]
     if unknown:
         raise AnalysisError(f"effects: expected ids among {list(searched)}, got {unknown}")
-    P = Problem(rig, mset, held_out=held_out, model_tolerance=model_tolerance or RHO_FLOOR)
+    P = Problem(rig, mset, held_out=held_out, model_tolerance=RHO_FLOOR if model_tolerance is None else model_tolerance)
     dparams = drift_params(rig)
     S = P.screen
     label_d = "parameter drift (bearings, unbalances)"
@@ -393,7 +401,12 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
         say(f"screen {eff}: best {best.label}, J screening records {_J(P, best, S):.4g} ({len(fl)} candidates)")
     t2 = time.perf_counter()
     # every fold refits each model on its own training records, from starts no held-out record influenced
-    base = P.per_fold(lambda tr: P.baseline(train=tr, basis=base_s.basis))
+    # the baseline: the rig as given, or with its unbalances fitted, whichever scores better on the held-out
+    # records (a probe runout or another unmodelled 1X term can pull fitted unbalances away from the rig's)
+    nbar = mean_size(P)
+    variants = [P.per_fold(lambda tr: P.baseline(train=tr, basis=base_s.basis, fit_unbalance=fu))
+                for fu in (False, True)]
+    base = min(variants, key=lambda f: held_score(P, f) + PENALTY_PER_PARAMETER * f.n_params / nbar)
     drift = P.per_fold(lambda tr: P.fit(label_d, "parameter_drift", None,
                                         [_restart(p, drift_s.values[p.name]) for p in dparams], train=tr))
     say(f"baseline: J train {_J(P, base, P.train):.3g}; drift: J train {_J(P, drift, P.train):.3g}")
@@ -414,7 +427,6 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     t3 = time.perf_counter()
     # selection
     ids = P.held if P.held else P.train
-    nbar = mean_size(P)
     score = {k: held_score(P, f) + PENALTY_PER_PARAMETER * f.n_params / nbar for k, f in models.items()}
     acc = accepted(P, base, drift, fits)
     best = min(acc, key=score.get)
