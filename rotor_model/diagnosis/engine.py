@@ -19,8 +19,7 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
    cross-validated prediction of the held-out records (each predicted by the fold fit that left it out).
 7. Selection among the admitted: score = sum over held-out records of J + 2 x (fitted real parameters) / n
    (Akaike's penalty per number, n the mean held-out record size). The lowest score names the cause: ``none``
-   if the baseline wins, ``parameter_drift`` if drift alone wins, and ``none`` whenever the baseline leaves no
-   cell (FRF channel, run harmonic) well above the noise. ``explained``: the chosen model leaves no held-out
+   if the baseline wins, ``parameter_drift`` if drift alone wins. ``explained``: the chosen model leaves no held-out
    cell well above the noise (``selection``). The chosen model is then refitted on every record. Findings are
    ranked by Akaike weight. Without held-out records the training records are used (the report says so).
 """
@@ -430,11 +429,7 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     score = {k: held_score(P, f) + PENALTY_PER_PARAMETER * f.n_params / nbar for k, f in models.items()}
     acc = accepted(P, base, drift, fits)
     best = min(acc, key=score.get)
-    # none stays reachable: when the baseline leaves no record well above the noise, nothing is named
-    base_cells = cells(P, base, P.all_ids)
-    base_left = left_over(base_cells)
-    if not base_left:
-        best = "none"
+    base_left = left_over(cells(P, base, P.all_ids))      # what the baseline leaves (reported, not a gate)
     finds = findings(P, models, score, screening, ids, acc, base_s)
     chosen = models[best]
     held_cells = cells(P, chosen, ids)
