@@ -214,10 +214,14 @@ class Problem:
         return {k: float(v @ v) for k, v in self.residuals(pred).items()}
 
     # ---- fitting -------------------------------------------------------------------------------------------
-    def fit(self, label, effect, cand, params, fixed_values=None, *, max_nfev=None, basis=None, train=None):
+    def fit(self, label, effect, cand, params, fixed_values=None, *, max_nfev=None, basis=None, train=None,
+            starts=()):
         """Least squares over ``params`` (rig vocabulary) on the ``train`` records (default: the first fold's),
-        the linear coefficients by variable projection; ``fixed_values`` are set and not fitted. Returns a
-        :class:`Fit` (chi^2 on every record)."""
+        the linear coefficients by variable projection; ``fixed_values`` are set and not fitted. ``starts``:
+        other start points (dicts name -> value; names missing keep the parameter's start): the local fit
+        starts from whichever of them and the parameters' own start has the lowest chi^2 on ``train``, so the
+        fit ends no worse than any of them (a trust-region step is only taken when it lowers the cost).
+        Returns a :class:`Fit` (chi^2 on every record)."""
         train = list(self.train if train is None else train)
         rig_s = self.structure(cand)
         fixed_values = dict(fixed_values or {})
@@ -255,6 +259,8 @@ class Problem:
 
         if any(p.grid for p in params):
             params = self._grid_start(params, rig_s, fixed_values, basis, nonlin_unb, lin_eff, train)
+        if params and starts:
+            params = self._best_start(params, starts, fun)
         if params:
             x0 = np.array([p.to_x(p.start) for p in params])
             lo = np.array([p.x_bounds[0] for p in params])
@@ -285,12 +291,23 @@ class Problem:
         return self.fit(fit.label, fit.effect, fit.candidate, params, fixed, basis=fit.basis, train=train)
 
     def per_fold(self, make) -> Fit:
-        """The model fitted in every fold by ``make(train)`` on that fold's training records only: the first
+        """The model fitted in every fold by ``make(train, k)`` on fold ``k``'s training records only: the first
         fold's fit with ``folds`` (every fold's fit) and ``cv`` (each held-out record's chi^2 from the fold that
-        left it out). ``make`` must start from values that no held-out record influenced."""
-        fits = tuple(make(train) for train, _ in self.folds)
+        left it out). ``make`` must start from values that no record held out in fold ``k`` influenced."""
+        fits = tuple(make(train, k) for k, (train, _) in enumerate(self.folds))
         cv = {h: fits[k].chi2[h] for k, (_, held) in enumerate(self.folds) for h in held} if self.held else None
         return replace(fits[0], folds=fits, cv=cv)
+
+    def _best_start(self, params, starts, fun):
+        """``params`` restarted at the start point (theirs or one of ``starts``) of lowest cost ``fun``."""
+        best, best_v = None, math.inf
+        for st in [{}, *starts]:
+            vals = {p.name: min(max(st.get(p.name, p.start), p.lo), p.hi) for p in params}
+            r = fun(np.array([p.to_x(vals[p.name]) for p in params]))
+            v = float(r @ r)
+            if v < best_v:
+                best, best_v = vals, v
+        return [_restart(p, best[p.name]) for p in params]
 
     def _grid_start(self, params, rig_s, fixed_values, basis, nonlin_unb, lin_eff, train):
         """Evaluate the training chi^2 on the grid of the parameters that have one (the others at their start)
@@ -358,8 +375,8 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     if model_tolerance is None:
         tolerance = calibrate_tolerance(P, drift_s, S)
         P.set_tolerance({k: v["rho"] for k, v in tolerance.items()})
-        drift_s = P.fit(label_d, "parameter_drift", None, [_restart(p, drift_s.values[p.name]) for p in dparams],
-                        train=S)
+        # refitted at the calibrated scale from the better of the rig's values and the first fit's
+        drift_s = P.fit(label_d, "parameter_drift", None, dparams, train=S, starts=[drift_s.values])
     say(f"tolerance {P.rho}; drift on the screening records: J {_J(P, drift_s, S):.3g}")
     base_s = P.baseline(train=S)
     # screening (screening records only): each candidate with the drift subset frozen at the baseline values
@@ -403,11 +420,13 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     # the baseline: the rig as given, or with its unbalances fitted, whichever scores better on the held-out
     # records (a probe runout or another unmodelled 1X term can pull fitted unbalances away from the rig's)
     nbar = mean_size(P)
-    variants = [P.per_fold(lambda tr: P.baseline(train=tr, basis=base_s.basis, fit_unbalance=fu))
+    variants = [P.per_fold(lambda tr, k: P.baseline(train=tr, basis=base_s.basis, fit_unbalance=fu))
                 for fu in (False, True)]
     base = min(variants, key=lambda f: held_score(P, f) + PENALTY_PER_PARAMETER * f.n_params / nbar)
-    drift = P.per_fold(lambda tr: P.fit(label_d, "parameter_drift", None,
-                                        [_restart(p, drift_s.values[p.name]) for p in dparams], train=tr))
+    # each fold starts from the better, on its own training records, of the rig's values (where the fit
+    # cannot end worse than the baseline) and the screening records' drift fit
+    drift = P.per_fold(lambda tr, k: P.fit(label_d, "parameter_drift", None, dparams, train=tr,
+                                           starts=[drift_s.values]))
     say(f"baseline: J train {_J(P, base, P.train):.3g}; drift: J train {_J(P, drift, P.train):.3g}")
     gain = {e: drift_s.total(S) - s[0].total(S) - PENALTY_PER_PARAMETER * s[0].candidate.n_params
             for e, s in screening.items()}
@@ -417,9 +436,14 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
         s = screening[eff][0]
         c = s.candidate
         start = {p.name: s.values[p.name] for p in c.params}
-        params = [_restart(p, start[p.name]) for p in c.params] + [_restart(p, drift_s.values[p.name])
-                                                                     for p in dparams]
-        f = P.per_fold(lambda tr: P.fit(c.label, eff, c, params, _unbalance_start(c, s, rig), train=tr))
+        params = [_restart(p, start[p.name]) for p in c.params] + list(dparams)
+        # three starts, the best on the fold's training records: the screening's point (its effect values, the
+        # drift subset at the rig's values), the same effect values with the screening records' drift fit, and
+        # with the fold's own drift fit (a drift fit that absorbed part of the effect can make the first two
+        # poor starts, and the other way round)
+        f = P.per_fold(lambda tr, k: P.fit(c.label, eff, c, params, _unbalance_start(c, s, rig), train=tr,
+                                           starts=[{**start, **drift_s.values},
+                                                   {**start, **drift.folds[k].values}]))
         fits[eff] = f
         say(f"joint {eff}: J train {_J(P, f, P.train):.4g} ({sum(x.nfev for x in f.folds)} evaluations)")
     models = {"none": base, "parameter_drift": drift, **fits}
