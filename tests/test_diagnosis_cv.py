@@ -14,9 +14,16 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
-from rotor_model.diagnosis.engine import diagnose
+from rotor_model.diagnosis.candidates import drift_params
+from rotor_model.diagnosis.engine import Problem, _restart, diagnose
 from rotor_model.updating.jobs import load_set
+
+
+@pytest.fixture(scope="module")
+def synth_set(tmp_path_factory):
+    return _synth(tmp_path_factory.mktemp("cv"))
 
 
 def _synth(tmp_path):
@@ -44,14 +51,16 @@ def _fold_values(d, k):
     return out
 
 
-def test_a_held_out_record_does_not_influence_its_fold(tmp_path):
-    rig, _, mset = _synth(tmp_path)
+def test_a_held_out_record_does_not_influence_its_fold(synth_set):
+    rig, _, mset = synth_set
     kw = dict(effects=("bearing_cross_coupling", "added_mass"), n_joint=2, workers=1)
     d0 = diagnose(rig, mset, **kw)
     P = d0.problem
     assert [h for _, h in P.folds] == [["run_700"], ["frf_d2z"]]
     assert "frf_d2z" not in P.screen and "run_700" not in P.screen
     d1 = diagnose(rig, _perturbed(mset, "frf_d2z", 1.05), **kw)
+    # the model-form tolerance is calibrated on the screening records only
+    assert d1.problem.rho == P.rho
     # the screening (every candidate's fit and the location kept per effect) saw neither held-out record
     for e in d0.screening:
         s0, s1 = d0.screening[e][0], d1.screening[e][0]
@@ -70,3 +79,35 @@ def test_a_held_out_record_does_not_influence_its_fold(tmp_path):
     # fold 0 trains on frf_d2z: its drift fit moves
     a0, b0 = _fold_values(d0, 0)["parameter_drift"], _fold_values(d1, 0)["parameter_drift"]
     assert max(abs(b0[k] / a0[k] - 1) for k in a0 if a0[k]) > 1e-6
+
+
+def test_a_fit_ends_no_worse_than_its_best_start(synth_set):
+    """``Problem.fit(..., starts=...)`` starts the local fit from the lowest-cost of its start points, so it ends no
+    worse than any of them (a trust-region step is only taken when it lowers the cost). The drift subset contains
+    the baseline (bearing values at the rig's, unbalances fitted): started far off (every bearing value x 2.5)
+    with one iteration, the fit stays far above the baseline; given the rig's values as a second start, it ends
+    at or below the baseline's chi^2 (slack 1e-9 relative: round-off of the same residual). Without the rig's
+    values among the starts a weak added mass of the own battery (set_000, seed 20261213) had its drift fit end
+    at J 3.3 against the baseline's 1.9, and every joint fit with it."""
+    rig, _, mset = synth_set
+    P = Problem(rig, mset)
+    train = P.folds[1][0]
+    dp = drift_params(rig)
+    far = [_restart(p, p.start * 2.5) if "bearing" in p.name else p for p in dp]
+    ref = P.baseline(train=train).total(train)
+    bad = P.fit("drift", "parameter_drift", None, far, train=train, max_nfev=1)
+    assert bad.total(train) > 2 * ref
+    good = P.fit("drift", "parameter_drift", None, far, train=train, max_nfev=1,
+                 starts=[{p.name: p.start for p in dp}])
+    assert good.total(train) <= ref * (1 + 1e-9)
+
+
+def test_every_fold_drift_fit_ends_no_worse_than_the_baseline(synth_set):
+    """In the engine, every fold's drift fit has the rig's values among its starts, so on that fold's training
+    records it ends at or below the baseline it contains (same reference and slack as above)."""
+    rig, _, mset = synth_set
+    d = diagnose(rig, mset, effects=("bearing_cross_coupling",), n_joint=1, workers=1)
+    P = d.problem
+    for k, (train, _) in enumerate(P.folds):
+        ref = P.baseline(train=train).total(train)
+        assert d.drift.folds[k].total(train) <= ref * (1 + 1e-9), k
