@@ -243,6 +243,7 @@ def evaluate_battery(pairs, *, workers: int = 1) -> list:
         truth = json.loads(Path(tp).read_text())["case"]["effect"]
         res = {"set": str(sd), "truth": truth, "cause": d.cause, "seconds": dt,
                "J_baseline": d.J_held(d.baseline), "J_extended": d.J_held(d.extended),
+               "explained": d.stats.get("explained"),
                "label": d.extended.label}
         out.append(res)
         logging.getLogger(__name__).info(

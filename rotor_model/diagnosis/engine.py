@@ -19,8 +19,8 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
    cross-validated prediction of the held-out records (each predicted by the fold fit that left it out).
 7. Selection among the admitted: score = sum over held-out records of J + 2 x (fitted real parameters) / n
    (Akaike's penalty per number, n the mean held-out record size). The lowest score names the cause: ``none``
-   if the baseline wins, ``parameter_drift`` if drift alone wins. ``explained``: the chosen model leaves no held-out
-   cell well above the noise (``selection``). The chosen model is then refitted on every record. Findings are
+   if the baseline wins, ``parameter_drift`` if drift alone wins. ``explained``: the chosen model leaves no cell
+   well above the noise (``selection``; held-out records as predicted by the fold that left them out). The chosen model is then refitted on every record. Findings are
    ranked by Akaike weight. Without held-out records the training records are used (the report says so).
 """
 from __future__ import annotations
@@ -437,13 +437,20 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
         c = s.candidate
         start = {p.name: s.values[p.name] for p in c.params}
         params = [_restart(p, start[p.name]) for p in c.params] + list(dparams)
-        # three starts, the best on the fold's training records: the screening's point (its effect values, the
-        # drift subset at the rig's values), the same effect values with the screening records' drift fit, and
-        # with the fold's own drift fit (a drift fit that absorbed part of the effect can make the first two
-        # poor starts, and the other way round)
-        f = P.per_fold(lambda tr, k: P.fit(c.label, eff, c, params, _unbalance_start(c, s, rig), train=tr,
-                                           starts=[{**start, **drift_s.values},
-                                                   {**start, **drift.folds[k].values}]))
+        unb = _unbalance_start(c, s, rig)
+        # the joint fit on the screening records first (no fold holds any of them out), run twice and the better
+        # kept: from the screening's point (its effect values, the drift subset at the rig's values) and from
+        # the same effect values with the screening records' drift fit. The lower start cost is no guide: a
+        # drift fit that absorbed part of an asymmetry starts lower and ends at J 232 where the screening's
+        # point ends at 0.96 (own battery, set_006).
+        joint_s = min((P.fit(c.label, eff, c, params, unb, train=S),
+                       P.fit(c.label, eff, c, params, unb, train=S,
+                             starts=[{**start, **drift_s.values}])), key=lambda f: f.total(S))
+        say(f"joint {eff} on the screening records: J {_J(P, joint_s, S):.4g}")
+        # then in every fold from the best, on the fold's training records, of the screening records' joint fit,
+        # the screening's point and the effect values with the fold's own drift fit
+        f = P.per_fold(lambda tr, k: P.fit(c.label, eff, c, params, unb, train=tr,
+                                           starts=[joint_s.values, {**start, **drift.folds[k].values}]))
         fits[eff] = f
         say(f"joint {eff}: J train {_J(P, f, P.train):.4g} ({sum(x.nfev for x in f.folds)} evaluations)")
     models = {"none": base, "parameter_drift": drift, **fits}
@@ -457,7 +464,10 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     finds = findings(P, models, score, screening, ids, acc, base_s)
     chosen = models[best]
     held_cells = cells(P, chosen, ids)
-    left = left_over(held_cells)
+    # explained: no cell of any record well above the noise under the chosen model, a held-out record predicted
+    # by the fold fit that left it out, every other one by the fit that saw it (a cell still well above the noise
+    # after the model was fitted to it is unexplained a fortiori: a rub at one speed only, never held out)
+    left = left_over(cells(P, chosen, P.all_ids))
     # the extended model: the chosen one refitted on every record (its held-out J is the cross-validated one)
     if best != "none":
         final = replace(P.refit(chosen, P.all_ids), cv=chosen.cv, folds=chosen.folds)

@@ -323,13 +323,15 @@ def report_md(doc, figs=()) -> str:
     L.append("")
     if not doc["explained"]:
         L.append(f"**Not explained**: even the best model (`{doc['cause']}`, the nearest, not a diagnosis) leaves "
-                 f"held-out records well above the noise ({doc['method']['well_above_noise']}). What is left:")
+                 f"records well above the noise ({doc['method']['well_above_noise']}; a held-out record as predicted "
+                 f"by the fit that did not see it). What is left:")
         L.append("")
-        L += ["| record | cell | J | threshold | where |", "|---|---|---|---|---|"]
+        L += ["| record | held out | cell | J | threshold | where |", "|---|---|---|---|---|---|"]
         for c in doc["left"]:
             where = (f"largest {c['peak_sigma']:.3g} sigma at {c['peak_hz']:.1f} Hz" if "peak_hz" in c
                      else f"{c['speed_rpm']:g} rpm, worst channel {c['worst_channel']}")
-            L.append(f"| {c['record']} | {c['cell']} | {c['J']:.3g} | {c['threshold']:.3g} | {where} |")
+            L.append(f"| {c['record']} | {'yes' if c.get('held_out') else 'no'} | {c['cell']} | {c['J']:.3g} | "
+                     f"{c['threshold']:.3g} | {where} |")
         L.append("")
     L.append(f"Metric: {g['metric']}")
     L.append("")

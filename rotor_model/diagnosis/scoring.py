@@ -1,6 +1,6 @@
 """Scoring a diagnosis against a truth the way a user needs it: the cause, the location and the size, with a
-confidence interval for each hit rate over a battery (reads ``report.json``, format ``rotor-diagnosis/1``, and a
-truth file; never used by the diagnosis itself).
+confidence interval for each hit rate over a battery (reads ``report.json``, format ``rotor-diagnosis/1`` or
+``/2``, and a truth file; never used by the diagnosis itself).
 
 Truth files (normalised by :func:`load_truth` to ``[{"effect", "location", "size"}, ...]``, empty for a clean
 set):

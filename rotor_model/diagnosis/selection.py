@@ -9,7 +9,8 @@ screening records (those no fold holds out), searched on a log grid between ``RH
 discretisation of the same physics leaves, see ``data``) and ``RHO_CAP``. Larger misfits are not absorbed:
 they stay as residual for the extensions and for the ``explained`` statistic.
 
-"Well above the noise" (``explained``): a cell - one channel of an FRF (2 x lines numbers) or one harmonic of a
+"Well above the noise" (``explained``: no cell of any record is; a held-out record as predicted by the fold fit
+that left it out, the others in-sample): a cell - one channel of an FRF (2 x lines numbers) or one harmonic of a
 run (2 x channels numbers) - is well above when its J exceeds max(2, chi^2_{n, 1 - 1e-3} / n), twice the noise
 variance and beyond the 99.9 % point of the mean square of n unit normal numbers.
 """
@@ -151,6 +152,7 @@ def cells(P, f, ids, *, held_fits=None):
                              "worst_channel": it.names[c], "speed_rpm": it.speed_rpm})
         for r in rows:
             r["well_above"] = r["J"] > r["threshold"]
+            r["held_out"] = rid in P.held
         out[rid] = rows
     return out
 
