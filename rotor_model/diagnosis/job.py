@@ -18,6 +18,7 @@ from ..report import JobOutput
 from ..rig import save_rig
 from .engine import diagnose
 from .extended import effect_parameters, extended_rig, unbalance_values
+from .selection import CELL_P, J_WELL_ABOVE
 
 FORMAT = "rotor-diagnosis/2"
 GAIN_METRIC = ("mean over the held-out records of J, the mean square of (model - measured)/scale over the record's "
@@ -240,7 +241,7 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                    "model_tolerance": dict(P.rho), "tolerance_calibration": d.stats["tolerance_calibration"],
                    "screening_records": d.stats["screening_records"],
                    "well_above_noise": ("a cell (FRF channel, run harmonic) of n numbers whose J exceeds "
-                                        "max(2, chi2_(n, 0.999) / n)"),
+                                        f"max({J_WELL_ABOVE:g}, chi2_(n, {1 - CELL_P:g}) / n)"),
                    "harmonics_compared": P.runs[0].harmonics if P.runs else None},
         "stats": {"seconds": d.stats["seconds"], "screening_s": d.stats["screening_s"],
                   "joint_s": d.stats["joint_s"], "evaluations": d.stats["evaluations"]},

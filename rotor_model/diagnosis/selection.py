@@ -11,8 +11,11 @@ they stay as residual for the extensions and for the ``explained`` statistic.
 
 "Well above the noise" (``explained``: no cell of any record is; a held-out record as predicted by the fold fit
 that left it out, the others in-sample): a cell - one channel of an FRF (2 x lines numbers) or one harmonic of a
-run (2 x channels numbers) - is well above when its J exceeds max(2, chi^2_{n, 1 - 1e-3} / n), twice the noise
-variance and beyond the 99.9 % point of the mean square of n unit normal numbers.
+run (2 x channels numbers) - is well above when its J exceeds max(3, chi^2_{n, 1 - 1e-3} / n): three times the
+noise variance (an RMS departure of 1.7 sigma) and beyond the 99.9 % point of the mean square of n unit normal
+numbers. The 3 is set on records of another code: on the clean sets of the ROSS battery (its baseline differs
+from this one in shear coefficient and internal damping) the baseline leaves the drive-point FRF channel at its
+first mode at J 2.2-2.5; the rubs leave their run harmonics at 5.7-300.
 """
 from __future__ import annotations
 
@@ -26,7 +29,7 @@ SIGNIFICANCE = 1e-4
 RHO_FLOOR = 3e-4
 RHO_CAP = 3e-3
 #: a cell's J is "well above the noise" beyond max(J_WELL_ABOVE, chi^2 quantile at 1 - CELL_P over n)
-J_WELL_ABOVE = 2.0
+J_WELL_ABOVE = 3.0
 CELL_P = 1e-3
 
 
@@ -117,6 +120,7 @@ def accepted(P, base, drift, fits):
 
 # ---- explained or not ----------------------------------------------------------------------------------------
 def cell_threshold(n):
+    """The J beyond which a cell of n numbers is well above the noise (module docstring)."""
     from scipy.stats import chi2 as chi2_dist
     return max(J_WELL_ABOVE, float(chi2_dist.ppf(1.0 - CELL_P, n)) / n)
 
