@@ -1,0 +1,50 @@
+"""CI's slice of the two test worlds this project did not fit with: the ROSS battery (an independent FE code's
+FRFs and time integration, tools/ross_battery) and the realistic family (our code with deliberately different
+effect forms, noise, speed errors and artefacts, tools/realistic_family).
+
+Reference: each set's truth (tests/data/<battery>/truth/<set>.json, written by its generator and read only after
+the diagnosis). A set is diagnosed as a user would do it (``onboard-rotor diagnose`` in a subprocess,
+``--workers 2``) and scored on what a user needs (rotor_model.diagnosis.scoring): the cause, the location
+(node or element within 1, the right bearing or disk), the size (within a factor 1.5), and ``explained``.
+
+The slice holds what the diagnosis gets right today, so that CI catches a regression: a clean ROSS set (none,
+explained), a ROSS rub (outside the effect list: not explained) and the realistic family's collar (added mass
+with rotary inertia: cause, location and size). A clean realistic set that is still named wrongly is kept as a
+strict xfail, so that its fix is noticed. bench/bench_foreign.py scores whole batteries (results and what fails
+in docs/diagnosis.md and bench/results/)."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rotor_model.diagnosis.scoring import score
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
+
+SLICE = [
+    ("ross_battery", "ross_016", {"cause_hit": True, "explained": True}),                 # clean
+    ("ross_battery", "ross_000", {"explained": False}),                                   # rubbing
+    ("realistic_family", "rf_008", {"cause_hit": True, "location_hit": True, "size_hit": True}),   # collar
+    pytest.param("realistic_family", "rf_010", {"cause_hit": True}, marks=pytest.mark.xfail(
+        strict=True, reason="clean set named misalignment: the run reduction leaves run harmonics at J 8-1500 "
+                            "(docs/diagnosis.md, Limits)")),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("battery, name, expect", SLICE)
+def test_foreign_set_is_diagnosed_as_its_truth_says(tmp_path, battery, name, expect):
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    p = subprocess.run([sys.executable, "-m", "rotor_model.cli", "diagnose", str(DATA / battery / "sets" / name),
+                        "--out", str(out), "--workers", "2", "--no-figures"], env=env, cwd=ROOT,
+                       capture_output=True, text=True, timeout=1500)
+    assert p.returncode == 0, p.stderr[-2000:]
+    report = json.loads((out / "report.json").read_text())
+    s = score(report, DATA / battery / "truth" / f"{name}.json")
+    got = {k: s[k] for k in expect}
+    assert got == expect, (s, report.get("left"))
