@@ -120,17 +120,17 @@ class CommunicationStep:
             return np.concatenate([v[:6].ravel(), [self.speed + v[6, 1], v[6, 2]]]), dphi0 + v[6, 0]
         return v.ravel(), None
 
-    def _node_coefficients(self, Z, Wt, j, t1, hs, dphi_ref, u_start, dphi_start=None):
-        """The 40 load coefficients at the nodes 0, 1/3, 2/3, 1 of substep j (0-based) ending at t1, from axis data
-        Z and the weight table Wt (rows 3 j .. 3 j + 2 are the nodes 1/3, 2/3, 1); the start's from u_start (angle
-        dphi_start, default dphi_ref); the held angles relative to dphi_ref. Callers that know the end's inputs
-        exactly put its coefficients into c[30:]."""
+    def _node_coefficients(self, Z, Wt, j, t1, hs, dphi_ref, cf_start, cf_end):
+        """The 40 load coefficients at the nodes 0, 1/3, 2/3, 1 of substep j (0-based) ending at t1: the start's and
+        the end's as given (the callers have them: the end of one substep is the start of the next), the two
+        interior ones from axis data Z and the weight table Wt (rows 3 j, 3 j + 1), held angles relative to
+        dphi_ref. The kernel's ``substep`` does the same."""
         c = np.empty(40)
-        c[:10] = self._cf(u_start, t1 - hs, dphi_ref if dphi_start is None else dphi_start)
-        for m in (0, 1, 2):
+        c[:10] = cf_start
+        for m in (0, 1):
             u_m, dphi_m = self._held(Z @ Wt[3 * j + m].T, dphi_ref)
-            tm = t1 - (2 - m) * hs / 3.0
-            c[10 * (m + 1):10 * (m + 2)] = self._cf(u_m, tm, dphi_m)
+            c[10 * (m + 1):10 * (m + 2)] = self._cf(u_m, t1 - (2 - m) * hs / 3.0, dphi_m)
+        c[30:] = cf_end
         return c
 
     def _correct(self, u, u_prev, t0, Wi):
@@ -142,7 +142,7 @@ class CommunicationStep:
         span = self._angle_span(u_prev, u, n * hs) if self.variable_speed else None
         Z = self._axis_data(u, u_prev, span)
         k0 = s.k
-        u_start, dphi_start = u_prev, s.dphi_s
+        cf_start = self._cf(u_prev, t0 - n * hs, s.dphi_s)
         for j in range(1, n + 1):
             t1 = t0 - (n - j) * hs
             last = j == n
@@ -150,12 +150,11 @@ class CommunicationStep:
                 u1, dphi1 = u, (s.dphi_s + span if self.variable_speed else None)
             else:
                 u1, dphi1 = self._held(Z @ Wi[3 * (j - 1) + 2].T, s.dphi_s)
-            c = self._node_coefficients(Z, Wi, j - 1, t1, hs, s.dphi_s, u_start, dphi_start)
             cf, B = self._terms(u1, t1, dphi1)
-            c[30:] = cf
+            c = self._node_coefficients(Z, Wi, j - 1, t1, hs, s.dphi_s, cf_start, cf)
             self._numpy_step(u1, cf, B, t1, dphi1, base=s.base_s if j == 1 else None,
                              start=pred if last else None, passes=max(self.corrections, 1) if last else None, c=c)
-            u_start, dphi_start = u1, dphi1
+            cf_start = cf
         s.k, s.h = k0, h_now
 
     def _split_terms(self, u1, t1, dphi1):
@@ -181,14 +180,13 @@ class CommunicationStep:
         x, g = s.x, s.g
         r = self.r
         QF = self._curvature(s.h)
-        u_start, dphi_start = u, s.dphi_s
+        cf_start = cf0
         for j in range(1, n + 1):
             t1 = s.t0 + (s.k + 1) * s.h
             u1, dphi1 = self._held(Z @ W[3 * (j - 1) + 2].T, s.dphi_s)
             cf, _, dj = self._split_terms(u1, t1, dphi1)
-            c = self._node_coefficients(Z, W, j - 1, t1, s.h, s.dphi_s, u_start, dphi_start)
-            c[30:] = cf
-            u_start, dphi_start = u1, dphi1
+            c = self._node_coefficients(Z, W, j - 1, t1, s.h, s.dphi_s, cf_start, cf)
+            cf_start = cf
             f1 = np.asarray(cf) @ self.fast.F
             base = d.Phi @ x + d.G1mG2 @ g
             if j == 1:

@@ -362,9 +362,9 @@ class Stepper(CommunicationStep):
         Wi, Wi_addr = self._weights("interp", s.h / 3, 3, s.h)
         if self.variable_speed:
             span = self._angle_span(s.u, u1, s.h)
-            c = self._node_coefficients(self._axis_data(u1, s.u, span), Wi, 0, t1, s.h, s.dphi, s.u)
             cf, B = self._variable_terms(u1, t1, s.dphi + span)
-            c[30:] = cf
+            c = self._node_coefficients(self._axis_data(u1, s.u, span), Wi, 0, t1, s.h, s.dphi,
+                                        self._cf(s.u, t0, s.dphi), cf)
             self._numpy_step(u1, cf, B, t1, s.dphi + span, c=c)
             return
         cf, ck = fast_coefficients(tuple(u1.tolist()), t1, self.speed, self._g, self._grav)
@@ -377,8 +377,7 @@ class Stepper(CommunicationStep):
             s.u, s.k = u1, s.k + 1
             self._kernel_fresh = True
             return
-        c = self._node_coefficients(self._axis_data(u1, s.u), Wi, 0, t1, s.h, None, s.u)
-        c[30:] = cf
+        c = self._node_coefficients(self._axis_data(u1, s.u), Wi, 0, t1, s.h, None, self._cf(s.u, t0, None), cf)
         self._numpy_step(u1, cf, self._operator(ck), t1, c=c)
 
     def _operator(self, ck):
