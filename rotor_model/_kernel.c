@@ -41,51 +41,132 @@ int rk_check(const rk_step *s)
     return RK_OK;
 }
 
-/* dots[i] = row i of A (m x n) . x, each summed in the order j = 0 .. n-1 from 0 (so the result does not depend
- * on the blocking); four rows at a time give four independent sums, which hides the latency of the additions */
-static void row_dots_ld(int m, int n, int lda, const double *A, const double *x, double *dots)
+/* Products in four lanes. A dot product a . x of length n >= 4 is summed in four lanes l = 0..3: lane l takes
+ * a_{b+l} x_{b+l} for the blocks b = 0, 4, .., n4 - 4 (n4 = n - n mod 4), in that order from 0, then, when n is
+ * not a multiple of 4, for the block b = n - 4 of the last four elements with x_{b+l} replaced by 0 in the lanes
+ * already summed (b + l < n4); the lanes are combined as (s_0 + s_1) + (s_2 + s_3). For n < 4 it is the plain
+ * sum in order from 0. Every build computes exactly these operations (GCC/clang vector extensions: four lanes in
+ * two SSE2 or NEON registers or one AVX register; plain C otherwise), none is fused into an FMA (no -ffp-contract
+ * under -std=c99, and the clones below do not enable FMA), so the kernel's results do not depend on the host's
+ * instruction set. */
+#if !defined(RK_VEC) && (defined(__GNUC__) || defined(__clang__))
+#define RK_VEC 1        /* -DRK_VEC=0 builds the plain C path (tests/test_kernel.py compares the two) */
+#endif
+#ifndef RK_VEC
+#define RK_VEC 0
+#endif
+#if RK_VEC
+/* two lanes per vector (16 bytes: SSE2, NEON, and AVX's 128-bit form; GCC keeps wider generic vectors in memory
+ * on a baseline x86-64 build), four lanes as a pair (lo: lanes 0, 1; hi: lanes 2, 3) */
+typedef double rk_v2 __attribute__((vector_size(16)));
+/* unaligned loads and stores of two doubles (macros: no vector crosses a function boundary) */
+typedef double rk_v2u __attribute__((vector_size(16), aligned(8), may_alias));
+#define rk_ld2(p) (*(const rk_v2u *)(p))
+#define rk_st2(p, v) (*(rk_v2u *)(p) = (v))
+#define rk_hsum(lo, hi) (((lo)[0] + (lo)[1]) + ((hi)[0] + (hi)[1]))
+#endif
+/* The matrix loops exist twice on x86-64 glibc hosts (gcc >= 6, clang >= 14): an AVX2 clone picked at load time
+ * (ifunc) when the CPU has AVX2, and the baseline; same results (see above). -DRK_CLONES= builds the baseline
+ * only. */
+#if !defined(RK_CLONES) && defined(__x86_64__) && defined(__GLIBC__) && defined(__has_attribute) && RK_VEC
+#if __has_attribute(target_clones)
+#define RK_CLONES __attribute__((target_clones("avx2", "default")))
+#endif
+#endif
+#ifndef RK_CLONES
+#define RK_CLONES
+#endif
+
+/* dots[i] = row i of A (m x n, leading dimension lda) . x (acc == 0), or dots[i] += that (acc == 1), each summed
+ * as above; four rows at a time share the loads of x and give independent sums (which hides the latency of the
+ * additions) */
+RK_CLONES static void row_dots_acc(int m, int n, int lda, const double *A, const double *x, double *dots, int acc)
 {
+    if (n < 4) {
+        for (int i = 0; i < m; i++) {
+            const double *row = A + (size_t)i * lda;
+            double d = 0.0;
+            for (int j = 0; j < n; j++) d += row[j] * x[j];
+            dots[i] = acc ? dots[i] + d : d;
+        }
+        return;
+    }
+    const int n4 = n - n % 4, nt = n - 4;      /* nt: the last block, used when n4 < n */
+    double xt[4];
+    for (int l = 0; l < 4; l++) xt[l] = nt + l < n4 ? 0.0 : x[nt + l];
     int i = 0;
     for (; i + 4 <= m; i += 4) {
         const double *r0 = A + (size_t)i * lda, *r1 = r0 + lda, *r2 = r1 + lda, *r3 = r2 + lda;
-        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
-        for (int j = 0; j < n; j++) {
-            const double xj = x[j];
-            s0 += r0[j] * xj;
-            s1 += r1[j] * xj;
-            s2 += r2[j] * xj;
-            s3 += r3[j] * xj;
+        double d0, d1, d2, d3;
+#if RK_VEC
+        const rk_v2 z = {0.0, 0.0};
+        rk_v2 s0 = z, t0 = z, s1 = z, t1 = z, s2 = z, t2 = z, s3 = z, t3 = z;   /* s: lanes 0, 1; t: 2, 3 */
+#define RK_QUAD(b, xb)                                                                   \
+        do {                                                                             \
+            const rk_v2 xl = rk_ld2(xb), xh = rk_ld2((xb) + 2);                          \
+            s0 += rk_ld2(r0 + (b)) * xl; t0 += rk_ld2(r0 + (b) + 2) * xh;                \
+            s1 += rk_ld2(r1 + (b)) * xl; t1 += rk_ld2(r1 + (b) + 2) * xh;                \
+            s2 += rk_ld2(r2 + (b)) * xl; t2 += rk_ld2(r2 + (b) + 2) * xh;                \
+            s3 += rk_ld2(r3 + (b)) * xl; t3 += rk_ld2(r3 + (b) + 2) * xh;                \
+        } while (0)
+        for (int j = 0; j < n4; j += 4) RK_QUAD(j, x + j);
+        if (n4 < n) RK_QUAD(nt, xt);
+#undef RK_QUAD
+        d0 = rk_hsum(s0, t0); d1 = rk_hsum(s1, t1); d2 = rk_hsum(s2, t2); d3 = rk_hsum(s3, t3);
+#else
+        double s[4][4] = {{0.0}};
+        for (int j = 0; j < n; j += 4) {
+            const int b = j < n4 ? j : nt;
+            const double *xb = j < n4 ? x + j : xt;
+            for (int l = 0; l < 4; l++) {
+                s[0][l] += r0[b + l] * xb[l];
+                s[1][l] += r1[b + l] * xb[l];
+                s[2][l] += r2[b + l] * xb[l];
+                s[3][l] += r3[b + l] * xb[l];
+            }
         }
-        dots[i] = s0; dots[i + 1] = s1; dots[i + 2] = s2; dots[i + 3] = s3;
+        d0 = (s[0][0] + s[0][1]) + (s[0][2] + s[0][3]); d1 = (s[1][0] + s[1][1]) + (s[1][2] + s[1][3]);
+        d2 = (s[2][0] + s[2][1]) + (s[2][2] + s[2][3]); d3 = (s[3][0] + s[3][1]) + (s[3][2] + s[3][3]);
+#endif
+        if (acc) { d0 = dots[i] + d0; d1 = dots[i + 1] + d1; d2 = dots[i + 2] + d2; d3 = dots[i + 3] + d3; }
+        dots[i] = d0; dots[i + 1] = d1; dots[i + 2] = d2; dots[i + 3] = d3;
     }
     for (; i < m; i++) {
         const double *row = A + (size_t)i * lda;
-        double s0 = 0.0;
-        for (int j = 0; j < n; j++) s0 += row[j] * x[j];
-        dots[i] = s0;
+        double d0;
+#if RK_VEC
+        rk_v2 s0 = {0.0, 0.0}, t0 = s0;
+        for (int j = 0; j < n4; j += 4) { s0 += rk_ld2(row + j) * rk_ld2(x + j); t0 += rk_ld2(row + j + 2) * rk_ld2(x + j + 2); }
+        if (n4 < n) { s0 += rk_ld2(row + nt) * rk_ld2(xt); t0 += rk_ld2(row + nt + 2) * rk_ld2(xt + 2); }
+        d0 = rk_hsum(s0, t0);
+#else
+        double s[4] = {0.0};
+        for (int j = 0; j < n; j += 4) {
+            const int b = j < n4 ? j : nt;
+            const double *xb = j < n4 ? x + j : xt;
+            for (int l = 0; l < 4; l++) s[l] += row[b + l] * xb[l];
+        }
+        d0 = (s[0] + s[1]) + (s[2] + s[3]);
+#endif
+        dots[i] = acc ? dots[i] + d0 : d0;
     }
+}
+
+static void row_dots_ld(int m, int n, int lda, const double *A, const double *x, double *dots)
+{
+    row_dots_acc(m, n, lda, A, x, dots, 0);
 }
 
 /* the same for a contiguous A (m x n) */
 static void row_dots(int m, int n, const double *A, const double *x, double *dots)
 {
-    row_dots_ld(m, n, n, A, x, dots);
+    row_dots_acc(m, n, n, A, x, dots, 0);
 }
 
 /* y = A x (acc == 0) or y += A x (acc == 1); A (m x n); y must not alias x */
 static void gemv(int m, int n, const double *A, const double *x, double *y, int acc)
 {
-    if (!acc) { row_dots(m, n, A, x, y); return; }
-    int i = 0;
-    double d[4];
-    for (; i + 4 <= m; i += 4) {
-        row_dots(4, n, A + (size_t)i * n, x, d);
-        y[i] += d[0]; y[i + 1] += d[1]; y[i + 2] += d[2]; y[i + 3] += d[3];
-    }
-    if (i < m) {
-        row_dots(m - i, n, A + (size_t)i * n, x, d);
-        for (int k = 0; i + k < m; k++) y[i + k] += d[k];
-    }
+    row_dots_acc(m, n, n, A, x, y, acc);
 }
 
 /* y = c^T M, M (k x n) */
@@ -103,23 +184,37 @@ static void combine(int k, int n, const double *c, const double *M, double *y)
 /* B (r x 2r) = sum_j ck_j KA_j; the right half (ck_9 A) is left unwritten when ck_9 == 0 (load_minus_B then
  * skips it). Each element is summed over the nine blocks at once (one store per element instead of nine
  * read-modify-writes: 15 % of a moving-base communication step); a zero ck_j adds zeros. */
-static void form_B(int r, const double *ck, const double *KA, double *B)
+RK_CLONES static void form_B(int r, const double *ck, const double *KA, double *B)
 {
     const int n2 = 2 * r;
     const size_t blk = (size_t)r * n2;
     const double c0 = ck[0], c1 = ck[1], c2 = ck[2], c3 = ck[3], c4 = ck[4], c5 = ck[5], c6 = ck[6], c7 = ck[7],
-                 c8 = ck[8];
+                 c8 = ck[8], c9 = ck[9];
     for (int i = 0; i < r; i++) {
         double *row = B + (size_t)i * n2;
         const double *k0 = KA + (size_t)i * n2;
         const double *k1 = k0 + blk, *k2 = k1 + blk, *k3 = k2 + blk, *k4 = k3 + blk, *k5 = k4 + blk, *k6 = k5 + blk,
-                     *k7 = k6 + blk, *k8 = k7 + blk;
+                     *k7 = k6 + blk, *k8 = k7 + blk, *a9 = k8 + blk + r;
+#if RK_VEC
+        if (r >= 2) {
+            /* the same sums two elements at a time; the last two elements of the row as one more pair (the one
+             * it shares with the pair before, when r is odd, is computed twice, to the same value) */
+            for (int c = 0;; c += 2) {
+                if (c > r - 2) c = r - 2;
+                rk_st2(row + c, ((((((((0.0 + c0 * rk_ld2(k0 + c)) + c1 * rk_ld2(k1 + c)) + c2 * rk_ld2(k2 + c))
+                                     + c3 * rk_ld2(k3 + c)) + c4 * rk_ld2(k4 + c)) + c5 * rk_ld2(k5 + c))
+                                  + c6 * rk_ld2(k6 + c)) + c7 * rk_ld2(k7 + c)) + c8 * rk_ld2(k8 + c));
+                if (c9 != 0.0) rk_st2(row + r + c, c9 * rk_ld2(a9 + c));
+                if (c == r - 2) break;
+            }
+            continue;
+        }
+#endif
         for (int c = 0; c < r; c++)        /* the terms in the order j = 0 .. 8, as a sum from zero */
             row[c] = ((((((((0.0 + c0 * k0[c]) + c1 * k1[c]) + c2 * k2[c]) + c3 * k3[c]) + c4 * k4[c]) + c5 * k5[c])
                       + c6 * k6[c]) + c7 * k7[c]) + c8 * k8[c];
-        if (ck[9] == 0.0) continue;
-        const double *srcA = KA + ((size_t)9 * r + i) * n2 + r;
-        for (int c = 0; c < r; c++) row[r + c] = ck[9] * srcA[c];
+        if (c9 != 0.0)
+            for (int c = 0; c < r; c++) row[r + c] = c9 * a9[c];
     }
 }
 

@@ -47,9 +47,9 @@ class KernelError(RuntimeError):
     """The kernel refused its struct (a binding bug: the message names the check)."""
 
 
-def compile_kernel(dest: Path, source: Path = SOURCE) -> Path:
+def compile_kernel(dest: Path, source: Path = SOURCE, flags: tuple[str, ...] = ()) -> Path:
     """Compile ``source`` (with the headers beside it, else those of this package) into the shared library
-    ``dest`` with the system C compiler (raises on failure)."""
+    ``dest`` with the system C compiler and the extra compiler ``flags`` (raises on failure)."""
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         raise OSError("no C compiler (cc/gcc) on PATH")
@@ -58,7 +58,7 @@ def compile_kernel(dest: Path, source: Path = SOURCE) -> Path:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / dest.name
         subprocess.run([cc, "-std=c99", "-O3", "-funroll-loops", "-shared", "-fPIC", f"-I{Path(source).parent}",
-                        f"-I{HERE}", "-o", str(out), str(source), "-lm"], check=True, capture_output=True)
+                        f"-I{HERE}", *flags, "-o", str(out), str(source), "-lm"], check=True, capture_output=True)
         shutil.move(str(out), dest)
     return dest
 

@@ -152,6 +152,40 @@ def test_stale_library_is_refused(monkeypatch, tmp_path):
         assert kernel.library() is None
 
 
+def _moving_run(n_steps: int):
+    """Outputs of a CosimRotor run with the base rotating on three axes and communication steps of 1, 2 and 4
+    substeps (the kernel's HOLD and CORRECT modes, its rotating branch, the odd r of the default rig)."""
+    f = signals.base_motion(rz=signals.sine(0.1, 992 / 60), ry=signals.sine(0.03, 5.0), rx=signals.sine(0.02, 7.0),
+                            z=signals.sine(0.02, 3.0))
+    rotor = CosimRotor()
+    rotor.set_parameter("dt_internal", 4e-4)
+    rotor.initialize(0.0, f(0.0))
+    assert rotor.stepper.uses_kernel
+    t, y = 0.0, []
+    for h in np.resize([1e-3, 5e-4, 1.3e-3], n_steps):
+        rotor.do_step(t, float(h), f(t))
+        t += float(h)
+        y.append(rotor.outputs())
+    return np.array(y)
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_kernel_builds_agree_bitwise(monkeypatch, tmp_path):
+    """The kernel's matrix products have one fixed order of operations (_kernel.c: four lanes, no fused
+    multiply-add), so the vector build (with its AVX2 clone on an x86-64 host that has AVX2), the baseline-only
+    build (-DRK_CLONES=) and the plain C build (-DRK_VEC=0) give bit-identical outputs: the results do not depend
+    on the host's instruction set. Reference: the plain C build; tolerance: none (equal bits), since no
+    operation differs between the builds."""
+    runs = {}
+    for name, flags in (("vector", ()), ("baseline", ("-DRK_CLONES=",)), ("plain", ("-DRK_VEC=0",))):
+        lib = kernel.compile_kernel(tmp_path / name / "_kernel.so", flags=flags)
+        _reload(monkeypatch, lib)
+        runs[name] = _moving_run(300)
+    assert np.ptp(runs["plain"], axis=0).min() > 0.0      # every output moves
+    np.testing.assert_array_equal(runs["vector"], runs["plain"])
+    np.testing.assert_array_equal(runs["baseline"], runs["plain"])
+
+
 @needs_kernel
 def test_binding_struct_matches_the_c_struct():
     lib = kernel.library()
