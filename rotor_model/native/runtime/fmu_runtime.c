@@ -81,12 +81,15 @@ typedef struct {
     long qf_stamp;           /* loads_stamp QF was formed for (-1: not yet) */
 } Disc;
 
-/* a weight table evaluated at 3 n nodes (3 n x 18 doubles) and what it was evaluated for */
+/* a weight table evaluated at 3 n nodes (3 n x 18 doubles) and what it was evaluated for; with what does not
+ * depend on b kept for the next evaluation: the powers a^p of the nodes (3 n x nt, for n and hs) and the
+ * coefficients transposed (nt x 18, for the table C) */
 typedef struct {
-    double *w;
+    double *w, *ap, CT[64 * 18];
     long cap;
-    int n, variant;
-    double hs, b;
+    int n, variant, ap_n;
+    double hs, b, ap_hs;
+    const double *ct_of;
 } Weights;
 
 /* state: ints [mode, gravity, flags, pending, n_prev, 0...], doubles (layout below), all in one block */
@@ -412,6 +415,8 @@ static void free_instance(Instance *c)
     mem_free(c, c->colmax);
     mem_free(c, c->hold.w);
     mem_free(c, c->interp.w);
+    mem_free(c, c->hold.ap);
+    mem_free(c, c->interp.ap);
     mem_free(c, c->eye);
     mem_free(c, c->zeros);
     mem_free(c, c->scratch);
@@ -758,7 +763,9 @@ static double ipow(double x, double e)
  * rotor_model.native.export.hold_table / interpolation_table) evaluated at the 3 n nodes of n substeps of hs,
  * node i = 0 .. 3n - 1 at a = (i + 1) (hs / 3) / dt_internal, with b = (the other length) / dt_internal
  * (b = 0: no previous point, the terms without b only), into w (3 n x 18, the kernel's layout). The last
- * call's weights are kept when n, hs, b and the table are the same. Returns 0 or -1 (out of memory). */
+ * call's weights are kept when n, hs, b and the table are the same. Each entry is summed over the terms in their
+ * order from 0 (entries side by side: the e loop vectorizes), so the weights do not depend on what was kept.
+ * Returns 0 or -1 (out of memory). */
 static int table_weights(Instance *c, Weights *w, const double *p, const double *q, const double *C, int nt,
                          int variant, int n, double hs, double b)
 {
@@ -766,23 +773,37 @@ static int table_weights(Instance *c, Weights *w, const double *p, const double 
     const long rows = 3 * (long)n;
     if (w->cap < rows) {
         mem_free(c, w->w);
+        mem_free(c, w->ap);
         w->w = mem_alloc(c, (size_t)rows * 18, sizeof(double));
-        w->cap = w->w ? rows : 0;
+        w->ap = mem_alloc(c, (size_t)rows * (size_t)nt, sizeof(double));
+        w->cap = w->w && w->ap ? rows : 0;
         w->n = 0;
-        if (!w->w) return -1;
+        w->ap_n = 0;
+        if (!w->cap) return -1;
     }
     const double h3 = hs / 3.0, dt = c->m.dt;
-    double bq[64], mono[64];
+    if (w->ap_n != n || w->ap_hs != hs) {
+        for (long i = 0; i < rows; i++) {
+            const double a = (double)(i + 1) * h3 / dt;
+            for (int k = 0; k < nt; k++) w->ap[i * nt + k] = ipow(a, p[k]);
+        }
+        w->ap_n = n; w->ap_hs = hs;
+    }
+    if (w->ct_of != C) {
+        for (int k = 0; k < nt; k++)
+            for (int e = 0; e < 18; e++) w->CT[k * 18 + e] = C[(size_t)e * nt + k];
+        w->ct_of = C;
+    }
+    double bq[64];
     for (int k = 0; k < nt; k++) bq[k] = b > 0.0 ? ipow(b, -q[k]) : (q[k] == 0.0 ? 1.0 : 0.0);
     for (long i = 0; i < rows; i++) {
-        const double a = (double)(i + 1) * h3 / dt;
-        for (int k = 0; k < nt; k++) mono[k] = ipow(a, p[k]) * bq[k];
-        for (int e = 0; e < 18; e++) {
-            const double *Ce = C + (size_t)e * nt;
-            double s = 0.0;
-            for (int k = 0; k < nt; k++) s += Ce[k] * mono[k];
-            w->w[i * 18 + e] = s;
+        double s[18] = {0.0};
+        for (int k = 0; k < nt; k++) {
+            const double mono = w->ap[i * nt + k] * bq[k];
+            const double *ct = w->CT + k * 18;
+            for (int e = 0; e < 18; e++) s[e] += ct[e] * mono;
         }
+        memcpy(w->w + i * 18, s, sizeof s);
     }
     w->n = n; w->hs = hs; w->b = b; w->variant = variant;
     return 0;
