@@ -282,6 +282,32 @@ def test_tunable_unbalance_and_gravity_agree_with_library(unzipped, md):
 
 
 @pytest.mark.slow
+def test_base_at_rest_and_back_agrees_with_library(unzipped, md):
+    """At rest (inputs zero at a point and the two before) the runtime keeps the prediction of the step just
+    finished instead of integrating it again (docs/native_fmu.md, Performance); CosimRotor integrates it again
+    at every step. Rest, motion (the study's Fig. 11 inputs), rest again, an unbalance changed at rest (the
+    prediction made with the old loads is then integrated again): the outputs agree with CosimRotor to RTOL of
+    each output's range (the rest steps differ only by the rounding of the node times)."""
+    t, U, _ = study_inputs("fig11_impact_x_rot_z")
+    t = t[:1201]
+    U = np.where(((np.arange(t.size) >= 300) & (np.arange(t.size) < 600))[:, None], U[:1201], 0.0)
+    changes = {900: {"disk1.unbalance": 0.005, "disk1.unbalance_phase_deg": 10.0}}
+    ref = library_run(t, U, changes=changes)
+    s = Slave(unzipped, md).start(U[0])
+    Y = [s.y()]
+    for k in range(len(t) - 1):
+        for name, value in changes.get(k, {}).items():
+            s.fmu.setReal(vrs(md, [name]), [value])
+        s.fmu.setReal(s.ivr, U[k].tolist())
+        s.fmu.doStep(float(t[k]), float(t[k + 1] - t[k]))
+        Y.append(s.y())
+    s.close()
+    Y = np.array(Y)
+    assert np.ptp(Y[900:], axis=0).max() > 0.0
+    assert rel_err(Y, ref) < RTOL
+
+
+@pytest.mark.slow
 def test_second_rig_file_builds_and_agrees(tmp_path):
     """--rig: a rig file other than the packaged one (stiffer bearing 2, other unbalance, another speed) becomes
     a native FMU that agrees with CosimRotor on that rig file (tolerance RTOL)."""
@@ -457,9 +483,12 @@ def test_bad_serialized_states_give_error(unzipped, md):
     old_version = bytearray(good)       # the format before the predicted step was part of the state
     old_version[8:12] = struct.pack("<I", 1)
     old_version[-8:] = struct.pack("<Q", fnv1a64(bytes(old_version[:-8])))
+    bad_rest = bytearray(good)          # the at-rest flag (integer 5 of the state) is 0 or 1
+    bad_rest[100:104] = struct.pack("<i", 2)
+    bad_rest[-8:] = struct.pack("<Q", fnv1a64(bytes(bad_rest[:-8])))
     rng = np.random.default_rng(3)
     for bad in (b"", b"x" * 7, rng.bytes(len(good)), good[:-1], good[: len(good) // 2], good + b"\0",
-                bytes(wrong_version), bytes(damaged), bytes(nan_state), b"ORNSTATE" + good[8:40],
+                bytes(wrong_version), bytes(damaged), bytes(nan_state), b"ORNSTATE" + good[8:40], bytes(bad_rest),
                 bytes(old_version)):
         n0 = len(s.errors())
         assert _fmi_status(s.fmu.deSerializeFMUstate, bad) == 3

@@ -92,7 +92,7 @@ typedef struct {
     const double *ct_of;
 } Weights;
 
-/* state: ints [mode, gravity, flags, pending, n_prev, 0...], doubles (layout below), all in one block */
+/* state: ints [mode, gravity, flags, pending, n_prev, rest, 0...], doubles (layout below), all in one block */
 typedef struct {
     uint64_t tag;
     int ints[N_INTS];
@@ -131,6 +131,8 @@ static void initial_outputs(Instance *c);
 #define FLAGS(c) ((c)->ints[2])
 #define PENDING(c) ((c)->ints[3])   /* a predicted step to integrate again at the next communication point */
 #define N_PREV(c) ((c)->ints[4])    /* its substeps (of *hs_prev) */
+#define REST(c) ((c)->ints[5])      /* the pending step was predicted from inputs all zero at both its communication
+                                     * points, with the loads of now (0 in states of earlier builds: not known) */
 
 /* ------------------------------------------------------------------------------------------ utilities */
 static void *mem_alloc(const Instance *c, size_t n, size_t size)
@@ -566,7 +568,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c_)
     memcpy(c->ulast, c->u, sizeof(double) * 18);
     memset(c->prev, 0, sizeof(double) * 20);      /* no previous communication point yet */
     memset(c->gv, 0, sizeof(double) * c->m.r);    /* re-evaluated at the first step (nothing pending) */
-    PENDING(c) = 0; N_PREV(c) = 0; *c->hs_prev = 0.0;
+    PENDING(c) = 0; N_PREV(c) = 0; REST(c) = 0; *c->hs_prev = 0.0;
     initial_outputs(c);
     FLAGS(c) = 0;
     MODE(c) = MODE_STEP;
@@ -684,7 +686,7 @@ fmi2Status fmi2SetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
             loads = 1;
         }
     }
-    if (loads) rebuild_loads(c);
+    if (loads) { rebuild_loads(c); REST(c) = 0; }   /* the pending prediction had the loads before */
     return fmi2OK;
 }
 
@@ -843,10 +845,20 @@ static int kernel_step(Instance *c, double t, double hs, int n)
     const int pending = PENDING(c) && has_prev && n_prev >= 1 && hs_prev > 0.0
                         && fabs(t - (c->prev[0] + n_prev * hs_prev)) <= 1e-6 * hs_prev;
     const int same = pending && fabs(hs_prev - hs) <= 1e-12 * hs;
+    /* Base at rest: inputs all zero at this point and at the two before. The correction of the step just
+     * finished would integrate it again with the inputs of its prediction (zero at every node, as any weights
+     * give zero from zero inputs), the same discretisation, loads and start; only its node times, recomputed
+     * from t instead of carried from the prediction's start, may differ in their last bit (the unbalance's
+     * phase, ~1e-16 relative). The prediction is kept (and g re-evaluated at t, as the correction's end gives
+     * it): the step at rest costs one integration instead of two. */
+    const double *up = has_prev ? c->prev + 2 : zero_prev;
+    int up_zero = 1;
+    for (int i = 0; i < 18; i++) if (up[i] != 0.0) { up_zero = 0; break; }
+    const int keep = same && REST(c) && !moving;
     if (table_weights(c, &c->hold, m->hold_p, m->hold_q, m->hold_C + (dtp > 0.0 ? 18 * (size_t)m->nh : 0), m->nh,
                       dtp > 0.0, n, hs, dtp / m->dt) != 0)
         return -1;
-    if (pending && table_weights(c, &c->interp, m->interp_p, m->interp_q, m->interp_C, m->ni, 0, n_prev, hs_prev,
+    if (pending && !keep && table_weights(c, &c->interp, m->interp_p, m->interp_q, m->interp_C, m->ni, 0, n_prev, hs_prev,
                                  n_prev * hs_prev / m->dt) != 0)
         return -1;
     rk_step s;
@@ -854,18 +866,19 @@ static int kernel_step(Instance *c, double t, double hs, int n)
         const Disc *dp = discretization(c, hs_prev);
         if (!dp) return -1;
         kernel_struct(c, dp, &s);
-        s.mode = RK_CORRECT; s.n_sub = n_prev; s.t0 = t; s.hs = hs_prev; s.u_prev = has_prev ? c->prev + 2 : zero_prev;
+        s.mode = RK_CORRECT; s.n_sub = n_prev; s.t0 = t; s.hs = hs_prev; s.u_prev = up;
         s.interp = c->interp.w; s.n_prev = n_prev; s.pending = 1;
         if (rk_advance(&s) != RK_OK) return -1;
     }
     const Disc *d = discretization(c, hs);
     if (!d) return -1;
     kernel_struct(c, d, &s);
-    s.mode = RK_HOLD; s.n_sub = n; s.t0 = t; s.hs = hs; s.u_prev = has_prev ? c->prev + 2 : zero_prev;
+    s.mode = RK_HOLD; s.n_sub = n; s.t0 = t; s.hs = hs; s.u_prev = up;
     s.hold = c->hold.w;
-    s.interp = same ? c->interp.w : NULL; s.n_prev = same ? n_prev : 0; s.pending = same;
+    const int again = same && !keep;
+    s.interp = again ? c->interp.w : NULL; s.n_prev = again ? n_prev : 0; s.pending = again;
     if (rk_advance(&s) != RK_OK) return -1;
-    PENDING(c) = 1; N_PREV(c) = n; *c->hs_prev = hs;
+    PENDING(c) = 1; N_PREV(c) = n; REST(c) = !moving && up_zero; *c->hs_prev = hs;
     c->prev[0] = t; c->prev[1] = 1.0;
     memcpy(c->prev + 2, c->u, sizeof(double) * 18);
     return 0;
@@ -1278,9 +1291,11 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c_, const fmi2Byte in[], size_t
     int ints[N_INTS];
     for (int i = 0; i < N_INTS; i++) ints[i] = rd_i32(p + 80 + 4 * i);
     if (ints[0] < MODE_INSTANTIATED || ints[0] > MODE_ERROR || (ints[1] != 0 && ints[1] != 1) ||
-        ints[2] < 0 || ints[2] > 3 || (ints[3] != 0 && ints[3] != 1) || ints[4] < 0 || ints[4] > MAX_SUBSTEPS) {
-        logmsg(c, fmi2Error, "fmi2DeSerializeFMUstate: invalid mode/gravity/flags/pending/substeps (%d, %d, %d, %d, "
-               "%d)", ints[0], ints[1], ints[2], ints[3], ints[4]);
+        ints[2] < 0 || ints[2] > 3 || (ints[3] != 0 && ints[3] != 1) || ints[4] < 0 || ints[4] > MAX_SUBSTEPS ||
+        (ints[5] != 0 && ints[5] != 1) || ints[6] != 0 || ints[7] != 0) {
+        logmsg(c, fmi2Error, "fmi2DeSerializeFMUstate: invalid mode/gravity/flags/pending/substeps/rest (%d, %d, %d, "
+               "%d, %d, %d; reserved %d, %d: expected 0)", ints[0], ints[1], ints[2], ints[3], ints[4], ints[5],
+               ints[6], ints[7]);
         return fmi2Error;
     }
     const double hs_prev = rd_f64(p + SER_HEAD + 8 * (size_t)(c->hs_prev - c->sd));
