@@ -45,10 +45,11 @@ int rk_check(const rk_step *s)
  * a_{b+l} x_{b+l} for the blocks b = 0, 4, .., n4 - 4 (n4 = n - n mod 4), in that order from 0, then, when n is
  * not a multiple of 4, for the block b = n - 4 of the last four elements with x_{b+l} replaced by 0 in the lanes
  * already summed (b + l < n4); the lanes are combined as (s_0 + s_1) + (s_2 + s_3). For n < 4 it is the plain
- * sum in order from 0. Every build computes exactly these operations (GCC/clang vector extensions: four lanes in
- * two SSE2 or NEON registers or one AVX register; plain C otherwise), none is fused into an FMA (no -ffp-contract
- * under -std=c99, and the clones below do not enable FMA), so the kernel's results do not depend on the host's
- * instruction set. */
+ * sum in order from 0. Every build computes exactly these operations (GCC/clang vector extensions of two lanes,
+ * in SSE2, NEON or 128-bit AVX registers; plain C otherwise). On x86-64 nothing is fused into an FMA (neither the
+ * baseline nor the AVX2 clone below enables FMA), so every x86-64 build gives the same bits (tests/test_kernel.py:
+ * gcc and clang, vector, baseline and plain C builds). Where FMA is part of the baseline (aarch64) a compiler in
+ * its default GNU mode may fuse a * b + c (gcc -std=c99 does not), which changes the last bits only. */
 #if !defined(RK_VEC) && (defined(__GNUC__) || defined(__clang__))
 #define RK_VEC 1        /* -DRK_VEC=0 builds the plain C path (tests/test_kernel.py compares the two) */
 #endif

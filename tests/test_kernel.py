@@ -6,6 +6,7 @@ tolerance, 1e-10 of each channel's peak-to-peak over thousands of steps, leaves 
 the recursion (measured ~1e-13). They need the built extension (``python setup.py build_ext --inplace``).
 """
 import ctypes
+import platform
 import shutil
 import warnings
 from pathlib import Path
@@ -169,21 +170,28 @@ def _moving_run(n_steps: int):
     return np.array(y)
 
 
-@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+@pytest.mark.skipif(shutil.which("cc") is None or platform.machine() not in ("x86_64", "AMD64"),
+                    reason="no C compiler, or not x86-64 (an FMA baseline may fuse a * b + c)")
 def test_kernel_builds_agree_bitwise(monkeypatch, tmp_path):
     """The kernel's matrix products have one fixed order of operations (_kernel.c: four lanes, no fused
     multiply-add), so the vector build (with its AVX2 clone on an x86-64 host that has AVX2), the baseline-only
     build (-DRK_CLONES=) and the plain C build (-DRK_VEC=0) give bit-identical outputs: the results do not depend
     on the host's instruction set. Reference: the plain C build; tolerance: none (equal bits), since no
-    operation differs between the builds."""
+    operation differs between the builds (on x86-64, where neither build fuses a * b + c; with clang too when it
+    is installed)."""
+    builds = [("vector", ()), ("baseline", ("-DRK_CLONES=",)), ("plain", ("-DRK_VEC=0",))]
+    if shutil.which("clang"):
+        builds.append(("clang", ()))
     runs = {}
-    for name, flags in (("vector", ()), ("baseline", ("-DRK_CLONES=",)), ("plain", ("-DRK_VEC=0",))):
+    for name, flags in builds:
+        if name == "clang":
+            monkeypatch.setenv("CC", shutil.which("clang"))
         lib = kernel.compile_kernel(tmp_path / name / "_kernel.so", flags=flags)
         _reload(monkeypatch, lib)
         runs[name] = _moving_run(300)
     assert np.ptp(runs["plain"], axis=0).min() > 0.0      # every output moves
-    np.testing.assert_array_equal(runs["vector"], runs["plain"])
-    np.testing.assert_array_equal(runs["baseline"], runs["plain"])
+    for name, _ in builds:
+        np.testing.assert_array_equal(runs[name], runs["plain"], err_msg=name)
 
 
 @needs_kernel
