@@ -112,11 +112,14 @@ class Slave:
     def y(self):
         return np.array(self.fmu.getReal(self.ovr))
 
-    def run(self, t, U, h=None):
-        """Steps from t[k] to t[k+1] (step h if given, else t[k+1] - t[k], as fmpy computes it) with inputs U[k];
-        outputs at every t (first row: after initialisation)."""
+    def run(self, t, U, h=None, changes=None):
+        """Steps from t[k] to t[k+1] (step h if given, else t[k+1] - t[k], as fmpy computes it) with inputs U[k],
+        the parameters ``changes[k]`` ({name: value}) set before step k; outputs at every t (first row: after
+        initialisation)."""
         Y = [self.y()]
         for k in range(len(t) - 1):
+            for name, value in (changes or {}).get(k, {}).items():
+                self.fmu.setReal(vrs(self.md, [name]), [value])
             self.fmu.setReal(self.ivr, U[k].tolist())
             self.fmu.doStep(currentCommunicationPoint=float(t[k]),
                             communicationStepSize=float(t[k + 1] - t[k]) if h is None else h)
@@ -270,15 +273,9 @@ def test_tunable_unbalance_and_gravity_agree_with_library(unzipped, md):
     changes = {1000: {"disk1.unbalance": 0.005, "disk1.unbalance_phase_deg": 10.0}}
     ref = library_run(t, U, params=params, changes=changes)
     s = Slave(unzipped, md).start(U[0], params)
-    Y = [s.y()]
-    for k in range(len(t) - 1):
-        for name, value in changes.get(k, {}).items():
-            s.fmu.setReal(vrs(md, [name]), [value])
-        s.fmu.setReal(s.ivr, U[k].tolist())
-        s.fmu.doStep(float(t[k]), float(t[k + 1] - t[k]))
-        Y.append(s.y())
+    Y = s.run(t, U, changes=changes)
     s.close()
-    assert rel_err(np.array(Y), ref) < RTOL
+    assert rel_err(Y, ref) < RTOL
 
 
 @pytest.mark.slow
@@ -294,15 +291,8 @@ def test_base_at_rest_and_back_agrees_with_library(unzipped, md):
     changes = {900: {"disk1.unbalance": 0.005, "disk1.unbalance_phase_deg": 10.0}}
     ref = library_run(t, U, changes=changes)
     s = Slave(unzipped, md).start(U[0])
-    Y = [s.y()]
-    for k in range(len(t) - 1):
-        for name, value in changes.get(k, {}).items():
-            s.fmu.setReal(vrs(md, [name]), [value])
-        s.fmu.setReal(s.ivr, U[k].tolist())
-        s.fmu.doStep(float(t[k]), float(t[k + 1] - t[k]))
-        Y.append(s.y())
+    Y = s.run(t, U, changes=changes)
     s.close()
-    Y = np.array(Y)
     assert np.ptp(Y[900:], axis=0).max() > 0.0
     assert rel_err(Y, ref) < RTOL
 
