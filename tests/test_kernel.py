@@ -6,6 +6,7 @@ tolerance, 1e-10 of each channel's peak-to-peak over thousands of steps, leaves 
 the recursion (measured ~1e-13). They need the built extension (``python setup.py build_ext --inplace``).
 """
 import ctypes
+import platform
 import shutil
 import warnings
 from pathlib import Path
@@ -150,6 +151,47 @@ def test_stale_library_is_refused(monkeypatch, tmp_path):
     _reload(monkeypatch, lib)
     with pytest.warns(RuntimeWarning, match=r"ABI 1 and struct size 8, expected ABI"):
         assert kernel.library() is None
+
+
+def _moving_run(n_steps: int):
+    """Outputs of a CosimRotor run with the base rotating on three axes and communication steps of 1, 2 and 4
+    substeps (the kernel's HOLD and CORRECT modes, its rotating branch, the odd r of the default rig)."""
+    f = signals.base_motion(rz=signals.sine(0.1, 992 / 60), ry=signals.sine(0.03, 5.0), rx=signals.sine(0.02, 7.0),
+                            z=signals.sine(0.02, 3.0))
+    rotor = CosimRotor()
+    rotor.set_parameter("dt_internal", 4e-4)
+    rotor.initialize(0.0, f(0.0))
+    assert rotor.stepper.uses_kernel
+    t, y = 0.0, []
+    for h in np.resize([1e-3, 5e-4, 1.3e-3], n_steps):
+        rotor.do_step(t, float(h), f(t))
+        t += float(h)
+        y.append(rotor.outputs())
+    return np.array(y)
+
+
+@pytest.mark.skipif(shutil.which("cc") is None or platform.machine() not in ("x86_64", "AMD64"),
+                    reason="no C compiler, or not x86-64 (an FMA baseline may fuse a * b + c)")
+def test_kernel_builds_agree_bitwise(monkeypatch, tmp_path):
+    """The kernel's matrix products have one fixed order of operations (_kernel.c: four lanes, no fused
+    multiply-add), so the vector build (with its AVX2 clone on an x86-64 host that has AVX2), the baseline-only
+    build (-DRK_CLONES=) and the plain C build (-DRK_VEC=0) give bit-identical outputs: the results do not depend
+    on the host's instruction set. Reference: the plain C build; tolerance: none (equal bits), since no
+    operation differs between the builds (on x86-64, where neither build fuses a * b + c; with clang too when it
+    is installed)."""
+    builds = [("vector", ()), ("baseline", ("-DRK_CLONES=",)), ("plain", ("-DRK_VEC=0",))]
+    if shutil.which("clang"):
+        builds.append(("clang", ()))
+    runs = {}
+    for name, flags in builds:
+        if name == "clang":
+            monkeypatch.setenv("CC", shutil.which("clang"))
+        lib = kernel.compile_kernel(tmp_path / name / "_kernel.so", flags=flags)
+        _reload(monkeypatch, lib)
+        runs[name] = _moving_run(300)
+    assert np.ptp(runs["plain"], axis=0).min() > 0.0      # every output moves
+    for name, _ in builds:
+        np.testing.assert_array_equal(runs[name], runs["plain"], err_msg=name)
 
 
 @needs_kernel

@@ -81,15 +81,18 @@ typedef struct {
     long qf_stamp;           /* loads_stamp QF was formed for (-1: not yet) */
 } Disc;
 
-/* a weight table evaluated at 3 n nodes (3 n x 18 doubles) and what it was evaluated for */
+/* a weight table evaluated at 3 n nodes (3 n x 18 doubles) and what it was evaluated for; with what does not
+ * depend on b kept for the next evaluation: the powers a^p of the nodes (3 n x nt, for n and hs) and the
+ * coefficients transposed (nt x 18, for the table C) */
 typedef struct {
-    double *w;
+    double *w, *ap, CT[64 * 18];
     long cap;
-    int n, variant;
-    double hs, b;
+    int n, variant, ap_n;
+    double hs, b, ap_hs;
+    const double *ct_of;
 } Weights;
 
-/* state: ints [mode, gravity, flags, pending, n_prev, 0...], doubles (layout below), all in one block */
+/* state: ints [mode, gravity, flags, pending, n_prev, rest, 0...], doubles (layout below), all in one block */
 typedef struct {
     uint64_t tag;
     int ints[N_INTS];
@@ -128,6 +131,8 @@ static void initial_outputs(Instance *c);
 #define FLAGS(c) ((c)->ints[2])
 #define PENDING(c) ((c)->ints[3])   /* a predicted step to integrate again at the next communication point */
 #define N_PREV(c) ((c)->ints[4])    /* its substeps (of *hs_prev) */
+#define REST(c) ((c)->ints[5])      /* the pending step was predicted from inputs all zero at both its communication
+                                     * points, with the loads of now (0 in states of earlier builds: not known) */
 
 /* ------------------------------------------------------------------------------------------ utilities */
 static void *mem_alloc(const Instance *c, size_t n, size_t size)
@@ -412,6 +417,8 @@ static void free_instance(Instance *c)
     mem_free(c, c->colmax);
     mem_free(c, c->hold.w);
     mem_free(c, c->interp.w);
+    mem_free(c, c->hold.ap);
+    mem_free(c, c->interp.ap);
     mem_free(c, c->eye);
     mem_free(c, c->zeros);
     mem_free(c, c->scratch);
@@ -561,7 +568,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c_)
     memcpy(c->ulast, c->u, sizeof(double) * 18);
     memset(c->prev, 0, sizeof(double) * 20);      /* no previous communication point yet */
     memset(c->gv, 0, sizeof(double) * c->m.r);    /* re-evaluated at the first step (nothing pending) */
-    PENDING(c) = 0; N_PREV(c) = 0; *c->hs_prev = 0.0;
+    PENDING(c) = 0; N_PREV(c) = 0; REST(c) = 0; *c->hs_prev = 0.0;
     initial_outputs(c);
     FLAGS(c) = 0;
     MODE(c) = MODE_STEP;
@@ -679,7 +686,7 @@ fmi2Status fmi2SetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
             loads = 1;
         }
     }
-    if (loads) rebuild_loads(c);
+    if (loads) { rebuild_loads(c); REST(c) = 0; }   /* the pending prediction had the loads before */
     return fmi2OK;
 }
 
@@ -758,7 +765,9 @@ static double ipow(double x, double e)
  * rotor_model.native.export.hold_table / interpolation_table) evaluated at the 3 n nodes of n substeps of hs,
  * node i = 0 .. 3n - 1 at a = (i + 1) (hs / 3) / dt_internal, with b = (the other length) / dt_internal
  * (b = 0: no previous point, the terms without b only), into w (3 n x 18, the kernel's layout). The last
- * call's weights are kept when n, hs, b and the table are the same. Returns 0 or -1 (out of memory). */
+ * call's weights are kept when n, hs, b and the table are the same. Each entry is summed over the terms in their
+ * order from 0 (entries side by side: the e loop vectorizes), so the weights do not depend on what was kept.
+ * Returns 0 or -1 (out of memory). */
 static int table_weights(Instance *c, Weights *w, const double *p, const double *q, const double *C, int nt,
                          int variant, int n, double hs, double b)
 {
@@ -766,23 +775,37 @@ static int table_weights(Instance *c, Weights *w, const double *p, const double 
     const long rows = 3 * (long)n;
     if (w->cap < rows) {
         mem_free(c, w->w);
+        mem_free(c, w->ap);
         w->w = mem_alloc(c, (size_t)rows * 18, sizeof(double));
-        w->cap = w->w ? rows : 0;
+        w->ap = mem_alloc(c, (size_t)rows * (size_t)nt, sizeof(double));
+        w->cap = w->w && w->ap ? rows : 0;
         w->n = 0;
-        if (!w->w) return -1;
+        w->ap_n = 0;
+        if (!w->cap) return -1;
     }
     const double h3 = hs / 3.0, dt = c->m.dt;
-    double bq[64], mono[64];
+    if (w->ap_n != n || w->ap_hs != hs) {
+        for (long i = 0; i < rows; i++) {
+            const double a = (double)(i + 1) * h3 / dt;
+            for (int k = 0; k < nt; k++) w->ap[i * nt + k] = ipow(a, p[k]);
+        }
+        w->ap_n = n; w->ap_hs = hs;
+    }
+    if (w->ct_of != C) {
+        for (int k = 0; k < nt; k++)
+            for (int e = 0; e < 18; e++) w->CT[k * 18 + e] = C[(size_t)e * nt + k];
+        w->ct_of = C;
+    }
+    double bq[64];
     for (int k = 0; k < nt; k++) bq[k] = b > 0.0 ? ipow(b, -q[k]) : (q[k] == 0.0 ? 1.0 : 0.0);
     for (long i = 0; i < rows; i++) {
-        const double a = (double)(i + 1) * h3 / dt;
-        for (int k = 0; k < nt; k++) mono[k] = ipow(a, p[k]) * bq[k];
-        for (int e = 0; e < 18; e++) {
-            const double *Ce = C + (size_t)e * nt;
-            double s = 0.0;
-            for (int k = 0; k < nt; k++) s += Ce[k] * mono[k];
-            w->w[i * 18 + e] = s;
+        double s[18] = {0.0};
+        for (int k = 0; k < nt; k++) {
+            const double mono = w->ap[i * nt + k] * bq[k];
+            const double *ct = w->CT + k * 18;
+            for (int e = 0; e < 18; e++) s[e] += ct[e] * mono;
         }
+        memcpy(w->w + i * 18, s, sizeof s);
     }
     w->n = n; w->hs = hs; w->b = b; w->variant = variant;
     return 0;
@@ -822,10 +845,20 @@ static int kernel_step(Instance *c, double t, double hs, int n)
     const int pending = PENDING(c) && has_prev && n_prev >= 1 && hs_prev > 0.0
                         && fabs(t - (c->prev[0] + n_prev * hs_prev)) <= 1e-6 * hs_prev;
     const int same = pending && fabs(hs_prev - hs) <= 1e-12 * hs;
+    /* Base at rest: inputs all zero at this point and at the two before. The correction of the step just
+     * finished would integrate it again with the inputs of its prediction (zero at every node, as any weights
+     * give zero from zero inputs), the same discretisation, loads and start; only its node times, recomputed
+     * from t instead of carried from the prediction's start, may differ in their last bit (the unbalance's
+     * phase, ~1e-16 relative). The prediction is kept (and g re-evaluated at t, as the correction's end gives
+     * it): the step at rest costs one integration instead of two. */
+    const double *up = has_prev ? c->prev + 2 : zero_prev;
+    int up_zero = 1;
+    for (int i = 0; i < 18; i++) if (up[i] != 0.0) { up_zero = 0; break; }
+    const int keep = same && REST(c) && !moving;
     if (table_weights(c, &c->hold, m->hold_p, m->hold_q, m->hold_C + (dtp > 0.0 ? 18 * (size_t)m->nh : 0), m->nh,
                       dtp > 0.0, n, hs, dtp / m->dt) != 0)
         return -1;
-    if (pending && table_weights(c, &c->interp, m->interp_p, m->interp_q, m->interp_C, m->ni, 0, n_prev, hs_prev,
+    if (pending && !keep && table_weights(c, &c->interp, m->interp_p, m->interp_q, m->interp_C, m->ni, 0, n_prev, hs_prev,
                                  n_prev * hs_prev / m->dt) != 0)
         return -1;
     rk_step s;
@@ -833,18 +866,19 @@ static int kernel_step(Instance *c, double t, double hs, int n)
         const Disc *dp = discretization(c, hs_prev);
         if (!dp) return -1;
         kernel_struct(c, dp, &s);
-        s.mode = RK_CORRECT; s.n_sub = n_prev; s.t0 = t; s.hs = hs_prev; s.u_prev = has_prev ? c->prev + 2 : zero_prev;
+        s.mode = RK_CORRECT; s.n_sub = n_prev; s.t0 = t; s.hs = hs_prev; s.u_prev = up;
         s.interp = c->interp.w; s.n_prev = n_prev; s.pending = 1;
         if (rk_advance(&s) != RK_OK) return -1;
     }
     const Disc *d = discretization(c, hs);
     if (!d) return -1;
     kernel_struct(c, d, &s);
-    s.mode = RK_HOLD; s.n_sub = n; s.t0 = t; s.hs = hs; s.u_prev = has_prev ? c->prev + 2 : zero_prev;
+    s.mode = RK_HOLD; s.n_sub = n; s.t0 = t; s.hs = hs; s.u_prev = up;
     s.hold = c->hold.w;
-    s.interp = same ? c->interp.w : NULL; s.n_prev = same ? n_prev : 0; s.pending = same;
+    const int again = same && !keep;
+    s.interp = again ? c->interp.w : NULL; s.n_prev = again ? n_prev : 0; s.pending = again;
     if (rk_advance(&s) != RK_OK) return -1;
-    PENDING(c) = 1; N_PREV(c) = n; *c->hs_prev = hs;
+    PENDING(c) = 1; N_PREV(c) = n; REST(c) = !moving && up_zero; *c->hs_prev = hs;
     c->prev[0] = t; c->prev[1] = 1.0;
     memcpy(c->prev + 2, c->u, sizeof(double) * 18);
     return 0;
@@ -1257,9 +1291,11 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c_, const fmi2Byte in[], size_t
     int ints[N_INTS];
     for (int i = 0; i < N_INTS; i++) ints[i] = rd_i32(p + 80 + 4 * i);
     if (ints[0] < MODE_INSTANTIATED || ints[0] > MODE_ERROR || (ints[1] != 0 && ints[1] != 1) ||
-        ints[2] < 0 || ints[2] > 3 || (ints[3] != 0 && ints[3] != 1) || ints[4] < 0 || ints[4] > MAX_SUBSTEPS) {
-        logmsg(c, fmi2Error, "fmi2DeSerializeFMUstate: invalid mode/gravity/flags/pending/substeps (%d, %d, %d, %d, "
-               "%d)", ints[0], ints[1], ints[2], ints[3], ints[4]);
+        ints[2] < 0 || ints[2] > 3 || (ints[3] != 0 && ints[3] != 1) || ints[4] < 0 || ints[4] > MAX_SUBSTEPS ||
+        (ints[5] != 0 && ints[5] != 1) || ints[6] != 0 || ints[7] != 0) {
+        logmsg(c, fmi2Error, "fmi2DeSerializeFMUstate: invalid mode/gravity/flags/pending/substeps/rest (%d, %d, %d, "
+               "%d, %d, %d; reserved %d, %d: expected 0)", ints[0], ints[1], ints[2], ints[3], ints[4], ints[5],
+               ints[6], ints[7]);
         return fmi2Error;
     }
     const double hs_prev = rd_f64(p + SER_HEAD + 8 * (size_t)(c->hs_prev - c->sd));
