@@ -99,6 +99,21 @@ class RunItem:
     noise_source: str = ""       #: "noise_std" or "residual"
     speed_estimate: SpeedEstimate = None   #: speed from the data (used for the fit when ``.used``)
     phi: np.ndarray = None       #: (n_t,) rotor angle the harmonics were fitted at [rad]
+    std_noise: np.ndarray = None  #: (n_ch, n_fit) the noise part of ``std`` alone (without the speed's phase part)
+
+    @property
+    def phase_free(self) -> bool:
+        """The run's rotor-angle origin is uncertain: its speed differs significantly from the nominal
+        (``speed_estimate.used``), so the angle at the window, extrapolated back to the keyphasor mark, depends on
+        a speed history the record does not hold. The engine then fits a rotor-angle offset for the run
+        (:meth:`engine.Problem.predict`) and compares with ``std_noise``."""
+        return self.speed_estimate is not None and self.speed_estimate.used
+
+    @property
+    def std_compared(self):
+        """(n_ch, harmonics) std of the compared amplitudes: the noise part alone where the engine fits the
+        rotor-angle offset (the speed's phase part is then a fitted parameter, not noise), else ``std``."""
+        return (self.std_noise if self.phase_free else self.std)[:, :self.harmonics]
 
     def speed_summary(self):
         """Speed and drift for the report (nominal, estimated, offset, drift over the window, used or not)."""
@@ -165,11 +180,12 @@ def reduce_set(mset: MeasurementSet, model, *, harmonics: int = 3, n_fit: int = 
                 sig_ch, src = np.full(len(names), float(rec.noise_std)), "noise_std"
             else:
                 sig_ch, src = time_noise(resid, 2 * n_fit + 1), "residual"
-            std = (harmonic_std(std1, sig_ch, amp, est) if est is not None
-                   else np.broadcast_to(std1, amp.shape) * sig_ch[:, None])
+            std_noise = np.broadcast_to(std1, amp.shape) * sig_ch[:, None]
+            std = harmonic_std(std1, sig_ch, amp, est) if est is not None else std_noise
             w_fit = est.speed if (est is not None and est.used) else w
             runs.append(RunItem(rec.id, w_fit, float(rec.speed_rpm), names, out, t, Y, amp, std,
-                                float(np.sqrt(np.mean(sig_ch ** 2))), resid, harmonics, sig_ch, src, est, phi))
+                                float(np.sqrt(np.mean(sig_ch ** 2))), resid, harmonics, sig_ch, src, est, phi,
+                                std_noise))
     if not frfs and not runs:
         raise AnalysisError("measurement set: no record the diagnosis can use (impact FRFs at rest, fixed-base "
                             "runs at constant speed); skipped: " + "; ".join(f"{i}: {r}" for i, r in skipped))

@@ -57,6 +57,27 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+#: Gauss-Newton steps of the runs' rotor-angle offsets (with the linear coefficients); prior std of an offset [rad]
+PHASE_STEPS = 4
+PHASE_PRIOR_RAD = 0.5
+
+
+def _phase_offset(data, model, scale, delta0, steps: int = PHASE_STEPS):
+    """Rotor-angle offset delta [rad] of one run: Gauss-Newton steps from ``delta0`` on
+    sum |(e^{i n delta} model_n - data_n) / scale|^2 + (delta / PHASE_PRIOR_RAD)^2 (the prior removes the one
+    direction the data cannot fix when every run is free: a common rotation of all runs and the unbalances)."""
+    n = np.arange(1, data.shape[1] + 1)[None]
+    d = float(delta0)
+    for _ in range(steps):
+        e = np.exp(1j * n * d)
+        r = ((e * model - data) / scale).ravel()
+        j = ((1j * n * e * model) / scale).ravel()
+        g = float(np.sum((np.conj(j) * r).real)) + d / PHASE_PRIOR_RAD ** 2
+        h = float(np.sum(np.abs(j) ** 2)) + 1.0 / PHASE_PRIOR_RAD ** 2
+        d -= g / h
+    return d
+
+
 @dataclass(frozen=True, eq=False)
 class Fit:
     label: str
@@ -143,6 +164,14 @@ class Problem:
         self.set_tolerance({"frf": float(model_tolerance), "run": float(model_tolerance)})
         self.items = {it.id: it for it in self.frfs + self.runs}
         self.n_data = {k: it.n_data for k, it in self.items.items()}
+        # probe runout (slow-roll): a track pattern fixed to the rotor, read by a station's x and z probes as
+        # constant nX vectors at every speed; a nuisance of the data, fitted with the unbalances when
+        # :meth:`decide_runout` finds it significant. One complex vector per station and harmonic, in the z
+        # probe's phase: a probe at angle theta from +z toward +x (the sense of rotation) reads the track at
+        # rotor angle theta - phi, so the x probe (theta = 90 deg) reads (-i)^n times the z probe's nX
+        self.runout_keys = tuple(f"runout.{st}.{n}X" for st in sorted({c[:-1] for it in self.runs for c in it.names})
+                                 for n in range(1, harmonics + 1))
+        self.runout = False
         self._dict0 = rig_to_dict(rig)
         self.nfev = 0
 
@@ -150,7 +179,7 @@ class Problem:
         """Comparison scales sqrt(sigma^2 + (rho |measured|)^2) with rho per record kind ("frf", "run")."""
         self.rho = dict(rho)
         self.scale = {it.id: np.sqrt(it.sigma ** 2 + (self.rho["frf"] * np.abs(it.data)) ** 2) for it in self.frfs}
-        self.scale.update({it.id: np.sqrt(it.std[:, :self.harmonics] ** 2 + (self.rho["run"] * np.abs(it.data)) ** 2)
+        self.scale.update({it.id: np.sqrt(it.std_compared ** 2 + (self.rho["run"] * np.abs(it.data)) ** 2)
                            for it in self.runs})
 
     # ---- rigs ----------------------------------------------------------------------------------------------
@@ -176,30 +205,94 @@ class Problem:
         coef = {}
         runs = [it for it in self.runs if it.id in p.runs]
         names = p.runs[runs[0].id].names if runs else ()     # the same linear columns for every run
-        if names:
+        columns = {it.id: p.runs[it.id].columns.reshape(-1, len(it.out_dofs), self.harmonics) for it in runs}
+        if self.runout and runs:
+            names = tuple(names) + tuple((k, part) for k in self.runout_keys for part in ("re", "im"))
+            columns = {it.id: np.concatenate([columns[it.id], self._runout_columns(it)]) for it in runs}
+        # runs whose rotor-angle origin is uncertain get an offset delta (their nX rotated by e^{i n delta}),
+        # fitted jointly with the linear coefficients by Gauss-Newton on the residual in the model's angle,
+        # (fixed + columns c - e^{-i n delta} data) / scale, linear in c; held-out runs get theirs afterwards
+        # against the fitted prediction (the offset is the record's own phase reference, not a model parameter)
+        n = np.arange(1, self.harmonics + 1)
+        fit_runs = [it for it in runs if it.id in train]
+        free = [it for it in fit_runs if it.phase_free]
+        col = {it.id: j for j, it in enumerate(free)}
+        delta = {it.id: 0.0 for it in runs}
+        c = np.zeros(len(names))
+        for step in range(PHASE_STEPS + 1 if free else 1):
+            last = step == PHASE_STEPS or not free
             rows, rhs = [], []
-            for it in runs:
-                if it.id not in train:
-                    continue
-                rp = p.runs[it.id]
+            for it in fit_runs:
                 s = self.scale[it.id]
-                A = (rp.columns / s[None]).reshape(len(names), -1).T
-                b = ((it.data - rp.fixed) / s).ravel()
+                Yr = it.data * np.exp(-1j * n * delta[it.id])[None]
+                A = np.zeros((it.data.size, len(names) + (0 if last else len(free))), complex)
+                if names:
+                    A[:, :len(names)] = (columns[it.id] / s[None]).reshape(len(names), -1).T
+                if not last and it.id in col:
+                    A[:, len(names) + col[it.id]] = (1j * n[None] * Yr / s).ravel()
+                b = ((Yr - p.runs[it.id].fixed) / s).ravel()
                 rows.append(np.vstack([A.real, A.imag]))
                 rhs.append(np.concatenate([b.real, b.imag]))
-            if rows:
-                c, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
-            else:
-                c = np.zeros(len(names))
-            for it in runs:
-                rp = p.runs[it.id]
-                pred[it.id] = rp.fixed + np.tensordot(c, rp.columns, 1)
-            for (src, part), v in zip(names, c):
-                coef[src] = coef.get(src, 0j) + (v if part == "re" else 1j * v)
-        else:
-            for it in runs:
-                pred[it.id] = p.runs[it.id].fixed
+            if not last:                 # the prior of the offsets: (delta + step) / PHASE_PRIOR_RAD
+                P_rows = np.zeros((len(free), len(names) + len(free)))
+                P_rows[:, len(names):] = np.eye(len(free)) / PHASE_PRIOR_RAD
+                rows.append(P_rows)
+                rhs.append(-np.array([delta[it.id] for it in free]) / PHASE_PRIOR_RAD)
+            if rows and rows[0].shape[1]:
+                x, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
+                c = x[:len(names)]
+                for it in free:
+                    if not last:
+                        delta[it.id] += float(x[len(names) + col[it.id]])
+        model = {it.id: p.runs[it.id].fixed + (np.tensordot(c, columns[it.id], 1) if names else 0.0) for it in runs}
+        for it in runs:
+            if it.phase_free and it.id not in train:
+                delta[it.id] = _phase_offset(it.data, model[it.id], self.scale[it.id], 0.0)
+            pred[it.id] = model[it.id] * np.exp(1j * n * delta[it.id])[None] if it.phase_free else model[it.id]
+        for (src, part), v in zip(names, c):
+            coef[src] = coef.get(src, 0j) + (v if part == "re" else 1j * v)
+        for it in runs:
+            if it.phase_free:
+                coef[f"phase.{it.id}"] = delta[it.id]
         return pred, coef, p.basis
+
+    def _runout_columns(self, it):
+        """(2 n_keys, n_ch, harmonics) columns of the runout vectors for run ``it``: a unit real and a unit
+        imaginary nX vector R of the key's station, read as R by its z probe and (-i)^n R by its x probe (zero
+        on channels the run lacks)."""
+        H = self.harmonics
+        C = np.zeros((len(self.runout_keys), 2, len(it.names), H), complex)
+        for j, k in enumerate(self.runout_keys):
+            st, n = k.split(".")[1], int(k.split(".")[2][:-1])
+            for d, g in (("z", 1.0), ("x", (-1j) ** n)):
+                if st + d in it.names:
+                    C[j, 0, it.names.index(st + d), n - 1] = g
+                    C[j, 1, it.names.index(st + d), n - 1] = 1j * g
+        return C.reshape(-1, len(it.names), H)
+
+    @property
+    def n_runout(self):
+        """Real parameters of the runout nuisance (0 when it is off)."""
+        return 2 * len(self.runout_keys) if self.runout else 0
+
+    def decide_runout(self, train) -> dict:
+        """Switch the runout nuisance on when it is identifiable (>= 3 runs, so that every fold trains on >= 2
+        speeds) and significant on ``train``: the baseline with its unbalances fitted, with and without it,
+        compared by the likelihood-ratio test of :func:`selection.significant` (p = 1e-4). Returns the test."""
+        from scipy.stats import chi2 as chi2_dist
+        out = {"runs": len(self.runs), "parameters": 2 * len(self.runout_keys), "on": False}
+        self.runout = False
+        if len(self.runs) < 3 or not self.runout_keys:
+            out["reason"] = "fewer than 3 runs: a constant nX per channel is not separable from the response"
+            return out
+        off = self.baseline(train=train)
+        self.runout = True
+        on = self.baseline(train=train)
+        drop = off.total(train) - on.total(train)
+        thr = float(chi2_dist.ppf(1.0 - SIGNIFICANCE, out["parameters"]))
+        self.runout = bool(drop > thr)
+        out.update({"on": self.runout, "chi2_drop": float(drop), "threshold": thr})
+        return out
 
     def residuals(self, pred) -> dict:
         out = {}
@@ -275,7 +368,8 @@ class Problem:
         rig = rig_of(x)
         pred, coef, _ = self.predict(rig, basis=basis, linear=not nonlin_unb, linear_effects=lin_eff, train=train)
         values = {p.name: p.from_x(xi) for p, xi in zip(params, x)}
-        n_par = len(params) + (0 if nonlin_unb else 2 * len(self.rig0.disks)) + (cand.n_linear if cand else 0)
+        n_par = len(params) + (0 if nonlin_unb else 2 * len(self.rig0.disks)) + (cand.n_linear if cand else 0) \
+            + self.n_runout
         return Fit(label, effect, cand, {**fixed_values, **values}, coef, self.chi2(pred), n_par, rig,
                    self.nfev - n0, basis=basis, prediction=pred, params=tuple(params),
                    fixed={k: v for k, v in fixed_values.items() if k not in values})
@@ -349,8 +443,8 @@ class Problem:
         pred, coef, basis = self.predict(self.rig0, basis=basis, linear=fit_unbalance, train=train)
         if fit_unbalance:
             return Fit("baseline (rig as given, unbalances fitted)", "none", None, {}, coef, self.chi2(pred),
-                       2 * len(self.rig0.disks), self.rig0, 1, basis=basis, prediction=pred)
-        return Fit("baseline (rig as given)", "none", None, {}, {}, self.chi2(pred), 0, self.rig0, 1,
+                       2 * len(self.rig0.disks) + self.n_runout, self.rig0, 1, basis=basis, prediction=pred)
+        return Fit("baseline (rig as given)", "none", None, {}, coef, self.chi2(pred), self.n_runout, self.rig0, 1,
                    basis=basis, prediction=pred)
 
 
@@ -365,7 +459,60 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     unknown = [e for e in effects if e not in searched]
     if unknown:
         raise AnalysisError(f"effects: expected ids among {list(searched)}, got {unknown}")
-    P = Problem(rig, mset, held_out=held_out, model_tolerance=RHO_FLOOR if model_tolerance is None else model_tolerance)
+    rho0 = RHO_FLOOR if model_tolerance is None else model_tolerance
+    P = Problem(rig, mset, held_out=held_out, model_tolerance=rho0)
+    # probe runout, a nuisance of the data: tested on the baseline (screening records). An effect's nX can also
+    # pass that test (a misalignment's 2X below the criticals changes little with speed), so the diagnosis runs
+    # first without it; only when that leaves the records unexplained does it run again with it, and the better
+    # of the two on the held-out records, at one common scale, is kept
+    runout = P.decide_runout(P.screen)
+    say(f"probe runout test on the baseline: {runout}")
+    if not runout["on"]:
+        d = _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0)
+    else:
+        P.runout = False
+        d_off = _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0)
+        if d_off.stats["explained"]:
+            runout.update(on=False, decision="the records are explained without it")
+            d = d_off
+        else:
+            P_on = Problem(rig, mset, held_out=held_out, model_tolerance=rho0)
+            P_on.runout = True
+            d_on = _diagnose(P_on, rig, effects, n_joint, model_tolerance, workers, t0)
+            s_off, s_on = _common_score(d_off), _common_score(d_on)
+            runout["variants"] = {"off": {"cause": d_off.cause, "score": s_off},
+                                  "on": {"cause": d_on.cause, "score": s_on}}
+            runout["on"] = bool(s_on < s_off)
+            runout["decision"] = ("better on the held-out records with it" if runout["on"] else
+                                  "not better on the held-out records with it")
+            d = d_on if runout["on"] else d_off
+    say(f"probe runout nuisance: {'on' if runout['on'] else 'off'} ({runout.get('decision', 'test')})")
+    d.stats["runout_test"] = runout
+    d.stats["seconds"] = time.perf_counter() - t0
+    return d
+
+
+def _common_score(d) -> float:
+    """Held-out score of a diagnosis' chosen model at a scale that does not depend on its calibration: sum over
+    the held-out records of the mean square of (prediction of the fold that left it out - measured) over the noise
+    alone (FRFs: sigma; runs: the compared std) with the tolerance at its floor, plus Akaike's 2 per fitted real
+    number over the mean held-out record size (as the selection's score)."""
+    P, f = d.problem, d.extended
+    total = 0.0
+    for k, (train, held) in enumerate(P.folds):
+        fk = f.folds[k] if f.folds else f
+        for h in held if held else train:          # nothing held out: the training records, in-sample
+            it = P.items[h]
+            sig = it.sigma if h in {x.id for x in P.frfs} else it.std_compared
+            sc = np.sqrt(sig ** 2 + (RHO_FLOOR * np.abs(it.data)) ** 2)
+            r = (fk.prediction[h] - it.data) / sc
+            total += float(np.mean(np.abs(r) ** 2) / 2.0)
+    return total + PENALTY_PER_PARAMETER * f.n_params / mean_size(P)
+
+
+def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnosis:
+    """Steps 2-8 of the module docstring on a Problem whose runout nuisance is set."""
+    say = logging.getLogger(__name__).info
     dparams = drift_params(rig)
     S = P.screen
     label_d = "parameter drift (bearings, unbalances)"

@@ -51,7 +51,7 @@ def characterise(P, fit) -> dict:
     for it in P.runs:
         pred = fit.prediction[it.id]
         dev = np.abs(pred - it.data) / P.scale[it.id]                     # (n_ch, N) in noise units
-        amp = np.abs(it.data) / it.std[:, :it.harmonics]
+        amp = np.abs(it.data) / it.std_compared
         d = {"kind": "run", "speed_rpm": it.speed_rpm, "J": _J_rec(P, it.id, pred),
              "harmonic_departure_sigma": {f"{n + 1}X": {ch: float(dev[c, n]) for c, ch in enumerate(it.names)}
                                           for n in range(it.harmonics)},
@@ -236,6 +236,7 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                            else {"speed": P.items[k].speed_summary()})}
                     for k in P.items},
         "skipped_records": [{"id": i, "reason": r} for i, r in P.skipped],
+        "probe_runout": _runout(d, ext),
         "method": {"selection": d.stats["selection_on"], "penalty_per_parameter": 2.0,
                    "significance": "likelihood-ratio test at p = 1e-4 on the training records",
                    "model_tolerance": dict(P.rho), "tolerance_calibration": d.stats["tolerance_calibration"],
@@ -247,6 +248,23 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                   "joint_s": d.stats["joint_s"], "evaluations": d.stats["evaluations"]},
     }
     return doc
+
+
+def _runout(d, fit):
+    """The runout nuisance: its test and, when on, the vectors fitted with the extended model, per station and
+    harmonic as the z probe reads them, y_z = A cos(n phi + phase) (A [m], phase [deg], phi the rotor angle from
+    the keyphasor; the x probe reads the same track a quarter turn later, y_x = A cos(n (phi - 90 deg) +
+    phase))."""
+    out = {"test": d.stats.get("runout_test")}
+    if d.problem is not None and d.problem.runout:
+        fitted = {}
+        for k, v in fit.coefficients.items():
+            if k.startswith("runout."):
+                _, st, n = k.split(".")
+                fitted.setdefault(st, {})[n] = {"amplitude_m": float(abs(v)),
+                                                "phase_deg": float(np.degrees(np.angle(v)) % 360.0)}
+        out["fitted"] = fitted
+    return out
 
 
 def _drift_parameters(f, rig):

@@ -48,7 +48,7 @@ def calibrate_tolerance(P, fit, ids) -> dict:
         r2, s2, d2 = [], [], []
         for it in sel:
             r = fit.prediction[it.id] - it.data
-            sig = it.sigma if kind == "frf" else it.std[:, :it.harmonics]
+            sig = it.sigma if kind == "frf" else it.std_compared
             r2.append(np.concatenate([r.real.ravel(), r.imag.ravel()]) ** 2)
             s2.append(np.tile(sig.ravel() ** 2, 2))
             d2.append(np.tile(np.abs(it.data).ravel() ** 2, 2))
