@@ -145,6 +145,48 @@ def _scatter(A, a, idx):
     A[np.ix_(idx, idx)] += a
 
 
+#: the shaft matrices of the last few meshes and sections (see :func:`_shaft_matrices`)
+_SHAFT_CACHE: dict = {}
+_SHAFT_CACHE_SIZE = 8
+
+
+def _shaft_matrices(y, secs, full_timoshenko_mass, with_split):
+    """The shaft's assembled M, G, K_s, D_i, K_i = D_i R^T, split matrices and R (shaft DOFs only; disks, bearings
+    and housings not included). They depend on the mesh and the sections only, so they are kept for the last
+    :data:`_SHAFT_CACHE_SIZE` of them: a fit assembles the same shaft with other bearings, disks or effects at
+    every evaluation. The arrays are shared: callers copy what they change."""
+    key = (y.tobytes(), tuple(secs), bool(full_timoshenko_mass), bool(with_split))
+    hit = _SHAFT_CACHE.get(key)
+    if hit is not None:
+        return hit
+    ne, n = y.size - 1, 4 * y.size
+    # element matrices, stacked (ne, 8, 8); uniform meshes reuse one element
+    cache = {}
+    els = []
+    for e in range(ne):
+        key_e = (secs[e], round(y[e + 1] - y[e], 15))
+        if key_e not in cache:
+            cache[key_e] = shaft_element(secs[e], y[e + 1] - y[e], full_timoshenko_mass=full_timoshenko_mass,
+                                         with_split=with_split)
+        els.append(cache[key_e])
+    rows = (4 * np.arange(ne)[:, None] + np.arange(8)[None, :])            # (ne, 8) global dofs
+    flat = (rows[:, :, None] * n + rows[:, None, :]).ravel()              # (ne*64,) flattened (i, j)
+
+    def add(mats):
+        return np.bincount(flat, weights=np.asarray(mats).ravel(), minlength=n * n).reshape(n, n)
+    M = add([el.M for el in els])
+    G = add([el.G for el in els])
+    Ks = add([el.K for el in els])
+    Di = add([secs[e].beta * els[e].K for e in range(ne)])
+    split = {k: add([el.split[k] for el in els]) for k in SPLIT_KEYS} if with_split else {}
+    R = np.kron(np.eye(y.size), R_NODE)
+    hit = (M, G, Ks, Di, Di @ R.T, split, R)
+    if len(_SHAFT_CACHE) >= _SHAFT_CACHE_SIZE:
+        _SHAFT_CACHE.pop(next(iter(_SHAFT_CACHE)))
+    _SHAFT_CACHE[key] = hit
+    return hit
+
+
 def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalances=(), stations=None,
              sensors=(), y_origin=0.0, g=9.81, gravity_enabled=True, full_timoshenko_mass=True,
              with_split=True, supports=()) -> Model:
@@ -169,25 +211,9 @@ def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalan
     if len(secs) != ne:
         raise RigError(f"element_sections: expected {ne} sections (one per element), got {len(secs)}")
     n = 4 * y.size
-    # element matrices, stacked (ne, 8, 8); uniform meshes reuse one element
-    cache = {}
-    els = []
-    for e in range(ne):
-        key = (id(secs[e]), round(y[e + 1] - y[e], 15))
-        if key not in cache:
-            cache[key] = shaft_element(secs[e], y[e + 1] - y[e], full_timoshenko_mass=full_timoshenko_mass,
-                                       with_split=with_split)
-        els.append(cache[key])
-    rows = (4 * np.arange(ne)[:, None] + np.arange(8)[None, :])            # (ne, 8) global dofs
-    flat = (rows[:, :, None] * n + rows[:, None, :]).ravel()              # (ne*64,) flattened (i, j)
-
-    def add(mats):
-        return np.bincount(flat, weights=np.asarray(mats).ravel(), minlength=n * n).reshape(n, n)
-    M = add([el.M for el in els])
-    G = add([el.G for el in els])
-    Ks = add([el.K for el in els])
-    Di = add([secs[e].beta * els[e].K for e in range(ne)])
-    split = {k: add([el.split[k] for el in els]) for k in SPLIT_KEYS} if with_split else {}
+    shaft = _shaft_matrices(y, secs, full_timoshenko_mass, with_split)
+    M, G, Ks, Di, Ki_s = (A.copy() for A in shaft[:5])
+    split = {k: v.copy() for k, v in shaft[5].items()}
     disk_nodes = []
     for node, m, Ip, Id in disks:
         dm = disk_element(m, Id, Ip)
@@ -239,10 +265,10 @@ def assemble(node_positions, element_sections, *, disks=(), bearings=(), unbalan
         else:
             blocks.append(BearingBlock(station, node, K2, D2))
     R = np.zeros((n, n))
-    R[:ns, :ns] = np.kron(np.eye(y.size), R_NODE)
+    R[:ns, :ns] = shaft[6]
     for ix, iz, _ in aux.values():
         R[ix, iz], R[iz, ix] = 1.0, -1.0
-    Ki = Di @ R.T
+    Ki = Ki_s if not na else grow(Ki_s)     # = Di R^T (the housings have no internal damping)
     st = {f"N{k}": k for k in range(1, y.size + 1)}
     st.update(stations or {})
     model = Model(y=y, y_origin=float(y_origin), M=M, G=G, Ks=Ks, Kb=Kb, Db=Db, Di=Di, Ki=Ki, R=R, split=split,

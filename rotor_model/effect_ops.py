@@ -17,6 +17,7 @@ Operator protocol. An operator is built once from the assembled model (``EffectT
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -55,25 +56,31 @@ def rotating(v_sin, v_cos, speed, beta, order=1):
     return fn
 
 
-def curvature_matrices(L: float, phi: float):
-    """B_tt, B_pp, B_tp = int N'^T N' dy of the section rotations theta, psi over an element (8x8).
+@functools.lru_cache(maxsize=4096)
+def curvature_matrices(L: float, phi: float, xa: float = 0.0, xb: float = 1.0):
+    """B_tt, B_pp, B_tp = int N'^T N' dy of the section rotations theta, psi over the part [xa, xb] (element
+    coordinates; default the whole element) of an element (8x8).
 
     N_theta, N_psi are quadratic in xi, so central differences of the shape functions are exact up to round-off
-    and 3-point Gauss quadrature integrates the products exactly.
+    and 3-point Gauss quadrature integrates the products exactly. They depend on the element's geometry only, so
+    they are cached (every forward evaluation of the diagnosis rebuilds the operators): the arrays returned are
+    shared and read-only.
     """
     gx, gw = np.polynomial.legendre.leggauss(3)
     h = 1e-4
     Btt = np.zeros((8, 8)); Bpp = np.zeros((8, 8)); Btp = np.zeros((8, 8))
     for x, w in zip(gx, gw):
-        xi = 0.5 * (x + 1)
+        xi = xa + 0.5 * (x + 1) * (xb - xa)
         _, _, tp, pp = shape_functions(xi + h, L, phi)
         _, _, tm, pm = shape_functions(xi - h, L, phi)
         dt = (tp - tm) / (2 * h * L)
         dp = (pp - pm) / (2 * h * L)
-        ww = 0.5 * w * L
+        ww = 0.5 * w * L * (xb - xa)
         Btt += ww * np.outer(dt, dt)
         Bpp += ww * np.outer(dp, dp)
         Btp += ww * np.outer(dt, dp)
+    for X in (Btt, Bpp, Btp):
+        X.flags.writeable = False
     return Btt, Bpp, Btp
 
 

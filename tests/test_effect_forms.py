@@ -24,7 +24,7 @@ from rotor_model.diagnosis.engine import Problem
 from rotor_model.diagnosis.forward import LOCAL_HARMONICS, Forward, RunSpec
 from rotor_model.effect_ops import curvature_matrices
 from rotor_model.effects import Candidate, Param, effect_type
-from rotor_model.effects.breathing_crack import equivalent_depth, part_curvature_matrices
+from rotor_model.effects.breathing_crack import equivalent_depth
 from rotor_model.errors import RigError
 from rotor_model.measurements.files import read_measurement_set
 from rotor_model.rig import default_rig, rig_from_dict, rig_to_dict
@@ -134,7 +134,7 @@ def test_part_curvature_matrices_add_up_to_the_element(rig):
     """[0, a] + [a, b] + [b, 1] = the whole element (exact quadrature of quadratic integrands: round-off)."""
     L, phi = 0.027, 0.05
     whole = curvature_matrices(L, phi)
-    parts = [part_curvature_matrices(L, phi, a, b) for a, b in ((0.0, 0.2), (0.2, 0.65), (0.65, 1.0))]
+    parts = [curvature_matrices(L, phi, a, b) for a, b in ((0.0, 0.2), (0.2, 0.65), (0.65, 1.0))]
     for k in range(3):
         assert np.allclose(sum(p[k] for p in parts), whole[k], atol=1e-12 * np.abs(whole[k]).max())
 
@@ -311,3 +311,19 @@ def test_base_flexibility_fits_the_housing_mass(tmp_path, rig):
     f = P.fit(c.label, "base_flexibility", c, c.params, {})
     assert _J(P, f) < 1.1
     assert f.values["diag.mass"] == pytest.approx(m, rel=0.10)
+
+
+def test_assembly_reuses_the_shaft_matrices_without_sharing_them(rig):
+    """The shaft matrices are cached per mesh and section (assembly._shaft_matrices): a second assembly of the
+    same rig gives the same matrices bit for bit (the same arithmetic), and a model's arrays are its own (a disk
+    added to one model's mass matrix does not reach the next model; the cached arrays are copied)."""
+    from rotor_model.assembly import build_model
+    a = build_model(rig)
+    ref = {k: getattr(a, k).copy() for k in ("M", "G", "Ks", "Di", "Ki", "R")}
+    muu = a.split["Muu"].copy()
+    a.M[0, 0] += 1.0
+    a.split["Muu"][0, 0] += 1.0
+    b = build_model(rig)
+    for k, v in ref.items():
+        assert np.array_equal(getattr(b, k), v), k
+    assert np.array_equal(b.split["Muu"], muu)

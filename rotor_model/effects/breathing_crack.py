@@ -31,8 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..effect_ops import StiffnessVariationOp
-from ..elements import shape_functions
+from ..effect_ops import StiffnessVariationOp, curvature_matrices
 from ..errors import check_range
 from . import CANDIDATE_KEY as KEY
 from . import Candidate, EffectType, Param
@@ -65,25 +64,6 @@ class BreathingCrack:
         return max(0.0, self.position - 0.5 * self.length), min(1.0, self.position + 0.5 * self.length)
 
 
-def part_curvature_matrices(L, phi, xa, xb):
-    """B_tt, B_pp, B_tp = int N'^T N' dy over the part [xa, xb] (element coordinates) of an element (8x8); the
-    whole element (0, 1) gives ``effect_ops.curvature_matrices``."""
-    gx, gw = np.polynomial.legendre.leggauss(3)
-    h = 1e-4
-    Btt = np.zeros((8, 8)); Bpp = np.zeros((8, 8)); Btp = np.zeros((8, 8))
-    for x, w in zip(gx, gw):
-        xi = xa + 0.5 * (x + 1) * (xb - xa)
-        _, _, tp, pp = shape_functions(xi + h, L, phi)
-        _, _, tm, pm = shape_functions(xi - h, L, phi)
-        dt = (tp - tm) / (2 * h * L)
-        dp = (pp - pm) / (2 * h * L)
-        ww = 0.5 * w * L * (xb - xa)
-        Btt += ww * np.outer(dt, dt)
-        Bpp += ww * np.outer(dp, dp)
-        Btp += ww * np.outer(dt, dp)
-    return Btt, Bpp, Btp
-
-
 class PartCrackOp(StiffnessVariationOp):
     """The crack's variation on the cracked part of its element only."""
 
@@ -91,7 +71,7 @@ class PartCrackOp(StiffnessVariationOp):
         e = effect.element - 1
         n = model.n_dof
         L = model.y[e + 1] - model.y[e]
-        Btt, Bpp, Btp = part_curvature_matrices(L, section.shear_parameter(L), *effect.span)
+        Btt, Bpp, Btp = curvature_matrices(L, section.shear_parameter(L), *effect.span)
         idx = np.ix_(np.arange(4 * e, 4 * e + 8), np.arange(4 * e, 4 * e + 8))
         self.S, self.A, self.B = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
         self.S[idx] = section.EI * (Btt + Bpp)
