@@ -13,7 +13,8 @@ Operator protocol. An operator is built once from the assembled model (``EffectT
   ``harmonic_load(speed)`` -> (order, V), the load Re(V e^{i order speed t}) (forcing effects); or the attributes
   of :class:`StiffnessVariationOp` (``S, A, B, beta, fourier()``: a stiffness varying with the rotor angle); or
   ``local_dofs`` and ``local_force(u)`` (a nonlinear force that depends on a few DOFs only: harmonic balance
-  condensed on them).
+  condensed on them; ``u`` is (n_local, n_samples) and the force must be instantaneous, each sample's force
+  from that sample's displacements, so that samples of several states can be laid out side by side).
 """
 from __future__ import annotations
 

@@ -72,6 +72,40 @@ def test_forward_harmonics_match_time_sampled_harmonic_balance(rig, effect):
         assert np.max(np.abs(Yh[:, 1])) > 1e-4 * scale        # the comparison covers a real 2X
 
 
+@pytest.mark.parametrize("orders", [(), (2,), (1, 2, 3)])
+def test_harmonic_solver_equals_the_dense_two_sided_solve(orders):
+    """HarmonicSolver (real form on n >= 0, split into the groups of harmonics the D_k connect) against the dense
+    complex system on all 2 Ns + 1 harmonics (independent: assembled block by block, np.linalg.solve), for a
+    random real periodic operator: block-diagonal (no D_k), even orders only (the asymmetry: two groups) and all
+    orders (the crack: one group); real loads and arbitrary complex ones (the condensed harmonic balance's unit
+    loads). The same linear system: equal to round-off, 1e-11 of the solution for a condition number ~1e3."""
+    from rotor_model.diagnosis.forward import HarmonicSolver
+    rng = np.random.default_rng(7)
+    r, Ns, W = 6, 4, 1.3
+    nh = 2 * Ns + 1
+
+    def sym():
+        A = rng.normal(size=(r, r))
+        return A + A.T
+    K, M, C = sym() + 12 * np.eye(r), np.eye(r), 0.1 * sym()
+    D = {0: 0.3 * sym(), **{k: 0.3 * (rng.normal(size=(r, r)) + 1j * rng.normal(size=(r, r))) for k in orders}}
+    Z = [K - (n * W) ** 2 * M + 1j * n * W * C for n in range(Ns + 1)]
+    full = {**D, **{-k: np.conj(v) for k, v in D.items()}}
+    L = np.zeros((nh * r, nh * r), complex)
+    for i, n in enumerate(range(-Ns, Ns + 1)):
+        L[i * r:(i + 1) * r, i * r:(i + 1) * r] += Z[n] if n >= 0 else np.conj(Z[-n])
+        for j, m in enumerate(range(-Ns, Ns + 1)):
+            if n - m in full:
+                L[i * r:(i + 1) * r, j * r:(j + 1) * r] += full[n - m]
+    solver = HarmonicSolver(Z, D)
+    assert len(solver.parts) == {(): Ns + 1, (2,): 2, (1, 2, 3): 1}[orders]
+    F = rng.normal(size=(nh, r, 3)) + 1j * rng.normal(size=(nh, r, 3))
+    real = (F + np.conj(F[::-1])) / 2                           # F_{-n} = conj(F_n)
+    for G in (real.reshape(nh * r, 3), F.reshape(nh * r, 3), F.reshape(nh * r, 3)[:, 0]):
+        X = np.linalg.solve(L, G)
+        assert np.max(np.abs(solver(G) - X)) <= 1e-11 * np.max(np.abs(X))
+
+
 def test_forward_lti_runs_and_frfs_match_full_order_direct_solves(rig):
     """No effect: the 1X equals unbalance_response (full-order complex solve) and the FRFs at rest equal frf()
     (full-order direct solve per line) to 1e-6 of their peaks (Ritz basis with static corrections: measured 3e-8);

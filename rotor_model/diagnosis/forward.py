@@ -13,10 +13,13 @@ Runs (fixed base, constant speed Omega, keyphasor time t, rotor angle phi = Omeg
 
     q(t) = sum_{n=-Ns..Ns} Q_n e^{i n Omega t},  Q_{-n} = conj(Q_n),  one-sided amplitudes Y_n = 2 Q_n (n >= 1)
 
-* linear time-invariant model: one complex solve per harmonic, Z_n = K0 - (n Omega)^2 M + i n Omega C0;
+* linear time-invariant model: one complex solve per harmonic, Z_n = K0 - (n Omega)^2 M + i n Omega C0 (n >= 0:
+  Q_{-n} = conj(Q_n), :class:`HarmonicSolver`);
 * stiffness variation (asymmetry, crack): Delta K(t) = sum_k e^{i k (Omega t + beta)} (a_k S + b_k A + c_k B)
   couples the harmonics: Z_n Q_n + sum_k D_k Q_{n-k} = F_n, one solve of size (2 Ns + 1) r (exact for the
-  truncated harmonic set; Ns = harmonics + 1 so that the reported harmonics are converged);
+  truncated harmonic set; Ns = harmonics + 1 so that the reported harmonics are converged), written as a real
+  system in the real and imaginary parts of Q_0..Q_Ns and split into the groups of harmonics the D_k couple
+  (:class:`HarmonicSolver`);
 * local nonlinearity (the cubic bearing): harmonic balance condensed on its DOFs (alternating frequency-time,
   Newton; :data:`LOCAL_HARMONICS` harmonics), the rest by the linear receptances.
 
@@ -83,6 +86,111 @@ def ritz_basis(model, dofs, extra_loads=(), f_max_hz: float = 1000.0) -> np.ndar
     K = model.Ks + model.Kb + (0.0 if dK is None else dK)
     loads = [unit_loads(model.n_dof, dofs), model.gravity_force((0.0, 0.0, -1.0))] + list(extra_loads)
     return reduction.ritz_basis(model.M, K, loads, f_max_hz)
+
+
+class HarmonicSolver:
+    """Solves the harmonic-space system of a real periodic operator: for two-sided harmonics Q_n, n = -Ns..Ns,
+
+        Z_n Q_n + sum_k D_k Q_{n-k} = F_n,     Z_{-n} = conj(Z_n),  D_{-k} = conj(D_k)
+
+    (``Z``: Z_0..Z_Ns; ``D``: {k: D_k}, any sign of k, absent = 0). A real operator maps real loads
+    (F_{-n} = conj(F_n)) to real responses, so such a load needs the harmonics n >= 0 only: written in the real
+    and imaginary parts of Q_0..Q_Ns the system is real and of the size of the complex one, a quarter of its
+    factorization cost. It splits further into the groups of harmonics the D_k connect (a variation with even
+    orders only, the asymmetry, keeps the even and the odd harmonics apart); a harmonic nothing connects is a
+    complex solve of Z_n alone (the time-invariant model: Ns + 1 solves instead of 2 Ns + 1). Any other load is
+    the sum F = S1 + i S2 of two real ones. Exact: the same system, factorized differently (round-off)."""
+
+    def __init__(self, Z, D):
+        self.Ns, self.r = len(Z) - 1, Z[0].shape[0]
+        Ns = self.Ns
+        D = {k: v for k, v in D.items() if -2 * Ns <= k <= 2 * Ns}
+        for k in list(D):                       # both signs present (D_{-k} = conj(D_k))
+            D.setdefault(-k, np.conj(D[k]))
+        self.D0 = D.get(0, 0)
+        parent = list(range(Ns + 1))
+
+        def root(i):
+            while parent[i] != i:
+                i = parent[i]
+            return i
+        for k in D:
+            for n in range(Ns + 1):
+                for m in (n - k, k - n):        # Q_m (m = n - k >= 0) or conj(Q_{-m}) (n - k < 0)
+                    if 0 <= m <= Ns and m != n:
+                        parent[root(m)] = root(n)
+        groups = {}
+        for n in range(Ns + 1):
+            groups.setdefault(root(n), []).append(n)
+        self.parts = []
+        for g in groups.values():
+            if len(g) == 1 and (g[0] == 0 or 2 * g[0] not in D):
+                n = g[0]
+                A = Z[n] + self.D0
+                self.parts.append(("one", n, sla.lu_factor(A.real if n == 0 else A)))
+            else:
+                self.parts.append(("real", g, sla.lu_factor(self._real_form(Z, D, g))))
+
+    def _real_form(self, Z, D, g):
+        """The rows n of ``g`` (real parts; imaginary parts for n > 0) in the unknowns Re Q_m, Im Q_m (m in g)."""
+        r = self.r
+        zero = np.zeros((r, r))
+
+        def blk(n, m):                                                      # L[n, m]
+            return (Z[n] if n == m else zero) + D.get(n - m, zero)
+        sizes = [r if n == 0 else 2 * r for n in g]
+        off = np.concatenate([[0], np.cumsum(sizes)])
+        R = np.zeros((off[-1], off[-1]))
+        for i, n in enumerate(g):
+            for j, m in enumerate(g):
+                if m == 0:
+                    cols = [blk(n, 0)]
+                else:
+                    cols = [blk(n, m) + blk(n, -m), 1j * (blk(n, m) - blk(n, -m))]
+                X = np.hstack(cols)
+                R[off[i]:off[i] + r, off[j]:off[j + 1]] = X.real
+                if n:
+                    R[off[i] + r:off[i + 1], off[j]:off[j + 1]] = X.imag
+        return R
+
+    def _solve_real(self, S):
+        """Q (nh, r, m) for a real load S (nh, r, m): S_{-n} = conj(S_n)."""
+        Ns, r = self.Ns, self.r
+        Q = np.zeros_like(S)
+        for kind, g, lu in self.parts:
+            if kind == "one":
+                Q[Ns + g] = sla.lu_solve(lu, S[Ns].real) if g == 0 else sla.lu_solve(lu, S[Ns + g])
+                continue
+            rows = []
+            for n in g:
+                rows.append(S[Ns + n].real)
+                if n:
+                    rows.append(S[Ns + n].imag)
+            y = sla.lu_solve(lu, np.concatenate(rows, axis=0))
+            o = 0
+            for n in g:
+                if n == 0:
+                    Q[Ns] = y[o:o + r]
+                    o += r
+                else:
+                    Q[Ns + n] = y[o:o + r] + 1j * y[o + r:o + 2 * r]
+                    o += 2 * r
+        for n in range(1, Ns + 1):
+            Q[Ns - n] = np.conj(Q[Ns + n])
+        return Q
+
+    def __call__(self, F):
+        """X with (nh r, ...) rows like ``F``: the two-sided harmonics -Ns..Ns stacked."""
+        Ns, r = self.Ns, self.r
+        nh = 2 * Ns + 1
+        F = np.asarray(F, dtype=complex)
+        Fh = F.reshape(nh, r, -1)
+        Fc = np.conj(Fh[::-1])                                  # conj(F_{-n}) at n
+        S1, S2 = (Fh + Fc) / 2, (Fh - Fc) / 2j
+        X = self._solve_real(S1)
+        if np.any(S2):
+            X = X + 1j * self._solve_real(S2)
+        return X.reshape(F.shape)
 
 
 class Forward:
@@ -155,7 +263,6 @@ class Forward:
         r = T.shape[1]
         Kr, Cr = T.T @ m.K0(W) @ T, T.T @ m.C0(W) @ T
         nh = 2 * Ns + 1
-        harm = np.arange(-Ns, Ns + 1)
         # right-hand sides: list of (name, {n: V_n physical complex}) with forcing Re(V e^{i n W t})
         fixed = {0: m.gravity_force().astype(complex)}
         cols = []
@@ -189,32 +296,16 @@ class Forward:
             else:
                 n, V = op.harmonic_load(W)
                 add_fixed(n, V)
-        # operator in harmonic space
-        Z = [Kr - (k * W) ** 2 * Mr + 1j * k * W * Cr for k in harm]
-        if var:
-            L = np.zeros((nh * r, nh * r), complex)
-            for i in range(nh):
-                L[i * r:(i + 1) * r, i * r:(i + 1) * r] = Z[i]
-            for op in var:
-                Sr, Ar, Br = (T.T @ X @ T for X in (op.S, op.A, op.B))
-                for k, (a, b, c) in op.fourier(2 * Ns).items():
-                    if abs(a) + abs(b) + abs(c) < 1e-15:
-                        continue
-                    D = np.exp(1j * k * op.beta) * (a * Sr + b * Ar + c * Br)
-                    for i, n in enumerate(harm):
-                        j = i - k                       # Q_{n-k}
-                        if 0 <= j < nh:
-                            L[i * r:(i + 1) * r, j * r:(j + 1) * r] += D
-            lu = sla.lu_factor(L)
-            solve = lambda F: sla.lu_solve(lu, F)
-        else:
-            lus = [sla.lu_factor(z) for z in Z]
-
-            def solve(F):
-                X = np.empty_like(F)
-                for i in range(nh):
-                    X[i * r:(i + 1) * r] = sla.lu_solve(lus[i], F[i * r:(i + 1) * r])
-                return X
+        # operator in harmonic space: Z_n on the diagonal, the variation's Fourier terms D_k off it
+        Z = [Kr - (n * W) ** 2 * Mr + 1j * n * W * Cr for n in range(Ns + 1)]
+        D = {}
+        for op in var:
+            Sr, Ar, Br = (T.T @ X @ T for X in (op.S, op.A, op.B))
+            for k, (a, b, c) in op.fourier(2 * Ns).items():
+                if abs(a) + abs(b) + abs(c) < 1e-15:
+                    continue
+                D[k] = D.get(k, 0) + np.exp(1j * k * op.beta) * (a * Sr + b * Ar + c * Br)
+        solve = HarmonicSolver(Z, D)
 
         def rhs(loads):
             """Stack two-sided harmonic loads {n: V} (n >= 0) as columns of the harmonic-space system."""
@@ -271,44 +362,52 @@ class Forward:
         tt = np.arange(ns) / ns * 2 * np.pi
         E = np.exp(1j * np.outer(np.arange(-Ns, Ns + 1), tt))              # (nh, ns)
 
-        def nl_force(Ub):
-            u = np.real(Ub @ E)                                            # (nb, ns) (Ub two-sided)
+        # every function below takes a batch of states (leading axis): the finite-difference Jacobian's 2 n_v
+        # perturbed states are evaluated at once (local_force is instantaneous: the batch is laid out along the
+        # samples)
+        def nl_force(Ub):                                                  # Ub (batch, nb, nh) two-sided
+            nbat = Ub.shape[0]
+            u = np.real(Ub @ E)                                            # (batch, nb, ns)
+            u = u.transpose(1, 0, 2).reshape(nb, nbat * ns)
             f = np.zeros_like(u)
             for op, rw in zip(local, rows):
                 f[rw] = op.local_force(u[rw])
-            return (f @ np.conj(E).T) / ns                                 # (nb, nh) two-sided coefficients
+            f = f.reshape(nb, nbat, ns).transpose(1, 0, 2)
+            return (f @ np.conj(E).T) / ns                                 # (batch, nb, nh) two-sided coefficients
 
-        def to_real(Ub):                                                   # n >= 0 part, real vector
-            P = Ub[:, Ns:]
-            return np.concatenate([P[:, 0].real, P[:, 1:].real.ravel(), P[:, 1:].imag.ravel()])
+        def to_real(Ub):                                                   # n >= 0 part, real vectors
+            P = Ub[:, :, Ns:]
+            m = P.shape[0]
+            return np.concatenate([P[:, :, 0].real, P[:, :, 1:].real.reshape(m, -1),
+                                   P[:, :, 1:].imag.reshape(m, -1)], axis=1)
 
         def from_real(v):
-            P = np.zeros((nb, Ns + 1), complex)
-            P[:, 0] = v[:nb]
-            P[:, 1:] = (v[nb:nb + nb * Ns] + 1j * v[nb + nb * Ns:]).reshape(nb, Ns)
-            return np.hstack([np.conj(P[:, :0:-1]), P])
+            m = v.shape[0]
+            P = np.zeros((m, nb, Ns + 1), complex)
+            P[:, :, 0] = v[:, :nb]
+            P[:, :, 1:] = (v[:, nb:nb + nb * Ns] + 1j * v[:, nb + nb * Ns:]).reshape(m, nb, Ns)
+            return np.concatenate([np.conj(P[:, :, :0:-1]), P], axis=2)
 
-        def resid(v):
+        def resid(v):                                                      # v (batch, n_v)
             Ub = from_real(v)
             G = nl_force(Ub)
-            return to_real(Ub - Ub_lin - np.einsum("jn,jnbh->bh", G, Hb))
+            return to_real(Ub - Ub_lin - np.einsum("ajn,jnbh->abh", G, Hb))
 
-        v = to_real(Ub_lin)
+        v = to_real(Ub_lin[None])[0]
         scale = max(np.max(np.abs(v)), 1e-12)
         for _ in range(40):
-            R0 = resid(v)
+            R0 = resid(v[None])[0]
             if np.max(np.abs(R0)) <= 1e-10 * scale:
                 break
             h = 1e-6 * scale
-            J = np.empty((v.size, v.size))
-            for j in range(v.size):
-                e = np.zeros(v.size); e[j] = h
-                J[:, j] = (resid(v + e) - resid(v - e)) / (2 * h)
+            E_h = h * np.eye(v.size)
+            Rp = resid(np.vstack([v + E_h, v - E_h]))                     # (2 n_v, n_v)
+            J = (Rp[:v.size] - Rp[v.size:]).T / (2 * h)
             v = v - np.linalg.solve(J, R0)
         else:
             raise AnalysisError(f"local nonlinearity harmonic balance at {W:.4g} rad/s: Newton did not converge "
                                 f"(residual {np.max(np.abs(R0)) / scale:.2e})")
-        G = nl_force(from_real(v))                                         # (nb, nh)
+        G = nl_force(from_real(v[None]))[0]                                # (nb, nh)
         x = x_lin + H @ G.ravel()                                          # column order j*nh + n
         Q = x.reshape(nh, r)
         return 2 * (C @ Q[Ns + 1:Ns + 1 + N].T)
