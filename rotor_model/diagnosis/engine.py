@@ -294,7 +294,11 @@ class Problem:
         """The model fitted in every fold by ``make(train, k)`` on fold ``k``'s training records only: the first
         fold's fit with ``folds`` (every fold's fit) and ``cv`` (each held-out record's chi^2 from the fold that
         left it out). ``make`` must start from values that no record held out in fold ``k`` influenced."""
-        fits = tuple(make(train, k) for k, (train, _) in enumerate(self.folds))
+        return self.folded([make(train, k) for k, (train, _) in enumerate(self.folds)])
+
+    def folded(self, fits) -> Fit:
+        """The first fold's fit with ``folds`` and ``cv`` (see :meth:`per_fold`) from the fits of every fold."""
+        fits = tuple(fits)
         cv = {h: fits[k].chi2[h] for k, (_, held) in enumerate(self.folds) for h in held} if self.held else None
         return replace(fits[0], folds=fits, cv=cv)
 
@@ -410,49 +414,65 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
         results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb, S) for eff, c in jobs])
         for (eff, c), f in zip(jobs, results):
             by_eff[eff].append(f)
-    for eff in effects:
-        fl = by_eff[eff]
-        best = min(fl, key=lambda f: f.total(S))
-        screening[eff] = (best, len(fl))
-        say(f"screen {eff}: best {best.label}, J screening records {_J(P, best, S):.4g} ({len(fl)} candidates)")
-    t2 = time.perf_counter()
-    # every fold refits each model on its own training records, from starts no held-out record influenced
-    # the baseline: the rig as given, or with its unbalances fitted, whichever scores better on the held-out
-    # records (a probe runout or another unmodelled 1X term can pull fitted unbalances away from the rig's)
-    nbar = mean_size(P)
-    variants = [P.per_fold(lambda tr, k: P.baseline(train=tr, basis=base_s.basis, fit_unbalance=fu))
-                for fu in (False, True)]
-    base = min(variants, key=lambda f: held_score(P, f) + PENALTY_PER_PARAMETER * f.n_params / nbar)
-    # each fold starts from the better, on its own training records, of the rig's values (where the fit
-    # cannot end worse than the baseline) and the screening records' drift fit
-    drift = P.per_fold(lambda tr, k: P.fit(label_d, "parameter_drift", None, dparams, train=tr,
-                                           starts=[drift_s.values]))
-    say(f"baseline: J train {_J(P, base, P.train):.3g}; drift: J train {_J(P, drift, P.train):.3g}")
-    gain = {e: drift_s.total(S) - s[0].total(S) - PENALTY_PER_PARAMETER * s[0].candidate.n_params
-            for e, s in screening.items()}
-    lead = [e for e in sorted(gain, key=gain.get, reverse=True)][:n_joint]
-    fits = {}
-    for eff in lead:
-        s = screening[eff][0]
-        c = s.candidate
-        start = {p.name: s.values[p.name] for p in c.params}
-        params = [_restart(p, start[p.name]) for p in c.params] + list(dparams)
-        unb = _unbalance_start(c, s, rig)
-        # the joint fit on the screening records first (no fold holds any of them out), run twice and the better
-        # kept: from the screening's point (its effect values, the drift subset at the rig's values) and from
-        # the same effect values with the screening records' drift fit. The lower start cost is no guide: a
-        # drift fit that absorbed part of an asymmetry starts lower and ends at J 232 where the screening's
-        # point ends at 0.96 (own battery, set_006).
-        joint_s = min((P.fit(c.label, eff, c, params, unb, train=S),
-                       P.fit(c.label, eff, c, params, unb, train=S,
-                             starts=[{**start, **drift_s.values}])), key=lambda f: f.total(S))
-        say(f"joint {eff} on the screening records: J {_J(P, joint_s, S):.4g}")
-        # then in every fold from the best, on the fold's training records, of the screening records' joint fit,
-        # the screening's point and the effect values with the fold's own drift fit
-        f = P.per_fold(lambda tr, k: P.fit(c.label, eff, c, params, unb, train=tr,
-                                           starts=[joint_s.values, {**start, **drift.folds[k].values}]))
-        fits[eff] = f
-        say(f"joint {eff}: J train {_J(P, f, P.train):.4g} ({sum(x.nfev for x in f.folds)} evaluations)")
+        for eff in effects:
+            fl = by_eff[eff]
+            best = min(fl, key=lambda f: f.total(S))
+            screening[eff] = (best, len(fl))
+            say(f"screen {eff}: best {best.label}, J screening records {_J(P, best, S):.4g} ({len(fl)} candidates)")
+        t2 = time.perf_counter()
+        # every fold refits each model on its own training records, from starts no held-out record influenced
+        # the baseline: the rig as given, or with its unbalances fitted, whichever scores better on the held-out
+        # records (a probe runout or another unmodelled 1X term can pull fitted unbalances away from the rig's)
+        nbar = mean_size(P)
+        variants = [P.per_fold(lambda tr, k: P.baseline(train=tr, basis=base_s.basis, fit_unbalance=fu))
+                    for fu in (False, True)]
+        base = min(variants, key=lambda f: held_score(P, f) + PENALTY_PER_PARAMETER * f.n_params / nbar)
+        gain = {e: drift_s.total(S) - s[0].total(S) - PENALTY_PER_PARAMETER * s[0].candidate.n_params
+                for e, s in screening.items()}
+        lead = [e for e in sorted(gain, key=gain.get, reverse=True)][:n_joint]
+        # the fits below are independent within each of two rounds, so the pool runs them side by side (the
+        # same fits as one after the other: the results do not depend on the number of workers).
+        # Round 1: the drift subset in every fold, from the better, on the fold's own training records, of the
+        # rig's values (where the fit cannot end worse than the baseline) and the screening records' drift fit;
+        # and the joint fit of each leading effect on the screening records (no fold holds any of them out),
+        # from two starts, the better kept: the screening's point (its effect values, the drift subset at the
+        # rig's values) and the same effect values with the screening records' drift fit. The lower start cost
+        # is no guide: a drift fit that absorbed part of an asymmetry starts lower and ends at J 232 where the
+        # screening's point ends at 0.96 (own battery, set_006).
+        setup = {}
+        for eff in lead:
+            sf = screening[eff][0]
+            c = sf.candidate
+            start = {p.name: sf.values[p.name] for p in c.params}
+            params = [_restart(p, start[p.name]) for p in c.params] + list(dparams)
+            setup[eff] = (c, start, params, _unbalance_start(c, sf, rig))
+        jobs = [(label_d, "parameter_drift", None, dparams, None, {"train": tr, "starts": [drift_s.values]})
+                for tr, _ in P.folds]
+        for eff in lead:
+            c, start, params, unb = setup[eff]
+            jobs += [(c.label, eff, c, params, unb, {"train": S}),
+                     (c.label, eff, c, params, unb, {"train": S, "starts": [{**start, **drift_s.values}]})]
+        out = pool.map(_fit_one, jobs)
+        nf = len(P.folds)
+        drift = P.folded(out[:nf])
+        say(f"baseline: J train {_J(P, base, P.train):.3g}; drift: J train {_J(P, drift, P.train):.3g}")
+        joint_s = {}
+        for i, eff in enumerate(lead):
+            joint_s[eff] = min(out[nf + 2 * i:nf + 2 * i + 2], key=lambda f: f.total(S))
+            say(f"joint {eff} on the screening records: J {_J(P, joint_s[eff], S):.4g}")
+        # Round 2: each leading effect in every fold, from the best, on the fold's training records, of the
+        # screening records' joint fit, the screening's point and the effect values with the fold's own drift fit
+        jobs = []
+        for eff in lead:
+            c, start, params, unb = setup[eff]
+            jobs += [(c.label, eff, c, params, unb,
+                      {"train": tr, "starts": [joint_s[eff].values, {**start, **drift.folds[k].values}]})
+                     for k, (tr, _) in enumerate(P.folds)]
+        out = pool.map(_fit_one, jobs)
+        fits = {}
+        for i, eff in enumerate(lead):
+            fits[eff] = f = P.folded(out[i * nf:(i + 1) * nf])
+            say(f"joint {eff}: J train {_J(P, f, P.train):.4g} ({sum(x.nfev for x in f.folds)} evaluations)")
     models = {"none": base, "parameter_drift": drift, **fits}
     t3 = time.perf_counter()
     # selection
@@ -513,6 +533,12 @@ def _coarse(c):
 
 
 _PROBLEM = None
+
+
+def _fit_one(args):
+    """One :meth:`Problem.fit` in a pool process: (label, effect, candidate, params, fixed values, keywords)."""
+    label, eff, cand, params, fixed, kw = args
+    return _PROBLEM.fit(label, eff, cand, params, fixed, **kw)
 
 
 def _screen_one(args):
