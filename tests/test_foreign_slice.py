@@ -8,9 +8,9 @@ the diagnosis). A set is diagnosed as a user would do it (``onboard-rotor diagno
 (node or element within 1, the right bearing or disk), the size (within a factor 1.5), and ``explained``.
 
 The slice holds what the diagnosis gets right today, so that CI catches a regression: a clean ROSS set (none,
-explained), a ROSS rub (outside the effect list: not explained) and the realistic family's collar (added mass
-with rotary inertia: cause, location and size). A clean realistic set that is still named wrongly is kept as a
-strict xfail, so that its fix is noticed. bench/bench_foreign.py scores whole batteries (results and what fails
+explained), a ROSS rub (outside the effect list: not explained), the realistic family's collar (added mass
+with rotary inertia: cause, location and size) and a clean realistic set with probe runout and a drifting speed
+(none, explained: it was named misalignment before the run nuisances, docs/diagnosis_data.md). bench/bench_foreign.py scores whole batteries (results and what fails
 in docs/diagnosis.md and bench/results/)."""
 import json
 import os
@@ -29,9 +29,7 @@ SLICE = [
     ("ross_battery", "ross_016", {"cause_hit": True, "explained": True}),                 # clean
     ("ross_battery", "ross_000", {"explained": False}),                                   # rubbing
     ("realistic_family", "rf_008", {"cause_hit": True, "location_hit": True, "size_hit": True}),   # collar
-    pytest.param("realistic_family", "rf_010", {"cause_hit": True}, marks=pytest.mark.xfail(
-        strict=True, reason="clean set named misalignment: the run reduction leaves run harmonics at J 8-1500 "
-                            "(docs/diagnosis.md, Limits)")),
+    ("realistic_family", "rf_010", {"cause_hit": True, "explained": True}),   # clean, probe runout, speed drift
 ]
 
 
