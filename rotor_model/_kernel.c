@@ -29,7 +29,7 @@ int rk_check(const rk_step *s)
     if (!s || s->abi != RK_ABI_VERSION) return RK_E_ABI;
     if (s->r < 1 || s->n_lin < 0 || s->n_disk < 0 || s->n_valid < 0 || s->corrections < 0 || s->n_sub < 1)
         return RK_E_SIZE;
-    if (!s->Phi || !s->G1mG2 || !s->G2 || !s->QF || !s->F || !s->KA || !s->x || !s->g_rhs || !s->u || !s->u_last
+    if (!s->PhiT || !s->G1mG2T || !s->G2T || !s->QFT || !s->F || !s->KA || !s->x || !s->g_rhs || !s->u || !s->u_last
         || !s->check || !s->work)
         return RK_E_NULL;
     if ((s->O && (!s->y || (s->n_disk && !s->disk_y))) || (s->n_valid && !s->V)) return RK_E_NULL;
@@ -170,6 +170,61 @@ static void gemv(int m, int n, const double *A, const double *x, double *y, int 
     row_dots_acc(m, n, n, A, x, y, acc);
 }
 
+/* Products on a transposed matrix: y = A x (acc == 0) or y += A x (acc == 1) for A (m x n) given as AT = A^T
+ * (n x m, row-major: row j is column j of A). Each output is one sum in order over j from 0, started from 0.0
+ * (acc == 0) or from y_i (acc == 1): y_i = ((y_i + a_i0 x_0) + a_i1 x_1) + ... + a_i,n-1 x_n-1. No output's
+ * sum depends on another's, so the vector path (two outputs per register, up to 24 outputs held in 12
+ * registers during one pass over x and AT, the loads of AT contiguous) does exactly the operations of the plain
+ * C loop: every build gives the same bits (nothing fused, see above). Against the row form (row_dots_acc) there
+ * are no per-row horizontal sums or tails and x is read once per 24 outputs. y must not alias x.
+ * gemv_t_plain: the plain loop for the outputs [i0, m) of y (the whole product in the plain C build). */
+static void gemv_t_plain(int i0, int m, int n, const double *AT, const double *x, double *y, int acc)
+{
+    if (!acc) for (int i = i0; i < m; i++) y[i] = 0.0;
+    for (int j = 0; j < n; j++) {
+        const double *col = AT + (size_t)j * m, xj = x[j];
+        for (int i = i0; i < m; i++) y[i] += col[i] * xj;
+    }
+}
+
+#if RK_VEC
+#define RK_TB 12        /* registers of outputs per pass (of the 16 SSE/AVX registers: one for x_j, spare) */
+/* outputs y[0 .. 2 W) of the product, columns AT + j ld (W a constant after inlining) */
+static inline __attribute__((always_inline)) void tblock(const int W, int n, int ld, const double *AT,
+                                                         const double *x, double *y, int acc)
+{
+    const rk_v2 z = {0.0, 0.0};
+    rk_v2 a[RK_TB];
+    for (int w = 0; w < W; w++) a[w] = z;
+    if (acc) for (int w = 0; w < W; w++) a[w] = rk_ld2(y + 2 * w);
+    for (int j = 0; j < n; j++) {
+        const double *col = AT + (size_t)j * ld;
+        const rk_v2 xj = {x[j], x[j]};
+        for (int w = 0; w < W; w++) a[w] += rk_ld2(col + 2 * w) * xj;
+    }
+    for (int w = 0; w < W; w++) rk_st2(y + 2 * w, a[w]);
+}
+#endif
+
+/* every caller has m = 2r outputs; an odd m's last output is the plain loop's */
+RK_CLONES static void gemv_t(int m, int n, const double *AT, const double *x, double *y, int acc)
+{
+#if RK_VEC
+    int i = 0;
+    for (; i + 2 * RK_TB <= m; i += 2 * RK_TB) tblock(RK_TB, n, m, AT + i, x, y + i, acc);
+    switch ((m - i) / 2) {
+#define RK_TAIL(W) case W: tblock(W, n, m, AT + i, x, y + i, acc); break;
+    RK_TAIL(1) RK_TAIL(2) RK_TAIL(3) RK_TAIL(4) RK_TAIL(5) RK_TAIL(6) RK_TAIL(7) RK_TAIL(8) RK_TAIL(9) RK_TAIL(10)
+    RK_TAIL(11)
+#undef RK_TAIL
+    default: break;
+    }
+    if (m & 1) gemv_t_plain(m - 1, m, n, AT, x, y, acc);
+#else
+    gemv_t_plain(0, m, n, AT, x, y, acc);
+#endif
+}
+
 /* y = c^T M, M (k x n) */
 static void combine(int k, int n, const double *c, const double *M, double *y)
 {
@@ -285,13 +340,13 @@ static int substep(const rk_step *s, const rk_work *w, const double *u1, const d
     memcpy(cf0, c + 30, sizeof(double) * 10);
     combine(10, r, c + 30, s->F, w->f1);
     if (!base_given) {
-        gemv(n2, n2, s->Phi, x, w->base, 0);
-        gemv(n2, r, s->G1mG2, gv, w->base, 1);
+        gemv_t(n2, n2, s->PhiT, x, w->base, 0);
+        gemv_t(n2, r, s->G1mG2T, gv, w->base, 1);
     }
-    gemv(n2, 40, s->QF, c, w->base, 1);
+    gemv_t(n2, 40, s->QFT, c, w->base, 1);
     if (!rot) {
         memcpy(x, w->base, sizeof(double) * n2);
-        gemv(n2, r, s->G2, w->f1, x, 1);
+        gemv_t(n2, r, s->G2T, w->f1, x, 1);
         memcpy(gv, w->f1, sizeof(double) * r);
         return 0;
     }
@@ -300,7 +355,7 @@ static int substep(const rk_step *s, const rk_work *w, const double *u1, const d
     for (int it = 0; it < passes; it++) {
         load_minus_B(r, ck, w->f1, w->B, w->xt, w->g1);
         memcpy(w->xt, w->base, sizeof(double) * n2);
-        gemv(n2, r, s->G2, w->g1, w->xt, 1);
+        gemv_t(n2, r, s->G2T, w->g1, w->xt, 1);
     }
     load_minus_B(r, ck, w->f1, w->B, w->xt, w->g1);
     memcpy(x, w->xt, sizeof(double) * n2);
@@ -399,15 +454,15 @@ int rk_advance(rk_step *s)
             rk_coefficients(u1, t1, s->speed, s->g, s->gravity, c + 30, ck);
             memcpy(cf0, c + 30, sizeof(double) * 10);
             combine(10, r, c + 30, s->F, w.f1);
-            gemv(n2, n2, s->Phi, x, w.base, 0);
-            gemv(n2, r, s->G1mG2, gv, w.base, 1);
+            gemv_t(n2, n2, s->PhiT, x, w.base, 0);
+            gemv_t(n2, r, s->G1mG2T, gv, w.base, 1);
             if (j == 1) memcpy(s->base_s, w.base, sizeof(double) * n2);
-            gemv(n2, 40, s->QF, c, w.base, 1);
+            gemv_t(n2, 40, s->QFT, c, w.base, 1);
             if (!rot) memcpy(w.g1, w.f1, sizeof(double) * r);
             else if (j == 1) for (int i = 0; i < r; i++) w.g1[i] = gv[i] + (w.f1[i] - w.f0[i]);
             else load_minus_B(r, ck0, w.f1, w.B, x, w.g1);
             memcpy(x, w.base, sizeof(double) * n2);
-            gemv(n2, r, s->G2, w.g1, x, 1);
+            gemv_t(n2, r, s->G2T, w.g1, x, 1);
             memcpy(gv, w.g1, sizeof(double) * r);
         }
         s->pending = 1;

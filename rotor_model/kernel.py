@@ -26,13 +26,13 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "_kernel.c"
-ABI_VERSION = 5            #: RK_ABI_VERSION of _kernel.h
+ABI_VERSION = 6            #: RK_ABI_VERSION of _kernel.h
 EXACT, HOLD, SEQUENCE, CORRECT = 0, 1, 2, 3   #: RK_EXACT, RK_HOLD, RK_SEQUENCE, RK_CORRECT
 _LIB = {}
 
 _INTS = ("abi", "r", "n_lin", "n_disk", "n_valid", "corrections", "gravity", "mode", "n_sub", "pending", "n_prev")
 _DOUBLES = ("t0", "hs", "speed", "g")
-_POINTERS = ("Phi", "G1mG2", "G2", "QF", "F", "KA", "O", "disk_y", "V", "hold", "interp", "x", "g_rhs", "x_s", "g_s",
+_POINTERS = ("PhiT", "G1mG2T", "G2T", "QFT", "F", "KA", "O", "disk_y", "V", "hold", "interp", "x", "g_rhs", "x_s", "g_s",
              "base_s", "u", "u_prev", "u_last", "y", "check", "work", "u_rows", "x_rows")
 
 
@@ -160,12 +160,12 @@ class KernelStep:
         setattr(self.s, field, None if a is None else a.ctypes.data)
 
     def set_discretization(self, h, Phi, G1mG2, G2, QF):
-        """The discretisation for substep h, with the loads' curvature term QF (2r x 40) for the load basis."""
+        """The discretisation for substep h, with the loads' curvature term QF (2r x 40) for the load basis; the
+        kernel takes the four transposed (copies kept here)."""
         r = self.r
-        self._bind("Phi", _as_data("Phi", Phi, (2 * r, 2 * r)))
-        self._bind("G1mG2", _as_data("G1mG2", G1mG2, (2 * r, r)))
-        self._bind("G2", _as_data("G2", G2, (2 * r, r)))
-        self._bind("QF", _as_data("QF", QF, (2 * r, 40)))
+        for name, a, shape in (("Phi", Phi, (2 * r, 2 * r)), ("G1mG2", G1mG2, (2 * r, r)), ("G2", G2, (2 * r, r)),
+                               ("QF", QF, (2 * r, 40))):
+            self._bind(name + "T", np.ascontiguousarray(_as_data(name, a, shape).T))
         self.h = float(h)
 
     def set_loads(self, F, KA):

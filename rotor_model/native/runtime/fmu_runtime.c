@@ -33,10 +33,11 @@
 #include "_kernel.c"
 #include "linalg.c"
 
-/* The kernel's API: the one-struct rk_step of _kernel.h, the method of ABI 5 (four load nodes per substep,
- * prediction and correction of a communication step); another kernel is refused at compile time. */
-#if !defined(RK_ABI_VERSION) || RK_ABI_VERSION != 5
-#error "fmu_runtime.c is written for the step kernel of RK_ABI_VERSION 5 (rotor_model/_kernel.h)"
+/* The kernel's API: the one-struct rk_step of _kernel.h, the method of ABI 6 (four load nodes per substep,
+ * prediction and correction of a communication step; the discretisation's matrices transposed); another kernel is
+ * refused at compile time. */
+#if !defined(RK_ABI_VERSION) || RK_ABI_VERSION != 6
+#error "fmu_runtime.c is written for the step kernel of RK_ABI_VERSION 6 (rotor_model/_kernel.h)"
 #endif
 #define MAX_SUBSTEPS 100000     /* the weights of one call are 3 n_sub x 18 doubles (hold and interpolation) */
 
@@ -73,11 +74,14 @@ typedef struct {
     void *blob;
 } Model;
 
+/* a discretisation; the kernel takes its matrices transposed (_kernel.h): PhiT = Phi^T (2r x 2r),
+ * G1mG2T (r x 2r), G2T (r x 2r), QFT (40 x 2r); the model file holds slot 0's untransposed (transposed at
+ * instantiation), the others are transposed when computed */
 typedef struct {
     double h;
-    double *Phi, *G1mG2, *G2;
+    double *PhiT, *G1mG2T, *G2T;
     double *Q;               /* 4 x 2r x r: the loads' curvature term for the input matrix [0; Minv] */
-    double *QF;              /* 2r x 40: [Q_i F^T] for the instance's load basis F */
+    double *QFT;             /* 40 x 2r: [Q_i F^T]^T for the instance's load basis F */
     long qf_stamp;           /* loads_stamp QF was formed for (-1: not yet) */
 } Disc;
 
@@ -361,6 +365,23 @@ static void start_values(Instance *c)
     rebuild_loads(c);
 }
 
+/* AT (n x m) = A^T of A (m x n) */
+static void transpose(int m, int n, const double *A, double *AT)
+{
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j < n; j++) AT[(size_t)j * m + i] = A[(size_t)i * n + j];
+}
+
+/* d's PhiT, G1mG2T, G2T in the block T (8 r^2 doubles, in that order), transposed from Phi, G1mG2, G2 */
+static void set_disc(Disc *d, int r, double *T, const double *Phi, const double *G1mG2, const double *G2)
+{
+    const int n2 = 2 * r;
+    d->PhiT = T; d->G1mG2T = T + (size_t)n2 * n2; d->G2T = d->G1mG2T + (size_t)n2 * r;
+    transpose(n2, n2, Phi, d->PhiT);
+    transpose(n2, r, G1mG2, d->G1mG2T);
+    transpose(n2, r, G2, d->G2T);
+}
+
 static int layout(Instance *c)
 {
     const Model *m = &c->m;
@@ -380,8 +401,8 @@ static int layout(Instance *c)
     c->eye = mem_alloc(c, n2 * n2, sizeof(double));
     c->zeros = mem_alloc(c, n2 * (r > 40 ? (size_t)r : 40), sizeof(double));   /* G1mG2, G2 and QF of zero */
     c->scratch = mem_alloc(c, 8 * (size_t)r + 18 + 54, sizeof(double));
-    c->disc[0].QF = mem_alloc(c, n2 * 40, sizeof(double));
-    if (!c->eye || !c->zeros || !c->scratch || !c->disc[0].QF) return -1;
+    c->disc[0].PhiT = mem_alloc(c, n2 * n2 + 2 * n2 * r + 40 * n2, sizeof(double));   /* PhiT, G1mG2T, G2T, QFT */
+    if (!c->eye || !c->zeros || !c->scratch || !c->disc[0].PhiT) return -1;
     for (size_t i = 0; i < n2; i++) c->eye[i * n2 + i] = 1.0;
     double *p = c->sd;
     c->t = p++; c->t_start = p++;
@@ -398,7 +419,8 @@ static int layout(Instance *c)
     c->base_s = p; p += 2 * r;
     c->hs_prev = p; p += 1;
     c->disc[0].h = m->dt;
-    c->disc[0].Phi = m->Phi; c->disc[0].G1mG2 = m->G1mG2; c->disc[0].G2 = m->G2; c->disc[0].Q = m->Q;
+    set_disc(&c->disc[0], r, c->disc[0].PhiT, m->Phi, m->G1mG2, m->G2);
+    c->disc[0].Q = m->Q; c->disc[0].QFT = c->disc[0].G2T + n2 * r;
     c->disc[0].qf_stamp = -1;
     c->n_disc = 1;
     return 0;
@@ -407,8 +429,7 @@ static int layout(Instance *c)
 static void free_instance(Instance *c)
 {
     if (!c) return;
-    for (int i = 1; i < c->n_disc; i++) mem_free(c, c->disc[i].Phi);
-    mem_free(c, c->disc[0].QF);
+    for (int i = 0; i < N_DISC; i++) mem_free(c, c->disc[i].PhiT);     /* NULL when not allocated */
     mem_free(c, c->disc_work);
     mem_free(c, c->sd);
     mem_free(c, c->backup);
@@ -818,7 +839,7 @@ static void kernel_struct(Instance *c, const Disc *d, rk_step *s)
     memset(s, 0, sizeof *s);
     s->abi = RK_ABI_VERSION; s->r = m->r; s->n_lin = m->n_lin; s->n_disk = m->nd; s->n_valid = 0;
     s->corrections = m->corrections; s->gravity = GRAV(c); s->speed = m->speed; s->g = m->g;
-    s->Phi = d->Phi; s->G1mG2 = d->G1mG2; s->G2 = d->G2; s->QF = d->QF; s->F = c->F; s->KA = m->KA; s->O = m->O;
+    s->PhiT = d->PhiT; s->G1mG2T = d->G1mG2T; s->G2T = d->G2T; s->QFT = d->QFT; s->F = c->F; s->KA = m->KA; s->O = m->O;
     s->disk_y = m->disk_y; s->V = NULL;
     s->x = c->x; s->g_rhs = c->gv; s->x_s = c->x_s; s->g_s = c->g_s; s->base_s = c->base_s; s->u = c->u;
     s->u_last = c->ulast; s->y = c->y; s->check = c->check; s->work = c->work;
@@ -903,7 +924,7 @@ static void initial_outputs(Instance *c)
     rk_advance(&s);
 }
 
-/* QF = [Q_0 F^T, .., Q_3 F^T] (2r x 40) of d for the instance's load basis F (10 x r) */
+/* QF = [Q_0 F^T, .., Q_3 F^T] (2r x 40) of d for the instance's load basis F (10 x r), stored transposed */
 static void form_qf(Instance *c, Disc *d)
 {
     const int r = c->m.r, n2 = 2 * r;
@@ -915,7 +936,7 @@ static void form_qf(Instance *c, Disc *d)
                 const double *f = c->F + (size_t)l * r;
                 double v = 0.0;
                 for (int j = 0; j < r; j++) v += row[j] * f[j];
-                d->QF[(size_t)i * 40 + 10 * k + l] = v;
+                d->QFT[(size_t)(10 * k + l) * n2 + i] = v;
             }
         }
     }
@@ -933,24 +954,25 @@ static Disc *discretization(Instance *c, double hs)
     if (!d) {
         const int r = c->m.r;
         const size_t n2 = 2 * (size_t)r;
+        const size_t nw = 9 * 36 * (size_t)r * r + 6 * (size_t)r;     /* then Phi, G1mG2, G2 before transposing */
         if (!c->disc_work) {
-            c->disc_work = mem_alloc(c, 9 * 36 * (size_t)r * r + 6 * (size_t)r, sizeof(double));
+            c->disc_work = mem_alloc(c, nw + n2 * n2 + 2 * n2 * r, sizeof(double));
             if (!c->disc_work) return NULL;
         }
         int slot = c->n_disc < N_DISC ? c->n_disc : 1 + (c->next_slot++ % (N_DISC - 1));
         d = &c->disc[slot];
         if (slot == c->n_disc) {
-            d->Phi = mem_alloc(c, n2 * n2 + 2 * n2 * r + 4 * n2 * r + 40 * n2, sizeof(double));
-            if (!d->Phi) return NULL;
-            d->G1mG2 = d->Phi + n2 * n2;
-            d->G2 = d->G1mG2 + n2 * r;
-            d->Q = d->G2 + n2 * r;
-            d->QF = d->Q + 4 * n2 * r;
+            d->PhiT = mem_alloc(c, n2 * n2 + 2 * n2 * r + 4 * n2 * r + 40 * n2, sizeof(double));
+            if (!d->PhiT) return NULL;
+            d->Q = d->PhiT + n2 * n2 + 2 * n2 * r;
+            d->QFT = d->Q + 4 * n2 * r;
             c->n_disc++;
         }
         d->h = -1.0;
         d->qf_stamp = -1;
-        if (foh_discretize(r, c->m.A, c->m.Minv, hs, d->Phi, d->G1mG2, d->G2, c->disc_work) != 0) return NULL;
+        double *Phi = c->disc_work + nw, *G1mG2 = Phi + n2 * n2, *G2 = G1mG2 + n2 * r;
+        if (foh_discretize(r, c->m.A, c->m.Minv, hs, Phi, G1mG2, G2, c->disc_work) != 0) return NULL;
+        set_disc(d, r, d->PhiT, Phi, G1mG2, G2);
         if (load_curvature(r, c->m.A, c->m.Minv, hs, d->Q, c->disc_work) != 0) return NULL;
         d->h = hs;
     }
