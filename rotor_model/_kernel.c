@@ -9,6 +9,7 @@
 
 int rk_abi_version(void) { return RK_ABI_VERSION; }
 long rk_struct_size(void) { return (long)sizeof(rk_step); }
+long rk_work_size(int r) { return RK_WORK_SIZE(r); }
 
 const char *rk_error_text(int code)
 {
@@ -29,7 +30,7 @@ int rk_check(const rk_step *s)
     if (!s || s->abi != RK_ABI_VERSION) return RK_E_ABI;
     if (s->r < 1 || s->n_lin < 0 || s->n_disk < 0 || s->n_valid < 0 || s->corrections < 0 || s->n_sub < 1)
         return RK_E_SIZE;
-    if (!s->PhiT || !s->G1mG2T || !s->G2T || !s->QFT || !s->F || !s->KA || !s->x || !s->g_rhs || !s->u || !s->u_last
+    if (!s->PhiT || !s->G1mG2T || !s->G2T || !s->QFT || !s->F || !s->KAT || !s->x || !s->g_rhs || !s->u || !s->u_last
         || !s->check || !s->work)
         return RK_E_NULL;
     if ((s->O && (!s->y || (s->n_disk && !s->disk_y))) || (s->n_valid && !s->V)) return RK_E_NULL;
@@ -153,11 +154,6 @@ RK_CLONES static void row_dots_acc(int m, int n, int lda, const double *A, const
     }
 }
 
-static void row_dots_ld(int m, int n, int lda, const double *A, const double *x, double *dots)
-{
-    row_dots_acc(m, n, lda, A, x, dots, 0);
-}
-
 /* the same for a contiguous A (m x n) */
 static void row_dots(int m, int n, const double *A, const double *x, double *dots)
 {
@@ -237,20 +233,23 @@ static void combine(int k, int n, const double *c, const double *M, double *y)
     }
 }
 
-/* B (r x 2r) = sum_j ck_j KA_j; the right half (ck_9 A) is left unwritten when ck_9 == 0 (load_minus_B then
+/* BT = B^T, B = sum_j ck_j KA_j (r x 2r), from KAT (the blocks transposed: K_j^T for j = 0..8, then A^T): BT is
+ * 2r x rb, rb = r rounded up to even (row c is column c of B, then a zero when r is odd: the products on it take
+ * whole register pairs, gemv_t). Its lower half (ck_9 A^T) is left unwritten when ck_9 == 0 (load_minus_B then
  * skips it). Each element is summed over the nine blocks at once (one store per element instead of nine
  * read-modify-writes: 15 % of a moving-base communication step); a zero ck_j adds zeros. */
-RK_CLONES static void form_B(int r, const double *ck, const double *KA, double *B)
+RK_CLONES static void form_B(int r, const double *ck, const double *KAT, double *BT)
 {
-    const int n2 = 2 * r;
-    const size_t blk = (size_t)r * n2;
+    const int rb = r + (r & 1);
+    const size_t blk = (size_t)r * r;
     const double c0 = ck[0], c1 = ck[1], c2 = ck[2], c3 = ck[3], c4 = ck[4], c5 = ck[5], c6 = ck[6], c7 = ck[7],
                  c8 = ck[8], c9 = ck[9];
     for (int i = 0; i < r; i++) {
-        double *row = B + (size_t)i * n2;
-        const double *k0 = KA + (size_t)i * n2;
+        double *row = BT + (size_t)i * rb;
+        const double *k0 = KAT + (size_t)i * r;
         const double *k1 = k0 + blk, *k2 = k1 + blk, *k3 = k2 + blk, *k4 = k3 + blk, *k5 = k4 + blk, *k6 = k5 + blk,
-                     *k7 = k6 + blk, *k8 = k7 + blk, *a9 = k8 + blk + r;
+                     *k7 = k6 + blk, *k8 = k7 + blk;
+        if (rb > r) row[r] = 0.0;
 #if RK_VEC
         if (r >= 2) {
             /* the same sums two elements at a time; the last two elements of the row as one more pair (the one
@@ -260,7 +259,6 @@ RK_CLONES static void form_B(int r, const double *ck, const double *KA, double *
                 rk_st2(row + c, ((((((((0.0 + c0 * rk_ld2(k0 + c)) + c1 * rk_ld2(k1 + c)) + c2 * rk_ld2(k2 + c))
                                      + c3 * rk_ld2(k3 + c)) + c4 * rk_ld2(k4 + c)) + c5 * rk_ld2(k5 + c))
                                   + c6 * rk_ld2(k6 + c)) + c7 * rk_ld2(k7 + c)) + c8 * rk_ld2(k8 + c));
-                if (c9 != 0.0) rk_st2(row + r + c, c9 * rk_ld2(a9 + c));
                 if (c == r - 2) break;
             }
             continue;
@@ -269,18 +267,24 @@ RK_CLONES static void form_B(int r, const double *ck, const double *KA, double *
         for (int c = 0; c < r; c++)        /* the terms in the order j = 0 .. 8, as a sum from zero */
             row[c] = ((((((((0.0 + c0 * k0[c]) + c1 * k1[c]) + c2 * k2[c]) + c3 * k3[c]) + c4 * k4[c]) + c5 * k5[c])
                       + c6 * k6[c]) + c7 * k7[c]) + c8 * k8[c];
-        if (c9 != 0.0)
-            for (int c = 0; c < r; c++) row[r + c] = c9 * a9[c];
+    }
+    if (c9 == 0.0) return;
+    for (int i = 0; i < r; i++) {
+        double *row = BT + (size_t)(r + i) * rb;
+        const double *a9 = KAT + 9 * blk + (size_t)i * r;
+        for (int c = 0; c < r; c++) row[c] = c9 * a9[c];
+        if (rb > r) row[r] = 0.0;
     }
 }
 
-/* g = f - B x (B from form_B with the same ck); g must not alias x. With ck_9 == 0 the right half of B is zero
- * and its terms are left out: they would add only zeros after the left half's sum, so g is the same (for a
- * finite x; a non-finite state is caught by the check of x itself). */
-static void load_minus_B(int r, const double *ck, const double *f, const double *B, const double *x, double *g)
+/* g = f - B x (BT from form_B with the same ck; t: rb doubles of scratch); g must not alias x. With ck_9 == 0 the
+ * lower half of BT is zero and its terms are left out: they would add only zeros after the upper half's sum, so
+ * g is the same (for a finite x; a non-finite state is caught by the check of x itself). */
+static void load_minus_B(int r, const double *ck, const double *f, const double *BT, const double *x, double *t,
+                         double *g)
 {
-    row_dots_ld(r, ck[9] == 0.0 ? r : 2 * r, 2 * r, B, x, g);
-    for (int i = 0; i < r; i++) g[i] = f[i] - g[i];
+    gemv_t(r + (r & 1), ck[9] == 0.0 ? r : 2 * r, BT, x, t, 0);
+    for (int i = 0; i < r; i++) g[i] = f[i] - t[i];
 }
 
 static void outputs(const rk_step *s, const double *u, double *lin)
@@ -310,15 +314,15 @@ static void weighted_inputs(const double *w, const double *u, const double *up, 
     }
 }
 
-/* Scratch of one call (in s->work, RK_WORK_SIZE(r)). */
-typedef struct { double *f1, *g1, *base, *xt, *f0, *pred, *B; } rk_work;
+/* Scratch of one call (in s->work, RK_WORK_SIZE(r)); BT: 2r x rb (form_B), t: rb (rb <= r + 1) */
+typedef struct { double *f1, *g1, *base, *xt, *f0, *pred, *t, *BT; } rk_work;
 
 static rk_work work_of(const rk_step *s)
 {
     const int r = s->r;
     rk_work w;
     w.f1 = s->work; w.g1 = w.f1 + r; w.base = w.g1 + r; w.xt = w.base + 2 * r; w.f0 = w.xt + 2 * r;
-    w.pred = w.f0 + r; w.B = w.pred + 2 * r;
+    w.pred = w.f0 + r; w.t = w.pred + 2 * r; w.BT = w.t + r + 1;
     return w;
 }
 
@@ -350,14 +354,14 @@ static int substep(const rk_step *s, const rk_work *w, const double *u1, const d
         memcpy(gv, w->f1, sizeof(double) * r);
         return 0;
     }
-    form_B(r, ck, s->KA, w->B);
+    form_B(r, ck, s->KAT, w->BT);
     memcpy(w->xt, xg ? xg : x, sizeof(double) * n2);
     for (int it = 0; it < passes; it++) {
-        load_minus_B(r, ck, w->f1, w->B, w->xt, w->g1);
+        load_minus_B(r, ck, w->f1, w->BT, w->xt, w->t, w->g1);
         memcpy(w->xt, w->base, sizeof(double) * n2);
         gemv_t(n2, r, s->G2T, w->g1, w->xt, 1);
     }
-    load_minus_B(r, ck, w->f1, w->B, w->xt, w->g1);
+    load_minus_B(r, ck, w->f1, w->BT, w->xt, w->t, w->g1);
     memcpy(x, w->xt, sizeof(double) * n2);
     memcpy(gv, w->g1, sizeof(double) * r);
     return 1;
@@ -433,7 +437,7 @@ int rk_advance(rk_step *s)
         else {
             rot = rk_coefficients(s->u, s->t0, s->speed, s->g, s->gravity, cf0, ck0);
             combine(10, r, cf0, s->F, w.f1);
-            if (rot) { form_B(r, ck0, s->KA, w.B); load_minus_B(r, ck0, w.f1, w.B, x, gv); }
+            if (rot) { form_B(r, ck0, s->KAT, w.BT); load_minus_B(r, ck0, w.f1, w.BT, x, w.t, gv); }
             else memcpy(gv, w.f1, sizeof(double) * r);
         }
         memcpy(s->x_s, x, sizeof(double) * n2);
@@ -460,7 +464,7 @@ int rk_advance(rk_step *s)
             gemv_t(n2, 40, s->QFT, c, w.base, 1);
             if (!rot) memcpy(w.g1, w.f1, sizeof(double) * r);
             else if (j == 1) for (int i = 0; i < r; i++) w.g1[i] = gv[i] + (w.f1[i] - w.f0[i]);
-            else load_minus_B(r, ck0, w.f1, w.B, x, w.g1);
+            else load_minus_B(r, ck0, w.f1, w.BT, x, w.t, w.g1);
             memcpy(x, w.base, sizeof(double) * n2);
             gemv_t(n2, r, s->G2T, w.g1, x, 1);
             memcpy(gv, w.g1, sizeof(double) * r);

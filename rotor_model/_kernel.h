@@ -11,9 +11,9 @@
  * first-order hold) and the onboard term B(t) x handled by a predictor-corrector of `corrections` passes (none
  * needed when the base does not rotate). The inputs at a substep's interior nodes come from weight tables.
  *
- * ONE struct, rk_step, carries everything; every matrix is row-major double, the four of the discretisation given
- * transposed (PhiT = Phi^T etc.: column j of Phi is the row j of PhiT, the layout of the products that accumulate
- * whole output vectors; ABI 6). Sizes first:
+ * ONE struct, rk_step, carries everything; every matrix is row-major double, those of the discretisation and of
+ * the onboard operator given transposed (PhiT = Phi^T etc.: column j of Phi is the row j of PhiT, the layout of
+ * the products that accumulate whole output vectors; ABI 6). Sizes first:
  *   abi          RK_ABI_VERSION (checked: a kernel built from another header is refused)
  *   r            >= 1: coordinates; the state x has 2r values
  *   n_lin        >= 0: linear output rows of O (probes, bearing forces)
@@ -44,7 +44,9 @@
  *   PhiT (2r x 2r), G1mG2T (r x 2r), G2T (r x 2r): Phi^T, (Gamma1 - Gamma2)^T, Gamma2^T
  *   QFT (40 x 2r): QF^T, QF = [Q_0 F^T, Q_1 F^T, Q_2 F^T, Q_3 F^T] (2r x 40) the loads' curvature term for this hs
  *                and load basis (rotor_model.solvers.state_space.load_curvature)
- *   F (10 x r), KA (10r x 2r: blocks 0..8 [K_j 0], block 9 [0 A]) (not transposed)
+ *   F (10 x r)
+ *   KAT (10r x r): the operator's blocks transposed, K_0^T .. K_8^T, A^T (B(t) = [sum_j ck_j K_j, ck_9 A]; in the
+ *                library's layout KA (10r x 2r) the blocks 0..8 are [K_j 0] and block 9 [0 A])
  *   O ((n_lin + 2 n_disk) x 2r) or NULL (then y is not written), disk_y (n_disk): disk positions on the shaft
  *   V (n_valid x r) or NULL: validity rows scaled by their limits (check[1] > 1 means a limit is exceeded)
  *   hold (3 n_sub x 3 x 6), RK_HOLD only: the input at node i = 1..3 n_sub (node 3 (j-1) + m is at m/3 of
@@ -79,14 +81,14 @@
 #define RK_HOLD 1
 #define RK_SEQUENCE 2
 #define RK_CORRECT 3
-#define RK_WORK_SIZE(r) (9 * (long)(r) + 2 * (long)(r) * (long)(r))
+#define RK_WORK_SIZE(r) (10 * (long)(r) + 1 + 2 * (long)(r) * ((long)(r) + 1))
 
 enum { RK_OK = 0, RK_E_ABI = -1, RK_E_SIZE = -2, RK_E_NULL = -3, RK_E_MODE = -4 };
 
 typedef struct rk_step {
     int abi, r, n_lin, n_disk, n_valid, corrections, gravity, mode, n_sub, pending, n_prev;
     double t0, hs, speed, g;
-    const double *PhiT, *G1mG2T, *G2T, *QFT, *F, *KA, *O, *disk_y, *V, *hold, *interp;
+    const double *PhiT, *G1mG2T, *G2T, *QFT, *F, *KAT, *O, *disk_y, *V, *hold, *interp;
     double *x, *g_rhs, *x_s, *g_s, *base_s;
     const double *u, *u_prev;
     double *u_last, *y, *check, *work;
@@ -96,6 +98,7 @@ typedef struct rk_step {
 
 int rk_abi_version(void);
 long rk_struct_size(void);
+long rk_work_size(int r);     /* RK_WORK_SIZE(r) */
 int rk_check(const rk_step *s);
 int rk_advance(rk_step *s);
 const char *rk_error_text(int code);

@@ -32,7 +32,7 @@ _LIB = {}
 
 _INTS = ("abi", "r", "n_lin", "n_disk", "n_valid", "corrections", "gravity", "mode", "n_sub", "pending", "n_prev")
 _DOUBLES = ("t0", "hs", "speed", "g")
-_POINTERS = ("PhiT", "G1mG2T", "G2T", "QFT", "F", "KA", "O", "disk_y", "V", "hold", "interp", "x", "g_rhs", "x_s", "g_s",
+_POINTERS = ("PhiT", "G1mG2T", "G2T", "QFT", "F", "KAT", "O", "disk_y", "V", "hold", "interp", "x", "g_rhs", "x_s", "g_s",
              "base_s", "u", "u_prev", "u_last", "y", "check", "work", "u_rows", "x_rows")
 
 
@@ -91,6 +91,7 @@ def _load():
                 f = lib.rk_advance
                 f.restype, f.argtypes = ctypes.c_int, [ctypes.c_void_p]
                 lib.rk_error_text.restype, lib.rk_error_text.argtypes = ctypes.c_char_p, [ctypes.c_int]
+                lib.rk_work_size.restype, lib.rk_work_size.argtypes = ctypes.c_long, [ctypes.c_int]
                 return lib
         except (OSError, AttributeError) as exc:
             why = f"{path.name} could not be loaded ({exc})"
@@ -146,7 +147,7 @@ class KernelStep:
         self.x, self.g = np.zeros(2 * r), np.zeros(r)
         self.x_s, self.g_s, self.base_s = np.zeros(2 * r), np.zeros(r), np.zeros(2 * r)
         self.u, self.u_prev, self.u_last = np.zeros(18), np.zeros(18), np.zeros(18)
-        self.check, self.work = np.zeros(2), np.zeros(9 * r + 2 * r * r)
+        self.check, self.work = np.zeros(2), np.zeros(lib.rk_work_size(r))
         self.y = np.zeros(0)
         self._keep = {}
         for n in ("x", "g", "x_s", "g_s", "base_s", "u", "u_prev", "u_last", "check", "work"):
@@ -171,7 +172,10 @@ class KernelStep:
     def set_loads(self, F, KA):
         r = self.r
         self._bind("F", _as_data("F", F, (10, r)))
-        self._bind("KA", _as_data("KA", KA, (10 * r, 2 * r)))
+        KA = _as_data("KA", KA, (10 * r, 2 * r))
+        # the kernel takes the blocks transposed (10r x r): K_j^T (left halves of blocks 0..8), A^T (block 9's right)
+        blocks = [KA[j * r:(j + 1) * r, :r] for j in range(9)] + [KA[9 * r:, r:]]
+        self._bind("KAT", np.ascontiguousarray(np.vstack([b.T for b in blocks])))
 
     def set_outputs(self, O, n_lin: int, disk_y, V):
         """Output rows O ((n_lin + 2 n_disk) x 2r), disk positions (n_disk), validity rows V (n_valid x r)."""

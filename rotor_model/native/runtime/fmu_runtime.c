@@ -120,6 +120,7 @@ typedef struct {
     double *colmax;          /* column maxima of the active rows of V (check_limits) */
     Weights hold, interp;    /* the hold's and the interpolation's weights of the last call */
     double *eye, *zeros, *scratch;   /* identity / zero discretisation and scratch state (outputs at init) */
+    double *KAT;             /* the model's KA as the kernel takes it (10 r x r: K_j^T, A^T) */
     int colmax_flags;        /* FLAGS they were computed for (-1: not yet) */
     double *backup;          /* the state's doubles before a step (restored when the step fails) */
     int backup_ints[N_INTS]; /* ... and its integers */
@@ -365,11 +366,11 @@ static void start_values(Instance *c)
     rebuild_loads(c);
 }
 
-/* AT (n x m) = A^T of A (m x n) */
-static void transpose(int m, int n, const double *A, double *AT)
+/* AT (n x m) = A^T of A (m x n, leading dimension lda) */
+static void transpose(int m, int n, const double *A, size_t lda, double *AT)
 {
     for (int i = 0; i < m; i++)
-        for (int j = 0; j < n; j++) AT[(size_t)j * m + i] = A[(size_t)i * n + j];
+        for (int j = 0; j < n; j++) AT[(size_t)j * m + i] = A[(size_t)i * lda + j];
 }
 
 /* d's PhiT, G1mG2T, G2T in the block T (8 r^2 doubles, in that order), transposed from Phi, G1mG2, G2 */
@@ -377,9 +378,9 @@ static void set_disc(Disc *d, int r, double *T, const double *Phi, const double 
 {
     const int n2 = 2 * r;
     d->PhiT = T; d->G1mG2T = T + (size_t)n2 * n2; d->G2T = d->G1mG2T + (size_t)n2 * r;
-    transpose(n2, n2, Phi, d->PhiT);
-    transpose(n2, r, G1mG2, d->G1mG2T);
-    transpose(n2, r, G2, d->G2T);
+    transpose(n2, n2, Phi, n2, d->PhiT);
+    transpose(n2, r, G1mG2, r, d->G1mG2T);
+    transpose(n2, r, G2, r, d->G2T);
 }
 
 static int layout(Instance *c)
@@ -401,8 +402,11 @@ static int layout(Instance *c)
     c->eye = mem_alloc(c, n2 * n2, sizeof(double));
     c->zeros = mem_alloc(c, n2 * (r > 40 ? (size_t)r : 40), sizeof(double));   /* G1mG2, G2 and QF of zero */
     c->scratch = mem_alloc(c, 8 * (size_t)r + 18 + 54, sizeof(double));
+    c->KAT = mem_alloc(c, 10 * (size_t)r * r, sizeof(double));
     c->disc[0].PhiT = mem_alloc(c, n2 * n2 + 2 * n2 * r + 40 * n2, sizeof(double));   /* PhiT, G1mG2T, G2T, QFT */
-    if (!c->eye || !c->zeros || !c->scratch || !c->disc[0].PhiT) return -1;
+    if (!c->eye || !c->zeros || !c->scratch || !c->disc[0].PhiT || !c->KAT) return -1;
+    for (int j = 0; j < 10; j++)         /* block j of KA: [K_j 0] (j < 9), [0 A] (j = 9) */
+        transpose(r, r, m->KA + (size_t)j * r * n2 + (j == 9 ? r : 0), n2, c->KAT + (size_t)j * r * r);
     for (size_t i = 0; i < n2; i++) c->eye[i * n2 + i] = 1.0;
     double *p = c->sd;
     c->t = p++; c->t_start = p++;
@@ -435,6 +439,7 @@ static void free_instance(Instance *c)
     mem_free(c, c->backup);
     mem_free(c, c->F);
     mem_free(c, c->work);
+    mem_free(c, c->KAT);
     mem_free(c, c->colmax);
     mem_free(c, c->hold.w);
     mem_free(c, c->interp.w);
@@ -839,7 +844,7 @@ static void kernel_struct(Instance *c, const Disc *d, rk_step *s)
     memset(s, 0, sizeof *s);
     s->abi = RK_ABI_VERSION; s->r = m->r; s->n_lin = m->n_lin; s->n_disk = m->nd; s->n_valid = 0;
     s->corrections = m->corrections; s->gravity = GRAV(c); s->speed = m->speed; s->g = m->g;
-    s->PhiT = d->PhiT; s->G1mG2T = d->G1mG2T; s->G2T = d->G2T; s->QFT = d->QFT; s->F = c->F; s->KA = m->KA; s->O = m->O;
+    s->PhiT = d->PhiT; s->G1mG2T = d->G1mG2T; s->G2T = d->G2T; s->QFT = d->QFT; s->F = c->F; s->KAT = c->KAT; s->O = m->O;
     s->disk_y = m->disk_y; s->V = NULL;
     s->x = c->x; s->g_rhs = c->gv; s->x_s = c->x_s; s->g_s = c->g_s; s->base_s = c->base_s; s->u = c->u;
     s->u_last = c->ulast; s->y = c->y; s->check = c->check; s->work = c->work;
