@@ -193,7 +193,7 @@ def main(argv=None) -> int:
         print(f"  trivial pythonfmu slave (18 in / 4 out): {min(tt):7.3f} s  ({min(tt) / n * 1e6:6.1f} us/step)")
         print(f"  OnboardRotorNative (C runtime):          {min(tn):7.3f} s  ({min(tn) / n * 1e6:6.1f} us/step)")
         print(f"  OnboardRotorNative, same 18 inputs at 0:  {min(tr):7.3f} s  ({min(tr) / n * 1e6:6.1f} us/step; "
-              "the step costs ~3.5 us here, see the C host: close to fmpy's own floor)")
+              "the step's own cost is the C host's below: this is close to fmpy's own floor)")
         print("  (CPU time of the process; all record the same four outputs D1x, D1z, D2x, D2z)")
         print(f"  ratio native / trivial: {min(tn) / min(tt):.2f}  (target <= 0.5); at rest {min(tr) / min(tt):.2f}")
         rest = c_host_us(native, tmp, moving=False)
