@@ -9,6 +9,7 @@
 
 int rk_abi_version(void) { return RK_ABI_VERSION; }
 long rk_struct_size(void) { return (long)sizeof(rk_step); }
+long rk_work_size(int r) { return RK_WORK_SIZE(r); }
 
 const char *rk_error_text(int code)
 {
@@ -29,7 +30,7 @@ int rk_check(const rk_step *s)
     if (!s || s->abi != RK_ABI_VERSION) return RK_E_ABI;
     if (s->r < 1 || s->n_lin < 0 || s->n_disk < 0 || s->n_valid < 0 || s->corrections < 0 || s->n_sub < 1)
         return RK_E_SIZE;
-    if (!s->Phi || !s->G1mG2 || !s->G2 || !s->QF || !s->F || !s->KA || !s->x || !s->g_rhs || !s->u || !s->u_last
+    if (!s->PhiT || !s->G1mG2T || !s->G2T || !s->QFT || !s->F || !s->KAT || !s->x || !s->g_rhs || !s->u || !s->u_last
         || !s->check || !s->work)
         return RK_E_NULL;
     if ((s->O && (!s->y || (s->n_disk && !s->disk_y))) || (s->n_valid && !s->V)) return RK_E_NULL;
@@ -153,11 +154,6 @@ RK_CLONES static void row_dots_acc(int m, int n, int lda, const double *A, const
     }
 }
 
-static void row_dots_ld(int m, int n, int lda, const double *A, const double *x, double *dots)
-{
-    row_dots_acc(m, n, lda, A, x, dots, 0);
-}
-
 /* the same for a contiguous A (m x n) */
 static void row_dots(int m, int n, const double *A, const double *x, double *dots)
 {
@@ -168,6 +164,61 @@ static void row_dots(int m, int n, const double *A, const double *x, double *dot
 static void gemv(int m, int n, const double *A, const double *x, double *y, int acc)
 {
     row_dots_acc(m, n, n, A, x, y, acc);
+}
+
+/* Products on a transposed matrix: y = A x (acc == 0) or y += A x (acc == 1) for A (m x n) given as AT = A^T
+ * (n x m, row-major: row j is column j of A). Each output is one sum in order over j from 0, started from 0.0
+ * (acc == 0) or from y_i (acc == 1): y_i = ((y_i + a_i0 x_0) + a_i1 x_1) + ... + a_i,n-1 x_n-1. No output's
+ * sum depends on another's, so the vector path (two outputs per register, up to 24 outputs held in 12
+ * registers during one pass over x and AT, the loads of AT contiguous) does exactly the operations of the plain
+ * C loop: every build gives the same bits (nothing fused, see above). Against the row form (row_dots_acc) there
+ * are no per-row horizontal sums or tails and x is read once per 24 outputs. y must not alias x.
+ * gemv_t_plain: the plain loop for the outputs [i0, m) of y (the whole product in the plain C build). */
+static void gemv_t_plain(int i0, int m, int n, const double *AT, const double *x, double *y, int acc)
+{
+    if (!acc) for (int i = i0; i < m; i++) y[i] = 0.0;
+    for (int j = 0; j < n; j++) {
+        const double *col = AT + (size_t)j * m, xj = x[j];
+        for (int i = i0; i < m; i++) y[i] += col[i] * xj;
+    }
+}
+
+#if RK_VEC
+#define RK_TB 12        /* registers of outputs per pass (of the 16 SSE/AVX registers: one for x_j, spare) */
+/* outputs y[0 .. 2 W) of the product, columns AT + j ld (W a constant after inlining) */
+static inline __attribute__((always_inline)) void tblock(const int W, int n, int ld, const double *AT,
+                                                         const double *x, double *y, int acc)
+{
+    const rk_v2 z = {0.0, 0.0};
+    rk_v2 a[RK_TB];
+    for (int w = 0; w < W; w++) a[w] = z;
+    if (acc) for (int w = 0; w < W; w++) a[w] = rk_ld2(y + 2 * w);
+    for (int j = 0; j < n; j++) {
+        const double *col = AT + (size_t)j * ld;
+        const rk_v2 xj = {x[j], x[j]};
+        for (int w = 0; w < W; w++) a[w] += rk_ld2(col + 2 * w) * xj;
+    }
+    for (int w = 0; w < W; w++) rk_st2(y + 2 * w, a[w]);
+}
+#endif
+
+/* every caller has m = 2r outputs; an odd m's last output is the plain loop's */
+RK_CLONES static void gemv_t(int m, int n, const double *AT, const double *x, double *y, int acc)
+{
+#if RK_VEC
+    int i = 0;
+    for (; i + 2 * RK_TB <= m; i += 2 * RK_TB) tblock(RK_TB, n, m, AT + i, x, y + i, acc);
+    switch ((m - i) / 2) {
+#define RK_TAIL(W) case W: tblock(W, n, m, AT + i, x, y + i, acc); break;
+    RK_TAIL(1) RK_TAIL(2) RK_TAIL(3) RK_TAIL(4) RK_TAIL(5) RK_TAIL(6) RK_TAIL(7) RK_TAIL(8) RK_TAIL(9) RK_TAIL(10)
+    RK_TAIL(11)
+#undef RK_TAIL
+    default: break;
+    }
+    if (m & 1) gemv_t_plain(m - 1, m, n, AT, x, y, acc);
+#else
+    gemv_t_plain(0, m, n, AT, x, y, acc);
+#endif
 }
 
 /* y = c^T M, M (k x n) */
@@ -182,20 +233,23 @@ static void combine(int k, int n, const double *c, const double *M, double *y)
     }
 }
 
-/* B (r x 2r) = sum_j ck_j KA_j; the right half (ck_9 A) is left unwritten when ck_9 == 0 (load_minus_B then
+/* BT = B^T, B = sum_j ck_j KA_j (r x 2r), from KAT (the blocks transposed: K_j^T for j = 0..8, then A^T): BT is
+ * 2r x rb, rb = r rounded up to even (row c is column c of B, then a zero when r is odd: the products on it take
+ * whole register pairs, gemv_t). Its lower half (ck_9 A^T) is left unwritten when ck_9 == 0 (load_minus_B then
  * skips it). Each element is summed over the nine blocks at once (one store per element instead of nine
  * read-modify-writes: 15 % of a moving-base communication step); a zero ck_j adds zeros. */
-RK_CLONES static void form_B(int r, const double *ck, const double *KA, double *B)
+RK_CLONES static void form_B(int r, const double *ck, const double *KAT, double *BT)
 {
-    const int n2 = 2 * r;
-    const size_t blk = (size_t)r * n2;
+    const int rb = r + (r & 1);
+    const size_t blk = (size_t)r * r;
     const double c0 = ck[0], c1 = ck[1], c2 = ck[2], c3 = ck[3], c4 = ck[4], c5 = ck[5], c6 = ck[6], c7 = ck[7],
                  c8 = ck[8], c9 = ck[9];
     for (int i = 0; i < r; i++) {
-        double *row = B + (size_t)i * n2;
-        const double *k0 = KA + (size_t)i * n2;
+        double *row = BT + (size_t)i * rb;
+        const double *k0 = KAT + (size_t)i * r;
         const double *k1 = k0 + blk, *k2 = k1 + blk, *k3 = k2 + blk, *k4 = k3 + blk, *k5 = k4 + blk, *k6 = k5 + blk,
-                     *k7 = k6 + blk, *k8 = k7 + blk, *a9 = k8 + blk + r;
+                     *k7 = k6 + blk, *k8 = k7 + blk;
+        if (rb > r) row[r] = 0.0;
 #if RK_VEC
         if (r >= 2) {
             /* the same sums two elements at a time; the last two elements of the row as one more pair (the one
@@ -205,7 +259,6 @@ RK_CLONES static void form_B(int r, const double *ck, const double *KA, double *
                 rk_st2(row + c, ((((((((0.0 + c0 * rk_ld2(k0 + c)) + c1 * rk_ld2(k1 + c)) + c2 * rk_ld2(k2 + c))
                                      + c3 * rk_ld2(k3 + c)) + c4 * rk_ld2(k4 + c)) + c5 * rk_ld2(k5 + c))
                                   + c6 * rk_ld2(k6 + c)) + c7 * rk_ld2(k7 + c)) + c8 * rk_ld2(k8 + c));
-                if (c9 != 0.0) rk_st2(row + r + c, c9 * rk_ld2(a9 + c));
                 if (c == r - 2) break;
             }
             continue;
@@ -214,18 +267,24 @@ RK_CLONES static void form_B(int r, const double *ck, const double *KA, double *
         for (int c = 0; c < r; c++)        /* the terms in the order j = 0 .. 8, as a sum from zero */
             row[c] = ((((((((0.0 + c0 * k0[c]) + c1 * k1[c]) + c2 * k2[c]) + c3 * k3[c]) + c4 * k4[c]) + c5 * k5[c])
                       + c6 * k6[c]) + c7 * k7[c]) + c8 * k8[c];
-        if (c9 != 0.0)
-            for (int c = 0; c < r; c++) row[r + c] = c9 * a9[c];
+    }
+    if (c9 == 0.0) return;
+    for (int i = 0; i < r; i++) {
+        double *row = BT + (size_t)(r + i) * rb;
+        const double *a9 = KAT + 9 * blk + (size_t)i * r;
+        for (int c = 0; c < r; c++) row[c] = c9 * a9[c];
+        if (rb > r) row[r] = 0.0;
     }
 }
 
-/* g = f - B x (B from form_B with the same ck); g must not alias x. With ck_9 == 0 the right half of B is zero
- * and its terms are left out: they would add only zeros after the left half's sum, so g is the same (for a
- * finite x; a non-finite state is caught by the check of x itself). */
-static void load_minus_B(int r, const double *ck, const double *f, const double *B, const double *x, double *g)
+/* g = f - B x (BT from form_B with the same ck; t: rb doubles of scratch); g must not alias x. With ck_9 == 0 the
+ * lower half of BT is zero and its terms are left out: they would add only zeros after the upper half's sum, so
+ * g is the same (for a finite x; a non-finite state is caught by the check of x itself). */
+static void load_minus_B(int r, const double *ck, const double *f, const double *BT, const double *x, double *t,
+                         double *g)
 {
-    row_dots_ld(r, ck[9] == 0.0 ? r : 2 * r, 2 * r, B, x, g);
-    for (int i = 0; i < r; i++) g[i] = f[i] - g[i];
+    gemv_t(r + (r & 1), ck[9] == 0.0 ? r : 2 * r, BT, x, t, 0);
+    for (int i = 0; i < r; i++) g[i] = f[i] - t[i];
 }
 
 static void outputs(const rk_step *s, const double *u, double *lin)
@@ -255,15 +314,15 @@ static void weighted_inputs(const double *w, const double *u, const double *up, 
     }
 }
 
-/* Scratch of one call (in s->work, RK_WORK_SIZE(r)). */
-typedef struct { double *f1, *g1, *base, *xt, *f0, *pred, *B; } rk_work;
+/* Scratch of one call (in s->work, RK_WORK_SIZE(r)); BT: 2r x rb (form_B), t: rb (rb <= r + 1) */
+typedef struct { double *f1, *g1, *base, *xt, *f0, *pred, *t, *BT; } rk_work;
 
 static rk_work work_of(const rk_step *s)
 {
     const int r = s->r;
     rk_work w;
     w.f1 = s->work; w.g1 = w.f1 + r; w.base = w.g1 + r; w.xt = w.base + 2 * r; w.f0 = w.xt + 2 * r;
-    w.pred = w.f0 + r; w.B = w.pred + 2 * r;
+    w.pred = w.f0 + r; w.t = w.pred + 2 * r; w.BT = w.t + r + 1;
     return w;
 }
 
@@ -285,24 +344,24 @@ static int substep(const rk_step *s, const rk_work *w, const double *u1, const d
     memcpy(cf0, c + 30, sizeof(double) * 10);
     combine(10, r, c + 30, s->F, w->f1);
     if (!base_given) {
-        gemv(n2, n2, s->Phi, x, w->base, 0);
-        gemv(n2, r, s->G1mG2, gv, w->base, 1);
+        gemv_t(n2, n2, s->PhiT, x, w->base, 0);
+        gemv_t(n2, r, s->G1mG2T, gv, w->base, 1);
     }
-    gemv(n2, 40, s->QF, c, w->base, 1);
+    gemv_t(n2, 40, s->QFT, c, w->base, 1);
     if (!rot) {
         memcpy(x, w->base, sizeof(double) * n2);
-        gemv(n2, r, s->G2, w->f1, x, 1);
+        gemv_t(n2, r, s->G2T, w->f1, x, 1);
         memcpy(gv, w->f1, sizeof(double) * r);
         return 0;
     }
-    form_B(r, ck, s->KA, w->B);
+    form_B(r, ck, s->KAT, w->BT);
     memcpy(w->xt, xg ? xg : x, sizeof(double) * n2);
     for (int it = 0; it < passes; it++) {
-        load_minus_B(r, ck, w->f1, w->B, w->xt, w->g1);
+        load_minus_B(r, ck, w->f1, w->BT, w->xt, w->t, w->g1);
         memcpy(w->xt, w->base, sizeof(double) * n2);
-        gemv(n2, r, s->G2, w->g1, w->xt, 1);
+        gemv_t(n2, r, s->G2T, w->g1, w->xt, 1);
     }
-    load_minus_B(r, ck, w->f1, w->B, w->xt, w->g1);
+    load_minus_B(r, ck, w->f1, w->BT, w->xt, w->t, w->g1);
     memcpy(x, w->xt, sizeof(double) * n2);
     memcpy(gv, w->g1, sizeof(double) * r);
     return 1;
@@ -378,7 +437,7 @@ int rk_advance(rk_step *s)
         else {
             rot = rk_coefficients(s->u, s->t0, s->speed, s->g, s->gravity, cf0, ck0);
             combine(10, r, cf0, s->F, w.f1);
-            if (rot) { form_B(r, ck0, s->KA, w.B); load_minus_B(r, ck0, w.f1, w.B, x, gv); }
+            if (rot) { form_B(r, ck0, s->KAT, w.BT); load_minus_B(r, ck0, w.f1, w.BT, x, w.t, gv); }
             else memcpy(gv, w.f1, sizeof(double) * r);
         }
         memcpy(s->x_s, x, sizeof(double) * n2);
@@ -399,15 +458,15 @@ int rk_advance(rk_step *s)
             rk_coefficients(u1, t1, s->speed, s->g, s->gravity, c + 30, ck);
             memcpy(cf0, c + 30, sizeof(double) * 10);
             combine(10, r, c + 30, s->F, w.f1);
-            gemv(n2, n2, s->Phi, x, w.base, 0);
-            gemv(n2, r, s->G1mG2, gv, w.base, 1);
+            gemv_t(n2, n2, s->PhiT, x, w.base, 0);
+            gemv_t(n2, r, s->G1mG2T, gv, w.base, 1);
             if (j == 1) memcpy(s->base_s, w.base, sizeof(double) * n2);
-            gemv(n2, 40, s->QF, c, w.base, 1);
+            gemv_t(n2, 40, s->QFT, c, w.base, 1);
             if (!rot) memcpy(w.g1, w.f1, sizeof(double) * r);
             else if (j == 1) for (int i = 0; i < r; i++) w.g1[i] = gv[i] + (w.f1[i] - w.f0[i]);
-            else load_minus_B(r, ck0, w.f1, w.B, x, w.g1);
+            else load_minus_B(r, ck0, w.f1, w.BT, x, w.t, w.g1);
             memcpy(x, w.base, sizeof(double) * n2);
-            gemv(n2, r, s->G2, w.g1, x, 1);
+            gemv_t(n2, r, s->G2T, w.g1, x, 1);
             memcpy(gv, w.g1, sizeof(double) * r);
         }
         s->pending = 1;
