@@ -340,6 +340,7 @@ def test_diagnose_a_set_from_another_simulator_finds_misalignment(tmp_path, rig)
 
 # ---- the hidden-effect battery -----------------------------------------------------------------------------------
 @pytest.mark.slow
+@pytest.mark.timeout(3600)      # 12 diagnoses in one test (a set that needs the runout pass costs two)
 def test_hidden_effect_battery_names_every_effect(tmp_path):
     """One set per effect id plus a second `none` set, truths drawn at random (seed 20261213; the diagnosis never
     sees them). Every cause must be right, no false cause on the none sets, and the held-out gain positive on
