@@ -25,6 +25,7 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
 """
 from __future__ import annotations
 
+import copy
 import logging
 
 import math
@@ -178,9 +179,13 @@ class Problem:
     def set_tolerance(self, rho: dict):
         """Comparison scales sqrt(sigma^2 + (rho |measured|)^2) with rho per record kind ("frf", "run")."""
         self.rho = dict(rho)
-        self.scale = {it.id: np.sqrt(it.sigma ** 2 + (self.rho["frf"] * np.abs(it.data)) ** 2) for it in self.frfs}
-        self.scale.update({it.id: np.sqrt(it.std_compared ** 2 + (self.rho["run"] * np.abs(it.data)) ** 2)
-                           for it in self.runs})
+        self.scale = self.scales(self.rho)
+
+    def scales(self, rho: dict) -> dict:
+        """Record id -> comparison scale sqrt(sigma^2 + (rho |measured|)^2) at the tolerances ``rho`` per kind."""
+        out = {it.id: np.sqrt(it.sigma ** 2 + (rho["frf"] * np.abs(it.data)) ** 2) for it in self.frfs}
+        out.update({it.id: np.sqrt(it.std_compared ** 2 + (rho["run"] * np.abs(it.data)) ** 2) for it in self.runs})
+        return out
 
     # ---- rigs ----------------------------------------------------------------------------------------------
     def structure(self, cand: Candidate | None):
@@ -241,8 +246,8 @@ class Problem:
             if rows and rows[0].shape[1]:
                 x, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
                 c = x[:len(names)]
-                for it in free:
-                    if not last:
+                if not last:
+                    for it in free:
                         delta[it.id] += float(x[len(names) + col[it.id]])
         model = {it.id: p.runs[it.id].fixed + (np.tensordot(c, columns[it.id], 1) if names else 0.0) for it in runs}
         for it in runs:
@@ -279,19 +284,16 @@ class Problem:
         """Switch the runout nuisance on when it is identifiable (>= 3 runs, so that every fold trains on >= 2
         speeds) and significant on ``train``: the baseline with its unbalances fitted, with and without it,
         compared by the likelihood-ratio test of :func:`selection.significant` (p = 1e-4). Returns the test."""
-        from scipy.stats import chi2 as chi2_dist
         out = {"runs": len(self.runs), "parameters": 2 * len(self.runout_keys), "on": False}
         self.runout = False
         if len(self.runs) < 3 or not self.runout_keys:
-            out["reason"] = "fewer than 3 runs: a constant nX per channel is not separable from the response"
+            out["reason"] = "fewer than 3 runs: a constant nX per station is not separable from the response"
             return out
         off = self.baseline(train=train)
         self.runout = True
-        on = self.baseline(train=train)
-        drop = off.total(train) - on.total(train)
-        thr = float(chi2_dist.ppf(1.0 - SIGNIFICANCE, out["parameters"]))
-        self.runout = bool(drop > thr)
-        out.update({"on": self.runout, "chi2_drop": float(drop), "threshold": thr})
+        passes, drop, thr = significant(self, off, self.baseline(train=train), train)
+        self.runout = bool(passes)
+        out.update({"on": self.runout, "chi2_drop": drop, "threshold": thr})
         return out
 
     def residuals(self, pred) -> dict:
@@ -480,8 +482,9 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
             runout.update(on=False, decision="the records are explained without it")
             d = d_off
         else:
-            P_on = Problem(rig, mset, held_out=held_out, model_tolerance=rho0)
-            P_on.runout = True
+            P_on = copy.copy(P)              # the same reduced records and forward model, its own scales
+            P_on.runout, P_on.nfev = True, 0
+            P_on.set_tolerance({"frf": float(rho0), "run": float(rho0)})
             d_on = _diagnose(P_on, rig, effects, n_joint, model_tolerance, workers, t0)
             s_off, s_on = _common_score(d_off), _common_score(d_on)
             runout["variants"] = {"off": {"cause": d_off.cause, "score": s_off},
@@ -502,14 +505,12 @@ def _common_score(d) -> float:
     alone (FRFs: sigma; runs: the compared std) with the tolerance at its floor, plus Akaike's 2 per fitted real
     number over the mean held-out record size (as the selection's score)."""
     P, f = d.problem, d.extended
+    scale = P.scales({"frf": RHO_FLOOR, "run": RHO_FLOOR})
     total = 0.0
     for k, (train, held) in enumerate(P.folds):
         fk = f.folds[k] if f.folds else f
         for h in held if held else train:          # nothing held out: the training records, in-sample
-            it = P.items[h]
-            sig = it.sigma if h in {x.id for x in P.frfs} else it.std_compared
-            sc = np.sqrt(sig ** 2 + (RHO_FLOOR * np.abs(it.data)) ** 2)
-            r = (fk.prediction[h] - it.data) / sc
+            r = (fk.prediction[h] - P.items[h].data) / scale[h]
             total += float(np.mean(np.abs(r) ** 2) / 2.0)
     return total + PENALTY_PER_PARAMETER * f.n_params / mean_size(P)
 
