@@ -6,7 +6,7 @@ rates with Wilson 95 % intervals, the held-out J of the extended models and the 
 Run from the repository root::
 
     OPENBLAS_NUM_THREADS=1 python bench/bench_foreign.py tests/data/ross_battery [--only ross_002,ross_016] \
-        [--workers 2] [--out DIR] [--results bench/results/bench_foreign_ross.txt]
+        [--workers 2] [--out DIR] [--results bench/results/bench_foreign_ross.txt] [--resume]
 
 A battery folder holds ``sets/<name>/`` (measurement sets) and ``truth/<name>.json`` (outside the sets, read only
 after the diagnosis). The table goes to stdout and to ``--results`` (default
@@ -49,6 +49,9 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=None, help="where the reports go (default: a temporary folder)")
     ap.add_argument("--results", default=None, help="table file (default bench/results/bench_foreign_<name>.txt)")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the reports already in --out (a run that was stopped goes on where it stopped; "
+                         "their times are the ones recorded then)")
     a = ap.parse_args(argv)
     bat = Path(a.battery)
     sets = sorted(p for p in (bat / "sets").iterdir() if (p / "measurement.json").is_file())
@@ -66,10 +69,18 @@ def main(argv=None):
         lines.append(s)
 
     say(f"battery {bat} ({len(sets)} sets), onboard-rotor diagnose --workers {a.workers}, reports in {out_root}")
+    res = Path(a.results) if a.results else ROOT / "bench" / "results" / f"bench_foreign_{bat.name}.txt"
+    res.parent.mkdir(parents=True, exist_ok=True)
     for sd in sets:
         truth = bat / "truth" / f"{sd.name}.json"
-        dt, p = diagnose(sd, out_root / sd.name, a.workers)
         rp = out_root / sd.name / "report.json"
+        timing = out_root / sd.name / "bench_seconds.txt"
+        if a.resume and rp.is_file() and timing.is_file():
+            dt, p = float(timing.read_text()), subprocess.CompletedProcess([], 0, "", "")
+        else:
+            dt, p = diagnose(sd, out_root / sd.name, a.workers)
+            if rp.is_file():
+                timing.write_text(f"{dt:.3f}\n")
         if p.returncode != 0 or not rp.is_file():
             tail = (p.stderr or p.stdout).strip().splitlines()[-1:] or ["?"]
             say(f"{sd.name}: diagnose failed (exit {p.returncode}) after {dt:.0f} s: {tail[0]}")
@@ -82,6 +93,8 @@ def main(argv=None):
         say(f"{sd.name}: truth {r['truth']}, named {r['cause']} ({'right' if r['cause_hit'] else 'WRONG'}); "
             f"location {r['location_hit']}, size {r['size_hit']}, explained {r['explained']}, held-out J "
             f"{r['J_held_out'] if r['J_held_out'] is None else format(r['J_held_out'], '.3g')}, {dt:.0f} s")
+        # the rows so far, so that a stopped run still leaves what it measured
+        res.with_suffix(".partial.json").write_text(json.dumps({"rows": rows}, indent=1, default=str))
     sm = summarise([r for r in rows if r["truth"] != "?"])
     say()
     say("confusion matrix (rows: truth, columns: named cause)")
@@ -100,8 +113,6 @@ def main(argv=None):
     ts = sorted(r["seconds"] for r in rows)
     say(f"time per diagnosis (workers {a.workers}, subprocess wall clock): median {statistics.median(ts):.0f} s, max "
         f"{ts[-1]:.0f} s, mean {sum(ts) / len(ts):.0f} s")
-    res = Path(a.results) if a.results else ROOT / "bench" / "results" / f"bench_foreign_{bat.name}.txt"
-    res.parent.mkdir(parents=True, exist_ok=True)
     res.write_text("\n".join(lines) + "\n")
     res.with_suffix(".json").write_text(json.dumps({"summary": sm, "rows": rows}, indent=1, default=str))
     return 0
