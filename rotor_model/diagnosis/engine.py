@@ -22,6 +22,11 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
    if the baseline wins, ``parameter_drift`` if drift alone wins. ``explained``: the chosen model leaves no cell
    well above the noise (``selection``; held-out records as predicted by the fold that left them out). The chosen model is then refitted on every record. Findings are
    ranked by Akaike weight. Without held-out records the training records are used (the report says so).
+8. Two effects at once: when the chosen effect leaves the records unexplained (or their held-out J above
+   ``PAIR_J``), it is refitted together with each other leading effect (``candidates.pair``: one structure, the
+   second at its screened location), in every fold from starts no held-out record influenced. A pair is named
+   when it is significant against each of its effects alone (likelihood ratio in every fold) and scores better
+   on the held-out records than the single effect; the best such pair becomes the extended model.
 """
 from __future__ import annotations
 
@@ -39,17 +44,20 @@ from ..assembly import build_model
 from ..effects import searched_ids
 from ..errors import AnalysisError
 from ..rig import rig_from_dict, rig_to_dict
-from .candidates import Candidate, Param, candidates, drift_params
+from .candidates import Candidate, Param, candidates, drift_params, pair, pair_name
 from .data import reduce_set, split_held_out
 from .extended import unbalance_values
 from .forward import Forward, FrfSpec, RunSpec
 from .selection import (RHO_FLOOR, SIGNIFICANCE, accepted, calibrate_tolerance, cells, findings,  # noqa: F401
-                        held_score, left_over, mean_size, significant)
+                        held_score, left_over, mean_size, significant, significant_in_every_fold)
 
 PENALTY_PER_PARAMETER = 2.0
 #: least-squares budgets (iterations; each adds a finite-difference Jacobian): joint fits, screening fits
 MAX_ITERATIONS = 30
 SCREEN_ITERATIONS = 15
+#: a chosen single effect is tried with a second one when it leaves the records unexplained or their mean held-out
+#: J above this (the issue's "extended model explains the records" level)
+PAIR_J = 2.0
 
 
 def __getattr__(name):
@@ -117,9 +125,19 @@ class Diagnosis:
     skipped: list
     stats: dict = field(default_factory=dict)
     problem: object = None                              #: the Problem (records, scales, forward model)
+    pair: Fit | None = None                             #: two effects at once, when named (step 8)
+
+    @property
+    def causes(self) -> tuple:
+        """The effects named: the cause, and the second effect when two are named."""
+        if self.pair is not None:
+            return (self.cause, self.pair.candidate.partner.effect)
+        return (self.cause,)
 
     @property
     def extended(self) -> Fit:
+        if self.pair is not None:
+            return self.pair
         if self.cause == "none":
             return self.baseline
         if self.cause == "parameter_drift":
@@ -636,8 +654,18 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
     # by the fold fit that left it out, every other one by the fit that saw it (a cell still well above the noise
     # after the model was fitted to it is unexplained a fortiori: a rub at one speed only, never held out)
     left = left_over(cells(P, chosen, P.all_ids))
+    pair_fit, two = None, None
+    if best not in ("none", "parameter_drift") and (left or held_score(P, chosen) / len(ids) > PAIR_J):
+        pair_fit, two = _second_effect(P, best, fits, screening, lead, dparams, rig, workers, score[best], nbar)
+        say(f"two effects: {two['decision']}")
+        if pair_fit is not None:
+            chosen = pair_fit
+            held_cells = cells(P, chosen, ids)
+            left = left_over(cells(P, chosen, P.all_ids))
     # the extended model: the chosen one refitted on every record (its held-out J is the cross-validated one)
-    if best != "none":
+    if pair_fit is not None:
+        pair_fit = replace(P.refit(chosen, P.all_ids), cv=chosen.cv, folds=chosen.folds)
+    elif best != "none":
         final = replace(P.refit(chosen, P.all_ids), cv=chosen.cv, folds=chosen.folds)
         models[best] = final
         if best == "parameter_drift":
@@ -653,9 +681,68 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
              "selection_on": "held-out records" if P.held else "training records (nothing held out)",
              "model_tolerance": P.rho, "tolerance_calibration": tolerance, "score": score,
              "screening_records": list(S), "explained": not left, "left": left, "held_out_cells": held_cells,
-             "baseline_left": base_left, "J_held_out_extended": held_score(P, chosen) / len(ids)}
+             "baseline_left": base_left, "J_held_out_extended": held_score(P, chosen) / len(ids),
+             "two_effects": two}
     return Diagnosis(best, finds, base, drift, fits, screening, P.train, P.held, P.n_data, P.frfs, P.runs,
-                     P.skipped, stats, P)
+                     P.skipped, stats, P, pair_fit)
+
+
+def _second_effect(P, best, fits, screening, lead, dparams, rig, workers, single_score, nbar):
+    """Step 8: the chosen effect ``best`` fitted together with each other leading effect at its screened location,
+    in every fold on that fold's training records. Starts: the single fit of that fold with the second effect at
+    its screening values (screening records only), or at its own joint fit of that fold. Returns (the pair fit
+    named, or None; what was tried and why)."""
+    single = fits[best]
+    jobs, tried = [], []
+    for e2 in lead:
+        if e2 == best:
+            continue
+        c2 = screening[e2][0].candidate
+        pc = pair(single.candidate, c2)
+        if pc is None:
+            continue
+        own2 = {p.name for p in c2.params}
+        for k, (tr, _) in enumerate(P.folds):
+            f1 = single.folds[k] if single.folds else single
+            start = {**{pair_name(n): v for n, v in screening[e2][0].values.items() if n in own2}, **f1.values}
+            params = [_restart(p, start.get(p.name, p.start)) for p in pc.params]
+            params += [_restart(p, f1.values.get(p.name, p.start)) for p in dparams]
+            fixed = {}
+            if pc.nonlinear_unbalance:
+                fixed = ({n: v for n, v in f1.values.items() if ".unbalance" in n}
+                         if single.candidate.nonlinear_unbalance else unbalance_values(f1.coefficients, rig))
+            starts = []
+            if e2 in fits:
+                g = fits[e2].folds[k] if fits[e2].folds else fits[e2]
+                starts.append({pair_name(n): v for n, v in g.values.items() if n in own2})
+            jobs.append((pc.label, best, pc, params, fixed, {"train": tr, "starts": starts}))
+        tried.append((e2, pc))
+    if not tried:
+        return None, {"tried": [], "decision": "no other leading effect can be fitted with it"}
+    nf = len(P.folds)
+    with _Pool(P, workers) as pool:
+        out = pool.map(_fit_one, jobs)
+    named, rows = None, []
+    for i, (e2, pc) in enumerate(tried):
+        pf = P.folded(out[i * nf:(i + 1) * nf])
+        s = held_score(P, pf) + PENALTY_PER_PARAMETER * pf.n_params / nbar
+        ok1, d1, t1 = significant_in_every_fold(P, single, pf)
+        ok2, d2, t2 = significant_in_every_fold(P, fits[e2], pf) if e2 in fits else (True, None, None)
+        ok = bool(ok1 and ok2 and s < single_score)
+        rows.append({"effects": [best, e2], "label": pc.label, "score": s, "single_score": single_score,
+                     "J_held_out": held_score(P, pf) / len(P.held or P.train), "n_params": pf.n_params,
+                     "lr_vs_first": {"significant": bool(ok1), "chi2_drop": d1, "threshold": t1},
+                     "lr_vs_second": {"significant": bool(ok2), "chi2_drop": d2, "threshold": t2},
+                     "named": ok, "fit": pf})
+        if ok and (named is None or s < named[1]):
+            named = (pf, s, e2)
+    for r in rows:
+        r["chosen"] = named is not None and r["fit"] is named[0]
+        del r["fit"]
+    if named is None:
+        return None, {"tried": rows, "decision": f"{best} alone: no pair is significant against both its effects "
+                      "and better on the held-out records"}
+    return named[0], {"tried": rows, "decision": f"{best} and {named[2]} named together"}
 
 
 def _restart(p, value):

@@ -8,7 +8,7 @@ import math
 
 from ..effects import effect_type
 from ..rig import rig_from_dict, rig_to_dict
-from .candidates import KEY
+from .candidates import KEY, PAIR_KEY, views
 from .forward import UNBALANCE_UNIT
 
 
@@ -43,21 +43,25 @@ def effect_parameters(fit, rig) -> dict:
 
 
 def extended_rig(fit, rig0):
-    """The extended rig: the fitted drift values, unbalances and the effect with its fitted size."""
-    vals = {k: v for k, v in fit.values.items() if not k.startswith(KEY)}
+    """The extended rig: the fitted drift values, unbalances and the effect(s) with their fitted sizes (a second
+    effect fitted at once under ``[effects.second]``)."""
+    vals = {k: v for k, v in fit.values.items() if not (k.startswith(KEY) or k.startswith(PAIR_KEY))}
     vals.update(unbalance_values(fit.coefficients, rig0))
     d = rig_to_dict(rig0.with_params(vals))
-    c = fit.candidate
-    if c is not None and c.tables:
-        p = effect_parameters(fit, rig0)
-        eff = dict(d.get("effects", {}))
+    eff = dict(d.get("effects", {}))
+    for key, view in zip((KEY, PAIR_KEY), views(fit)):
+        c = view.candidate
+        if c is None or KEY not in c.tables:
+            continue
+        p = effect_parameters(view, rig0)
         t = dict(c.tables[KEY])
-        for k, v in fit.values.items():
+        for k, v in view.values.items():
             if k.startswith(KEY + "."):
                 t[k.split(".", 1)[1]] = v
-        kind = effect_type(fit.effect)
+        kind = effect_type(view.effect)
         if kind.fitted_table is not None:
             t.update(kind.fitted_table(p))
-        eff[KEY] = t
+        eff[key] = t
+    if eff:
         d["effects"] = eff
     return rig_from_dict(d)

@@ -16,6 +16,7 @@ from .. import io_results as io
 from ..effects import effect_ids, effect_type
 from ..report import JobOutput
 from ..rig import save_rig
+from .candidates import KEY, PAIR_KEY, views
 from .engine import diagnose
 from .extended import effect_parameters, extended_rig, unbalance_values
 from .selection import CELL_P, J_WELL_ABOVE
@@ -210,17 +211,24 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                              "parameters": {}})
     held = list(P.held)
     ext_params = {} if d.cause == "none" else (_drift_parameters(ext, rig) if d.cause == "parameter_drift"
-                                               else effect_parameters(ext, rig))
+                                               else effect_parameters(views(ext)[0], rig))
+    # every effect named, with its fitted location and size (two when a pair is named, step 8 of the engine)
+    causes = [{"effect": d.cause, "parameters": ext_params}]
+    if d.pair is not None:
+        second = views(ext)[1]
+        causes.append({"effect": second.effect, "parameters": effect_parameters(second, rig)})
     doc = {
         "format": FORMAT,
         "set": None if set_dir is None else str(set_dir),
         "cause": d.cause,
+        "causes": causes,
         "explained": bool(d.stats["explained"]),
         "left": d.stats["left"],
         "findings": findings,
         "baseline": {"residual": {k: v["J"] for k, v in char_base.items()},
                      "where": char_base},
-        "extended_model": {"effect": d.cause, "label": ext.label, "parameters": ext_params,
+        "extended_model": {"effect": d.cause, "effects": list(d.causes), "label": ext.label,
+                           "parameters": ext_params,
                            "rig_file": rig_file, "residual": {k: v["J"] for k, v in char_ext.items()},
                            "J_held_out": d.stats["J_held_out_extended"],
                            "held_out_cells": d.stats["held_out_cells"],
@@ -237,6 +245,8 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                     for k in P.items},
         "skipped_records": [{"id": i, "reason": r} for i, r in P.skipped],
         "probe_runout": _runout(d, ext),
+        "two_effects": d.stats.get("two_effects") or {"tried": [], "decision": "not tried (the chosen model "
+                                                      "explains the records, or it is none or a drift)"},
         "method": {"selection": d.stats["selection_on"], "penalty_per_parameter": 2.0,
                    "significance": "likelihood-ratio test at p = 1e-4 on the training records",
                    "model_tolerance": dict(P.rho), "tolerance_calibration": d.stats["tolerance_calibration"],
@@ -271,7 +281,7 @@ def _drift_parameters(f, rig):
     own = {p.name for p in f.candidate.params} if f.candidate is not None else set()
     out = {}
     for k, v in f.values.items():
-        if k.startswith("diag") or k in own:
+        if k.startswith(KEY) or k.startswith(PAIR_KEY) or k in own:
             continue
         try:
             out[k] = {"value": float(v), "baseline": float(rig.get(k))}
@@ -334,9 +344,10 @@ def figures(d, out: Path) -> list:
 
 # ---- markdown -----------------------------------------------------------------------------------------------------
 def report_md(doc, figs=()) -> str:
-    L = [f"# Discrepancy diagnosis: cause `{doc['cause']}`", ""]
+    named = " + ".join(c["effect"] for c in doc.get("causes") or [{"effect": doc["cause"]}])
+    L = [f"# Discrepancy diagnosis: cause `{named}`", ""]
     g = doc["gain"]
-    L.append(f"Set: `{doc['set']}`. Cause: **{doc['cause']}**. Held-out records: "
+    L.append(f"Set: `{doc['set']}`. Cause: **{named}**. Held-out records: "
              f"{', '.join(g['held_out_records']) or 'none'}. Gain ({'held-out' if g['held_out_records'] else 'training'}"
              f" J, 1 = noise): baseline {g['baseline']:.4g} -> extended {g['extended']:.4g}.")
     L.append("")
@@ -360,6 +371,20 @@ def report_md(doc, figs=()) -> str:
         L.append("```")
         L += _flat(em["parameters"])
         L.append("```")
+        L.append("")
+    for c in (doc.get("causes") or [])[1:]:
+        L += [f"Second effect, fitted at once: **{c['effect']}**", "", "```"] + _flat(c["parameters"]) + ["```", ""]
+    two = doc.get("two_effects") or {}
+    if two.get("tried"):
+        L += ["Two effects at once (each pair against each of its effects alone, likelihood ratio in every fold, "
+              "and on the held-out records): " + two["decision"], "",
+              "| pair | held-out J | score | single's score | LR vs first | LR vs second | named |",
+              "|---|---|---|---|---|---|---|"]
+        for r in two["tried"]:
+            lr1, lr2 = r["lr_vs_first"], r["lr_vs_second"]
+            L.append(f"| {r['label']} | {r['J_held_out']:.3g} | {r['score']:.4g} | {r['single_score']:.4g} | "
+                     f"{'yes' if lr1['significant'] else 'no'} | {'yes' if lr2['significant'] else 'no'} | "
+                     f"{'yes' if r['named'] else 'no'} |")
         L.append("")
     L += ["## Findings (most likely first)", "",
           "| rank | effect | weight | J train | J held-out | parameters |", "|---|---|---|---|---|---|"]

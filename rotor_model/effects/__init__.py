@@ -146,11 +146,14 @@ class Candidate:
     linear_effects: bool = False             #: the tables' forcing amplitudes are linear coefficients
     n_linear: int = 0                        #: real linear coefficients beyond the unbalances
     nonlinear_unbalance: bool = False        #: the unbalances are nonlinear parameters (a nonlinear model)
+    #: a second effect fitted at once (its own Candidate, as screened; see ``diagnosis.candidates.pair``)
+    partner: object = None
 
     @property
     def label(self):
         loc = ", ".join(f"{k} {v}" for k, v in self.location.items())
-        return f"{self.effect}" + (f" ({loc})" if loc else "")
+        own = f"{self.effect}" + (f" ({loc})" if loc else "")
+        return own if self.partner is None else f"{own} + {self.partner.label}"
 
     @property
     def n_params(self):

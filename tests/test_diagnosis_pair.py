@@ -1,0 +1,119 @@
+"""Two effects fitted at once (rotor_model.diagnosis.candidates.pair and views, extended.extended_rig).
+
+References:
+
+* Superposition of linear structural changes (closed form): an added mass at one node changes only M (and G by its
+  polar inertia), a bearing's cross coupling only K_b; the pair's structure must carry both changes, each exactly
+  as the effect alone carries it: M_pair - M_0 = (M_a - M_0) + (M_b - M_0), same for G and K_b. The matrices are
+  sums of the same element blocks, so the identity holds to rounding (1e-12 of the largest entry).
+* Each effect's report fields (its module's ``report``) must read the same from the pair's view as from a fit of
+  that effect alone with the same numbers: the view is a renaming, so the comparison is exact.
+"""
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+from rotor_model.assembly import build_model
+from rotor_model.diagnosis.candidates import KEY, PAIR_KEY, candidates, pair, views
+from rotor_model.diagnosis.engine import Fit, Problem
+from rotor_model.diagnosis.extended import effect_parameters, extended_rig
+from rotor_model.rig import default_rig, rig_to_dict
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return default_rig()
+
+
+def _cand(rig, effect, **loc):
+    for c in candidates(rig, effect):
+        if all(c.location.get(k) == v for k, v in loc.items()):
+            return c
+    raise LookupError(f"{effect} {loc}")
+
+
+def _structure(rig, cand):
+    # Problem.structure needs only the baseline rig and its dict
+    return Problem.structure(types.SimpleNamespace(rig0=rig, _dict0=rig_to_dict(rig)), cand)
+
+
+def test_pair_renames_the_second_effect_and_adds_counts(rig):
+    a = _cand(rig, "added_mass", node=12)
+    m = _cand(rig, "misalignment", node=3, node_b=4)
+    p = pair(a, m)
+    assert p.effect == "added_mass" and p.partner is m
+    assert set(p.tables) == {KEY, PAIR_KEY}
+    assert p.tables[PAIR_KEY]["type"] == "misalignment"
+    assert [q.name for q in p.params] == [q.name for q in a.params] + [f"{PAIR_KEY}.ratio_b"]
+    assert p.n_linear == a.n_linear + m.n_linear == 4
+    assert p.linear_effects and p.n_params == a.n_params + m.n_params
+    assert p.label == "added_mass (node 12) + misalignment (node 3, node_b 4)"
+    # one effect twice, or a pair of a pair, cannot be fitted this way
+    assert pair(a, _cand(rig, "added_mass", node=20)) is None
+    assert pair(p, m) is None
+
+
+def test_pair_structure_superposes_each_effect(rig):
+    a = _cand(rig, "added_mass", node=12)
+    x = _cand(rig, "bearing_cross_coupling", bearing="bearing1")
+    vals_a = {f"{KEY}.mass": 0.3, f"{KEY}.Id": 2e-4, f"{KEY}.Ip": 4e-4}
+    vals_x = {"bearing1.kxz": 3.0e5, "bearing1.kzx": -2.0e5}
+    m0 = build_model(rig)
+    ma = build_model(_structure(rig, a).with_params(vals_a))
+    mx = build_model(_structure(rig, x).with_params(vals_x))
+    mp = build_model(_structure(rig, pair(a, x)).with_params({**vals_a, **vals_x}))
+    for name in ("M", "G", "Kb", "Ks", "Db"):
+        A0, Aa, Ax, Ap = (getattr(m, name) for m in (m0, ma, mx, mp))
+        scale = max(np.abs(A0).max(), 1e-300)
+        assert np.abs((Ap - A0) - ((Aa - A0) + (Ax - A0))).max() <= 1e-12 * scale, name
+    assert np.abs(ma.M - m0.M).max() > 0.1 and np.abs(mx.Kb - m0.Kb).max() > 1e5      # both changes are there
+
+
+def _fit(cand, values, coefficients):
+    return Fit(cand.label, cand.effect, cand, values, coefficients, {"r": 1.0}, cand.n_params)
+
+
+def test_views_read_each_effect_as_alone(rig):
+    a = _cand(rig, "added_mass", node=12)
+    m = _cand(rig, "misalignment", node=3, node_b=4)
+    drift = {"bearing1.kxx": 2.1e5}
+    unb = {"disk1": 0.3 + 0.1j, "disk2": -0.2j}
+    va = {f"{KEY}.mass": 0.3, f"{KEY}.Id": 2e-4, f"{KEY}.Ip": 4e-4}
+    cm = {f"{KEY}.x": 0.5 - 0.2j, f"{KEY}.z": 0.1 + 0.7j}
+    pf = _fit(pair(a, m), {**va, f"{PAIR_KEY}.ratio_b": 0.25, **drift},
+              {**unb, **{f"{PAIR_KEY}.{k.split('.', 1)[1]}": v for k, v in cm.items()}})
+    f1, f2 = views(pf)
+    alone_a = _fit(a, {**va, **drift}, unb)
+    alone_m = _fit(m, {f"{KEY}.ratio_b": 0.25, **drift}, {**unb, **cm})
+    assert f1.values == alone_a.values and f1.coefficients == alone_a.coefficients
+    assert f2.values == alone_m.values and f2.coefficients == alone_m.coefficients
+    assert effect_parameters(f1, rig) == effect_parameters(alone_a, rig)
+    assert effect_parameters(f2, rig) == effect_parameters(alone_m, rig)
+    assert f2.effect == "misalignment" and f2.candidate is m
+    assert views(alone_a) == (alone_a,)
+
+
+def test_extended_rig_of_a_pair_holds_both_effects(rig):
+    a = _cand(rig, "added_mass", node=12)
+    x = _cand(rig, "bearing_cross_coupling", bearing="bearing2")
+    m = _cand(rig, "misalignment", node=3, node_b=4)
+    va = {f"{KEY}.mass": 0.3, f"{KEY}.Id": 2e-4, f"{KEY}.Ip": 4e-4}
+    ext = extended_rig(_fit(pair(a, x), {**va, "bearing2.kxz": 3.0e5, "bearing2.kzx": -1e5},
+                            {"disk1": 0.3 + 0.1j, "disk2": 0.1j}), rig)
+    tabs = {e.key: e for e in ext.effects}
+    assert set(tabs) == {KEY} and tabs[KEY].mass == pytest.approx(0.3)
+    assert ext.get("bearing2.kxz") == pytest.approx(3.0e5) and ext.get("bearing2.kzx") == pytest.approx(-1e5)
+    ext2 = extended_rig(_fit(pair(a, m), {**va, f"{PAIR_KEY}.ratio_b": 0.25},
+                             {"disk1": 0.3, f"{PAIR_KEY}.x": 0.5 - 0.2j, f"{PAIR_KEY}.z": 0.1 + 0.7j}), rig)
+    tabs = {e.key: e for e in ext2.effects}
+    assert set(tabs) == {KEY, PAIR_KEY}
+    alone = extended_rig(_fit(m, {f"{KEY}.ratio_b": 0.25}, {"disk1": 0.3, f"{KEY}.x": 0.5 - 0.2j,
+                                                            f"{KEY}.z": 0.1 + 0.7j}), rig)
+    want = {e.key: e for e in alone.effects}[KEY]
+    got = tabs[PAIR_KEY]
+    for f in ("force_x", "force_z", "phase_x_deg", "phase_z_deg", "ratio_b", "node", "node_b"):
+        assert getattr(got, f) == pytest.approx(getattr(want, f)), f
+    build_model(ext2)                       # the extended rig of a pair is a rig the library builds
