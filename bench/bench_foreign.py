@@ -55,9 +55,9 @@ def main(argv=None):
     a = ap.parse_args(argv)
     bat = Path(a.battery)
     sets = sorted(p for p in (bat / "sets").iterdir() if (p / "measurement.json").is_file())
-    if a.only:
-        want = set(a.only.split(","))
-        sets = [s for s in sets if s.name in want]
+    if a.only:                   # in the order given (a run that may be stopped does the sets that matter first)
+        by_name = {s.name: s for s in sets}
+        sets = [by_name[n] for n in a.only.split(",") if n in by_name]
     if not sets:
         print(f"no measurement sets under {bat / 'sets'}", file=sys.stderr)
         return 2
