@@ -108,8 +108,11 @@ def with_effect(rig, table: dict | None, key: str = "hidden"):
 
 
 def truth_rig(baseline, case: dict, factor: int = 2):
-    """The refined truth rig of a case: refine_rig(baseline.with_params(values) + effect table, factor)."""
-    r = with_effect(baseline.with_params(dict(case.get("values") or {})), case.get("effect_table"))
+    """The refined truth rig of a case: refine_rig(baseline.with_params(values) + effect table, factor). A case
+    with ``effect_tables`` (a list) holds several effects at once: ``[effects.hidden]``, ``[effects.hidden2]``..."""
+    r = baseline.with_params(dict(case.get("values") or {}))
+    for i, table in enumerate(case.get("effect_tables") or [case.get("effect_table")]):
+        r = with_effect(r, table, key="hidden" if i == 0 else f"hidden{i + 1}")
     return refine_rig(r, factor)
 
 

@@ -22,8 +22,9 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
    if the baseline wins, ``parameter_drift`` if drift alone wins. ``explained``: the chosen model leaves no cell
    well above the noise (``selection``; held-out records as predicted by the fold that left them out). The chosen model is then refitted on every record. Findings are
    ranked by Akaike weight. Without held-out records the training records are used (the report says so).
-8. Two effects at once: when the chosen effect leaves the records unexplained (or their held-out J above
-   ``PAIR_J``), it is refitted together with each other leading effect (``candidates.pair``: one structure, the
+8. Two effects at once: the chosen effect is refitted together with each other leading effect that was admitted
+   on its own (each other leading effect when the chosen one leaves the records unexplained, or their held-out J
+   above ``PAIR_J``) (``candidates.pair``: one structure, the
    second at its screened location), in every fold from starts no held-out record influenced. A pair is named
    when it is significant against each of its effects alone (likelihood ratio in every fold) and scores better
    on the held-out records than the single effect; the best such pair becomes the extended model.
@@ -655,8 +656,15 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
     # after the model was fitted to it is unexplained a fortiori: a rub at one speed only, never held out)
     left = left_over(cells(P, chosen, P.all_ids))
     pair_fit, two = None, None
-    if best not in ("none", "parameter_drift") and (left or held_score(P, chosen) / len(ids) > PAIR_J):
-        pair_fit, two = _second_effect(P, best, fits, screening, lead, dparams, rig, workers, score[best], nbar)
+    # partners: every other leading effect when the chosen one leaves the records unexplained (or above PAIR_J),
+    # else those admitted on their own (step 6: significant against the drift fit and better on the held-out
+    # records), which a second effect that the chosen one does not explain away is
+    partners = []
+    if best not in ("none", "parameter_drift"):
+        short = bool(left) or held_score(P, chosen) / len(ids) > PAIR_J
+        partners = [e for e in lead if e != best and (short or e in acc)]
+    if partners:
+        pair_fit, two = _second_effect(P, best, fits, screening, partners, dparams, rig, workers, score[best], nbar)
         say(f"two effects: {two['decision']}")
         if pair_fit is not None:
             chosen = pair_fit
@@ -687,16 +695,14 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
                      P.skipped, stats, P, pair_fit)
 
 
-def _second_effect(P, best, fits, screening, lead, dparams, rig, workers, single_score, nbar):
-    """Step 8: the chosen effect ``best`` fitted together with each other leading effect at its screened location,
+def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, single_score, nbar):
+    """Step 8: the chosen effect ``best`` fitted together with each of ``partners`` at its screened location,
     in every fold on that fold's training records. Starts: the single fit of that fold with the second effect at
     its screening values (screening records only), or at its own joint fit of that fold. Returns (the pair fit
     named, or None; what was tried and why)."""
     single = fits[best]
     jobs, tried = [], []
-    for e2 in lead:
-        if e2 == best:
-            continue
+    for e2 in partners:
         c2 = screening[e2][0].candidate
         pc = pair(single.candidate, c2)
         if pc is None:

@@ -1,0 +1,50 @@
+"""Two effects at once, end to end (rotor_model.diagnosis.engine, step 8 of its procedure): a set hiding a
+cross-coupled bearing and a misalignment must come out with both named, each at its place and size, and explained.
+
+Reference: the set's truth, written by the project's own generator (``battery.make_set``: the rig refined 2x,
+time integration of the runs, white noise 1 % of each record's RMS). This is the engine's own world (its effect
+forms), so it checks the mechanics of the pair step - the misalignment alone already leaves the held-out records
+near the noise (J 1.3), the cross coupling is admitted on its own, the pair is significant against each effect
+alone and better on the held-out records (J 1.03) - not the tolerance to other forms
+(the realistic family's two-effect sets do that, bench/bench_foreign.py).
+
+Tolerances: location as a user scores it (rotor_model.diagnosis.scoring: the same bearing, a node within 1);
+size within the scoring factor 1.5. When this test was written the cross coupling came back within 6 % (3951 and
+-4212 N/m for +-4000) and the misalignment at node 2 with its partner at node 4 (truth: nodes 1 and 2, so the
+load sits one node inboard) with 0.71 of the true force: inside the factor, near its edge, because a load one
+node further from the drive end reaches the records with another lever."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from rotor_model.diagnosis.battery import make_set
+from rotor_model.diagnosis.candidates import views
+from rotor_model.diagnosis.engine import diagnose
+from rotor_model.diagnosis.extended import effect_parameters
+from rotor_model.diagnosis.scoring import location_hit
+from rotor_model.rig import default_rig
+from rotor_model.updating.jobs import load_set
+
+KXZ, KZX = 4.0e3, -4.0e3                      # bearing2 cross coupling [N/m] (40 % of its kxx, kzz ~ 1e4)
+MIS = {"type": "misalignment", "node": 1, "node_b": 2, "ratio_b": 0.8, "force_x": 3.0, "phase_x_deg": 40.0,
+       "force_z": 2.0, "phase_z_deg": 150.0}
+
+
+@pytest.mark.slow
+def test_two_hidden_effects_are_both_named(tmp_path):
+    rig = default_rig()
+    case = {"effect": "bearing_cross_coupling", "values": {"bearing2.kxz": KXZ, "bearing2.kzx": KZX},
+            "effect_tables": [MIS]}
+    s = make_set(rig, case, tmp_path / "set", seed=21, n_freq=200, truth_file=tmp_path / "truth.json")
+    d = diagnose(rig, load_set(s)[2], effects=("added_mass", "bearing_cross_coupling", "misalignment"), workers=2)
+    assert d.stats["two_effects"] and d.stats["two_effects"]["tried"], "no pair was tried"
+    assert set(d.causes) == {"bearing_cross_coupling", "misalignment"}, d.stats["two_effects"]
+    got = {v.effect: effect_parameters(v, rig) for v in views(d.extended)}
+    cc, mis = got["bearing_cross_coupling"], got["misalignment"]
+    assert location_hit(cc["location"], {"bearing": "bearing2"})
+    assert location_hit(mis["location"], {"node": 1})
+    assert 1 / 1.5 <= max(abs(cc["kxz_N_per_m"]), abs(cc["kzx_N_per_m"])) / KXZ <= 1.5, cc
+    assert 1 / 1.5 <= mis["force_N"] / math.hypot(MIS["force_x"], MIS["force_z"]) <= 1.5, mis
+    assert d.stats["explained"], d.stats["left"][:3]
