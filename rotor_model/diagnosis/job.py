@@ -352,7 +352,7 @@ def report_md(doc, figs=()) -> str:
              f" J, 1 = noise): baseline {g['baseline']:.4g} -> extended {g['extended']:.4g}.")
     L.append("")
     if not doc["explained"]:
-        L.append(f"**Not explained**: even the best model (`{doc['cause']}`, the nearest, not a diagnosis) leaves "
+        L.append(f"**Not explained**: even the best model (`{named}`, the nearest, not a diagnosis) leaves "
                  f"records well above the noise ({doc['method']['well_above_noise']}; a held-out record as predicted "
                  f"by the fit that did not see it). What is left:")
         L.append("")
