@@ -26,8 +26,9 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
    on its own (each other leading effect when the chosen one leaves the records unexplained, or their held-out J
    above ``PAIR_J``) (``candidates.pair``: one structure, the
    second at its screened location), in every fold from starts no held-out record influenced. A pair is named
-   when it is significant against each of its effects alone (likelihood ratio in every fold) and scores better
-   on the held-out records than the single effect; the best such pair becomes the extended model.
+   when it is significant against each of its effects alone (likelihood ratio in every fold), its held-out
+   chi^2 drops below the single effect's by more than the same test's threshold, and it scores better on the
+   held-out records; the best such pair becomes the extended model.
 """
 from __future__ import annotations
 
@@ -734,11 +735,17 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         s = held_score(P, pf) + PENALTY_PER_PARAMETER * pf.n_params / nbar
         ok1, d1, t1 = significant_in_every_fold(P, single, pf)
         ok2, d2, t2 = significant_in_every_fold(P, fits[e2], pf) if e2 in fits else (True, None, None)
-        ok = bool(ok1 and ok2 and s < single_score)
+        # out of sample as in sample: the held-out chi^2 must drop by more than chance with the second effect's
+        # parameters (a better held-out score alone is too weak where another code's model-form error makes every
+        # in-sample test pass: a ROSS misalignment got a stiffness asymmetry beside a crack for a held-out J drop
+        # of 0.05)
+        ok3, d3, t3 = _held_out_drop(P, single, pf)
+        ok = bool(ok1 and ok2 and ok3 and s < single_score)
         rows.append({"effects": [best, e2], "label": pc.label, "score": s, "single_score": single_score,
                      "J_held_out": held_score(P, pf) / len(P.held or P.train), "n_params": pf.n_params,
                      "lr_vs_first": {"significant": bool(ok1), "chi2_drop": d1, "threshold": t1},
                      "lr_vs_second": {"significant": bool(ok2), "chi2_drop": d2, "threshold": t2},
+                     "held_out_drop": {"significant": bool(ok3), "chi2_drop": d3, "threshold": t3},
                      "named": ok, "fit": pf})
         if ok and (named is None or s < named[1]):
             named = (pf, s, e2)
@@ -749,6 +756,18 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         return None, {"tried": rows, "decision": f"{best} alone: no pair is significant against both its effects "
                       "and better on the held-out records"}
     return named[0], {"tried": rows, "decision": f"{best} and {named[2]} named together"}
+
+
+def _held_out_drop(P, ref, ext):
+    """(passes, drop, threshold): the drop of the held-out records' chi^2 (each predicted by the fold that left it
+    out) from ``ref`` to ``ext`` against the likelihood-ratio threshold of the added parameters (p = 1e-4). Passes
+    without held-out records (nothing to test)."""
+    from scipy.stats import chi2 as chi2_dist
+    if not P.held or not ref.cv or not ext.cv:
+        return True, None, None
+    drop = float(sum(ref.cv[k] - ext.cv[k] for k in ext.cv))
+    thr = float(chi2_dist.ppf(1.0 - SIGNIFICANCE, max(ext.n_params - ref.n_params, 1)))
+    return drop > thr, drop, thr
 
 
 def _restart(p, value):

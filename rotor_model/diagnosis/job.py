@@ -376,14 +376,14 @@ def report_md(doc, figs=()) -> str:
         L += [f"Second effect, fitted at once: **{c['effect']}**", "", "```"] + _flat(c["parameters"]) + ["```", ""]
     two = doc.get("two_effects") or {}
     if two.get("tried"):
-        L += ["Two effects at once (each pair against each of its effects alone, likelihood ratio in every fold, "
-              "and on the held-out records): " + two["decision"], "",
-              "| pair | held-out J | score | single's score | LR vs first | LR vs second | named |",
-              "|---|---|---|---|---|---|---|"]
+        L += ["Two effects at once (each pair against each of its effects alone, likelihood ratio in every fold; "
+              "the held-out chi^2 drop against the same threshold; the held-out score): " + two["decision"], "",
+              "| pair | held-out J | score | single's score | LR vs first | LR vs second | held-out drop | named |",
+              "|---|---|---|---|---|---|---|---|"]
         for r in two["tried"]:
-            lr1, lr2 = r["lr_vs_first"], r["lr_vs_second"]
+            yn = {k: "yes" if r[k]["significant"] else "no" for k in ("lr_vs_first", "lr_vs_second", "held_out_drop")}
             L.append(f"| {r['label']} | {r['J_held_out']:.3g} | {r['score']:.4g} | {r['single_score']:.4g} | "
-                     f"{'yes' if lr1['significant'] else 'no'} | {'yes' if lr2['significant'] else 'no'} | "
+                     f"{yn['lr_vs_first']} | {yn['lr_vs_second']} | {yn['held_out_drop']} | "
                      f"{'yes' if r['named'] else 'no'} |")
         L.append("")
     L += ["## Findings (most likely first)", "",
