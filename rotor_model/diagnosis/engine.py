@@ -27,8 +27,9 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
    above ``PAIR_J``) (``candidates.pair``: one structure, the
    second at its screened location), in every fold from starts no held-out record influenced. A pair is named
    when it is significant against each of its effects alone (likelihood ratio in every fold), its held-out
-   chi^2 drops below the single effect's by more than the same test's threshold, and it scores better on the
-   held-out records; the best such pair becomes the extended model.
+   chi^2 drops below the single effect's by more than the same test's threshold, and it removes at least
+   ``PAIR_SHARE`` of what the single effect leaves above the noise on the held-out records; the best such pair
+   becomes the extended model.
 """
 from __future__ import annotations
 
@@ -60,6 +61,9 @@ SCREEN_ITERATIONS = 15
 #: a chosen single effect is tried with a second one when it leaves the records unexplained or their mean held-out
 #: J above this (the issue's "extended model explains the records" level)
 PAIR_J = 2.0
+#: a second effect must also remove at least this share of what the chosen effect leaves above the noise on the
+#: held-out records (its selection score minus one per held-out record, the score at the noise level)
+PAIR_SHARE = 0.5
 
 
 def __getattr__(name):
@@ -740,12 +744,20 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         # in-sample test pass: a ROSS misalignment got a stiffness asymmetry beside a crack for a held-out J drop
         # of 0.05)
         ok3, d3, t3 = _held_out_drop(P, single, pf)
-        ok = bool(ok1 and ok2 and ok3 and s < single_score)
+        # effect size: significance alone names a second effect wherever another code's model-form error leaves
+        # something for it to absorb (ROSS sets with one effect got a stiffness asymmetry or a misalignment beside
+        # the chosen cause for 1-16 % of what that cause left above the noise; the true pairs of the realistic
+        # family removed 67-73 %)
+        excess = max(single_score - len(P.held or P.train), 0.0)
+        ok4 = single_score - s >= PAIR_SHARE * excess
+        ok = bool(ok1 and ok2 and ok3 and ok4 and s < single_score)
         rows.append({"effects": [best, e2], "label": pc.label, "score": s, "single_score": single_score,
                      "J_held_out": held_score(P, pf) / len(P.held or P.train), "n_params": pf.n_params,
                      "lr_vs_first": {"significant": bool(ok1), "chi2_drop": d1, "threshold": t1},
                      "lr_vs_second": {"significant": bool(ok2), "chi2_drop": d2, "threshold": t2},
                      "held_out_drop": {"significant": bool(ok3), "chi2_drop": d3, "threshold": t3},
+                     "share_of_excess": {"enough": bool(ok4), "score_gain": single_score - s, "excess": excess,
+                                         "required_share": PAIR_SHARE},
                      "named": ok, "fit": pf})
         if ok and (named is None or s < named[1]):
             named = (pf, s, e2)
