@@ -5,7 +5,8 @@ Reference: the set's truth, written by the project's own generator (``battery.ma
 time integration of the runs, white noise 1 % of each record's RMS). This is the engine's own world (its effect
 forms), so it checks the mechanics of the pair step - the misalignment alone already leaves the held-out records
 near the noise (J 1.3), the cross coupling is admitted on its own, the pair is significant against each effect
-alone and better on the held-out records (J 1.03) - not the tolerance to other forms
+alone and removes 85 % of what the misalignment leaves above the noise on the held-out records (50 % is
+required; J 1.03) - not the tolerance to other forms
 (the realistic family's two-effect sets do that, bench/bench_foreign.py).
 
 Tolerances: location as a user scores it (rotor_model.diagnosis.scoring: the same bearing, a node within 1);
