@@ -26,10 +26,9 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
    on its own (each other leading effect when the chosen one leaves the records unexplained, or their held-out J
    above ``PAIR_J``) (``candidates.pair``: one structure, the
    second at its screened location), in every fold from starts no held-out record influenced. A pair is named
-   when it is significant against each of its effects alone (likelihood ratio in every fold), its held-out
-   chi^2 drops below the single effect's by more than the same test's threshold, and it removes at least
-   ``PAIR_SHARE`` of what the single effect leaves above the noise on the held-out records; the best such pair
-   becomes the extended model.
+   when it is significant against each of its effects alone (likelihood ratio in every fold) and removes at
+   least ``PAIR_SHARE`` of what the single effect leaves above the noise on the held-out records (selection
+   score); the best such pair becomes the extended model.
 """
 from __future__ import annotations
 
@@ -739,10 +738,10 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         s = held_score(P, pf) + PENALTY_PER_PARAMETER * pf.n_params / nbar
         ok1, d1, t1 = significant_in_every_fold(P, single, pf)
         ok2, d2, t2 = significant_in_every_fold(P, fits[e2], pf) if e2 in fits else (True, None, None)
-        # out of sample as in sample: the held-out chi^2 must drop by more than chance with the second effect's
-        # parameters (a better held-out score alone is too weak where another code's model-form error makes every
-        # in-sample test pass: a ROSS misalignment got a stiffness asymmetry beside a crack for a held-out J drop
-        # of 0.05)
+        # the held-out chi^2 drop against the likelihood-ratio threshold: reported, not a gate. It pools the
+        # numbers, so an FRF (~3000 numbers) outweighs a run (24), which is why the selection score counts each
+        # record once: the true pair of rf_005 lowered that score from 9.9 to 4.2 (its run far better) while the
+        # held-out chi^2 rose by 1427 (its FRF 0.5 J worse)
         ok3, d3, t3 = _held_out_drop(P, single, pf)
         # effect size: significance alone names a second effect wherever another code's model-form error leaves
         # something for it to absorb (ROSS sets with one effect got a stiffness asymmetry or a misalignment beside
@@ -750,12 +749,13 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         # family removed 67-73 %)
         excess = max(single_score - len(P.held or P.train), 0.0)
         ok4 = single_score - s >= PAIR_SHARE * excess
-        ok = bool(ok1 and ok2 and ok3 and ok4 and s < single_score)
+        ok = bool(ok1 and ok2 and ok4 and s < single_score)
         rows.append({"effects": [best, e2], "label": pc.label, "score": s, "single_score": single_score,
                      "J_held_out": held_score(P, pf) / len(P.held or P.train), "n_params": pf.n_params,
                      "lr_vs_first": {"significant": bool(ok1), "chi2_drop": d1, "threshold": t1},
                      "lr_vs_second": {"significant": bool(ok2), "chi2_drop": d2, "threshold": t2},
-                     "held_out_drop": {"significant": bool(ok3), "chi2_drop": d3, "threshold": t3},
+                     "held_out_drop": {"significant": bool(ok3), "chi2_drop": d3, "threshold": t3,
+                                       "gate": False},
                      "share_of_excess": {"enough": bool(ok4), "score_gain": single_score - s, "excess": excess,
                                          "required_share": PAIR_SHARE},
                      "named": ok, "fit": pf})
