@@ -14,7 +14,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from rotor_model.diagnosis.engine import PAIR_SHARE  # noqa: E402
+from rotor_model.diagnosis.engine import pair_named  # noqa: E402
 from rotor_model.diagnosis.scoring import confusion_table, rate_text, score, summarise  # noqa: E402
 
 
@@ -22,10 +22,10 @@ from rotor_model.diagnosis.scoring import confusion_table, rate_text, score, sum
 def now_pair(r):
     rows = (r.get('two_effects') or {}).get('tried') or []
     best = None
+    n_held = len(r["gain"]["held_out_records"]) or sum(v["use"] == "training" for v in r["records"].values())
     for t in rows:
-        share_ok = (t['single_score'] - t['score']) >= PAIR_SHARE * max(t['single_score'] - 2, 0.0)  # 2 held out
-        ok = t['lr_vs_first']['significant'] and t['lr_vs_second']['significant'] and share_ok and \
-            t['score'] < t['single_score']
+        _, ok = pair_named(t["single_score"], t["score"], n_held, t["lr_vs_first"]["significant"],
+                           t["lr_vs_second"]["significant"])
         if ok and (best is None or t['score'] < best['score']):
             best = t
     return best

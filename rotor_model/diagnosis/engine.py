@@ -51,7 +51,7 @@ from .data import reduce_set, split_held_out
 from .extended import unbalance_values
 from .forward import Forward, FrfSpec, RunSpec
 from .selection import (RHO_FLOOR, SIGNIFICANCE, accepted, calibrate_tolerance, cells, findings,  # noqa: F401
-                        held_score, left_over, mean_size, significant, significant_in_every_fold)
+                        held_out_drop, held_score, left_over, mean_size, significant, significant_in_every_fold)
 
 PENALTY_PER_PARAMETER = 2.0
 #: least-squares budgets (iterations; each adds a finite-difference Jacobian): joint fits, screening fits
@@ -742,21 +742,21 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         # numbers, so an FRF (~3000 numbers) outweighs a run (24), which is why the selection score counts each
         # record once: the true pair of rf_005 lowered that score from 9.9 to 4.2 (its run far better) while the
         # held-out chi^2 rose by 1427 (its FRF 0.5 J worse)
-        ok3, d3, t3 = _held_out_drop(P, single, pf)
+        ok3, d3, t3 = held_out_drop(P, single, pf)
         # effect size: significance alone names a second effect wherever another code's model-form error leaves
         # something for it to absorb (ROSS sets with one effect got a stiffness asymmetry or a misalignment beside
         # the chosen cause for 1-16 % of what that cause left above the noise; the true pairs of the realistic
         # family removed 67-73 %)
-        excess = max(single_score - len(P.held or P.train), 0.0)
-        ok4 = single_score - s >= PAIR_SHARE * excess
-        ok = bool(ok1 and ok2 and ok4 and s < single_score)
+        n_held = len(P.held or P.train)
+        ok4, ok = pair_named(single_score, s, n_held, ok1, ok2)
         rows.append({"effects": [best, e2], "label": pc.label, "score": s, "single_score": single_score,
-                     "J_held_out": held_score(P, pf) / len(P.held or P.train), "n_params": pf.n_params,
+                     "J_held_out": held_score(P, pf) / n_held, "n_held_out": n_held, "n_params": pf.n_params,
                      "lr_vs_first": {"significant": bool(ok1), "chi2_drop": d1, "threshold": t1},
                      "lr_vs_second": {"significant": bool(ok2), "chi2_drop": d2, "threshold": t2},
                      "held_out_drop": {"significant": bool(ok3), "chi2_drop": d3, "threshold": t3,
                                        "gate": False},
-                     "share_of_excess": {"enough": bool(ok4), "score_gain": single_score - s, "excess": excess,
+                     "share_of_excess": {"enough": ok4, "score_gain": single_score - s,
+                                         "excess": max(single_score - n_held, 0.0),
                                          "required_share": PAIR_SHARE},
                      "named": ok, "fit": pf})
         if ok and (named is None or s < named[1]):
@@ -766,20 +766,18 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         del r["fit"]
     if named is None:
         return None, {"tried": rows, "decision": f"{best} alone: no pair is significant against both its effects "
-                      "and better on the held-out records"}
+                      f"and removes {PAIR_SHARE:.0%} of what {best} leaves above the noise on the held-out records"}
     return named[0], {"tried": rows, "decision": f"{best} and {named[2]} named together"}
 
 
-def _held_out_drop(P, ref, ext):
-    """(passes, drop, threshold): the drop of the held-out records' chi^2 (each predicted by the fold that left it
-    out) from ``ref`` to ``ext`` against the likelihood-ratio threshold of the added parameters (p = 1e-4). Passes
-    without held-out records (nothing to test)."""
-    from scipy.stats import chi2 as chi2_dist
-    if not P.held or not ref.cv or not ext.cv:
-        return True, None, None
-    drop = float(sum(ref.cv[k] - ext.cv[k] for k in ext.cv))
-    thr = float(chi2_dist.ppf(1.0 - SIGNIFICANCE, max(ext.n_params - ref.n_params, 1)))
-    return drop > thr, drop, thr
+def pair_named(single_score: float, score: float, n_held: int, significant_first: bool,
+               significant_second: bool) -> tuple:
+    """Step 8's rule, a function of the numbers the report keeps for each pair: (share_enough, named). Named when
+    the pair is significant against each of its effects alone and removes at least ``PAIR_SHARE`` of what the single
+    effect leaves above the noise on the ``n_held`` held-out records (its selection score minus one per record)."""
+    excess = max(single_score - n_held, 0.0)
+    enough = single_score - score >= PAIR_SHARE * excess
+    return bool(enough), bool(significant_first and significant_second and enough and score < single_score)
 
 
 def _restart(p, value):

@@ -245,8 +245,9 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                     for k in P.items},
         "skipped_records": [{"id": i, "reason": r} for i, r in P.skipped],
         "probe_runout": _runout(d, ext),
-        "two_effects": d.stats.get("two_effects") or {"tried": [], "decision": "not tried (the chosen model "
-                                                      "explains the records, or it is none or a drift)"},
+        "two_effects": d.stats.get("two_effects") or {"tried": [], "decision": "not tried (the cause is none or "
+                                                      "a drift, or it explains the records and no other leading "
+                                                      "effect was admitted on its own)"},
         "method": {"selection": d.stats["selection_on"], "penalty_per_parameter": 2.0,
                    "significance": "likelihood-ratio test at p = 1e-4 on the training records",
                    "model_tolerance": dict(P.rho), "tolerance_calibration": d.stats["tolerance_calibration"],
@@ -376,14 +377,17 @@ def report_md(doc, figs=()) -> str:
         L += [f"Second effect, fitted at once: **{c['effect']}**", "", "```"] + _flat(c["parameters"]) + ["```", ""]
     two = doc.get("two_effects") or {}
     if two.get("tried"):
-        L += ["Two effects at once (each pair against each of its effects alone, likelihood ratio in every fold; "
-              "the held-out chi^2 drop against the same threshold; the held-out score): " + two["decision"], "",
-              "| pair | held-out J | score | single's score | LR vs first | LR vs second | held-out drop | named |",
-              "|---|---|---|---|---|---|---|---|"]
+        L += ["Two effects at once (named when the pair is significant against each of its effects alone, "
+              "likelihood ratio in every fold, and removes the required share of what the single effect leaves "
+              "above the noise on the held-out records; the held-out chi^2 drop is shown, not a gate): "
+              + two["decision"], "",
+              "| pair | held-out J | score | single's score | LR vs first | LR vs second | share enough | "
+              "held-out drop | named |", "|---|---|---|---|---|---|---|---|---|"]
         for r in two["tried"]:
             yn = {k: "yes" if r[k]["significant"] else "no" for k in ("lr_vs_first", "lr_vs_second", "held_out_drop")}
             L.append(f"| {r['label']} | {r['J_held_out']:.3g} | {r['score']:.4g} | {r['single_score']:.4g} | "
-                     f"{yn['lr_vs_first']} | {yn['lr_vs_second']} | {yn['held_out_drop']} | "
+                     f"{yn['lr_vs_first']} | {yn['lr_vs_second']} | "
+                     f"{'yes' if r['share_of_excess']['enough'] else 'no'} | {yn['held_out_drop']} | "
                      f"{'yes' if r['named'] else 'no'} |")
         L.append("")
     L += ["## Findings (most likely first)", "",

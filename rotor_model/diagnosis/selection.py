@@ -68,12 +68,28 @@ def significant(P, ref, ext, train=None) -> tuple:
 
     Under the null (the extension is not needed) the drop in chi^2 is chi^2-distributed with the number of added
     parameters; the threshold is its 1 - ``SIGNIFICANCE`` quantile."""
-    from scipy.stats import chi2 as chi2_dist
     train = P.train if train is None else train
-    dp = max(ext.n_params - ref.n_params, 1)
     drop = ref.total(train) - ext.total(train)
-    thr = float(chi2_dist.ppf(1.0 - SIGNIFICANCE, dp))
+    thr = lr_threshold(ext.n_params - ref.n_params)
     return drop > thr, float(drop), thr
+
+
+def lr_threshold(added: int) -> float:
+    """The chi^2 drop a chance improvement with ``added`` more parameters (at least 1) stays below at
+    p = ``SIGNIFICANCE``: the 1 - SIGNIFICANCE quantile of chi^2 with that many degrees of freedom."""
+    from scipy.stats import chi2 as chi2_dist
+    return float(chi2_dist.ppf(1.0 - SIGNIFICANCE, max(int(added), 1)))
+
+
+def held_out_drop(P, ref, ext) -> tuple:
+    """(passes, drop, threshold): the drop of the held-out records' chi^2 (each predicted by the fold that left it
+    out) from ``ref`` to ``ext`` against :func:`lr_threshold` of the added parameters; (True, None, None) without
+    held-out records (nothing to test)."""
+    if not P.held or not ref.cv or not ext.cv:
+        return True, None, None
+    drop = float(sum(ref.cv[k] - ext.cv[k] for k in ext.cv))
+    thr = lr_threshold(ext.n_params - ref.n_params)
+    return drop > thr, drop, thr
 
 
 def significant_in_every_fold(P, ref, ext) -> tuple:
