@@ -309,6 +309,8 @@ def finish_fmu(fmu: Path, table, rig_text: str, export_so: Path, keep=("linux64"
     out.append(("resources/slaveclass.txt", f"{model_id}\n".encode()))
     out.append(("resources/guid.txt", f"{guid}\n".encode()))
     out.append(("documentation/rig.toml", rig_text.encode("utf-8")))
+    # the equations the page refers to travel with the FMU (its users may not have this repository)
+    out.append(("documentation/physics.md", (HERE / "docs" / "physics.md").read_bytes()))
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
         for name, data in out:
             info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))

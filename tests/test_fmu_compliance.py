@@ -98,6 +98,8 @@ def test_model_description_capabilities():
     with zipfile.ZipFile(fmu_path()) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
         names = z.namelist()
+        page = z.read("documentation/index.html").decode()
+        physics = z.read("documentation/physics.md") if "documentation/physics.md" in names else b""
     cs = root.find("CoSimulation").attrib
     assert root.get("modelName") == "OnboardRotor" and cs["modelIdentifier"] == "OnboardRotor"
     assert cs["needsExecutionTool"] == "false"
@@ -111,6 +113,9 @@ def test_model_description_capabilities():
         assert sv.get("variability"), sv.get("name")
         assert sv.get("description", "").endswith("]"), sv.get("name")
     assert "documentation/index.html" in names
+    # the page cites physics.md: it is in the FMU (a user of the FMU need not have this repository)
+    assert "documentation/physics.md" in names and "documentation/physics.md" in page
+    assert physics == (REPO / "docs" / "physics.md").read_bytes()
     assert any(n.startswith("resources/rotor_model/") and n.endswith("cosim.py") for n in names)
     bundled = [n for n in names if n.startswith("resources/rotor_model/")]
     kernel = {"resources/rotor_model/_kernel.c", "resources/rotor_model/_kernel.h",   # compiled step: source,
