@@ -100,7 +100,7 @@ def main(argv=None):
     say("confusion matrix (rows: truth, columns: named cause)")
     say(confusion_table(sm["confusion"]))
     say()
-    for name in ("cause", "location", "size", "both_named"):
+    for name in ("cause", "cause_in_list", "outside_list_unexplained", "location", "size", "both_named"):
         say(rate_text(name, sm[name]))
     say(f"false cause on clean sets: {sm['false_cause_on_clean']} of {sm['clean_sets']}")
     eff = [r for r in rows if r["truth"] not in ("none", "?") and r.get("J_held_out") is not None]

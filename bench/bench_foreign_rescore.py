@@ -57,14 +57,9 @@ for bat, d in (("realistic_family", sys.argv[1]), ("ross_battery", sys.argv[2]))
               f"; cause {'right' if s['cause_hit'] else 'WRONG'}, location {s['location_hit']}, size {s['size_hit']}, both {s['both_named']}, explained {s['explained']}, held-out J {s['J_held_out']:.3g}, {s['seconds']:.0f} s")
     sm = summarise(rows)
     print(confusion_table(sm['confusion']))
-    for k in ('cause', 'location', 'size', 'both_named'):
+    for k in ('cause', 'cause_in_list', 'outside_list_unexplained', 'location', 'size', 'both_named'):
         print(rate_text(k, sm[k]))
     print(f"false cause on clean sets: {sm['false_cause_on_clean']} of {sm['clean_sets']}")
-    rubs = [r for r in rows if r["truth"] == "rubbing"]
-    if rubs:     # outside the effect list: right when reported not explained (counted as a wrong cause above)
-        print(f"rubbing reported explained: false: {sum(r['explained'] is False for r in rubs)}/{len(rubs)}; cause "
-              f"without the rubs: {sum(r['cause_hit'] for r in rows if r['truth'] != 'rubbing')}/"
-              f"{len(rows) - len(rubs)}")
     eff = [r for r in rows if r['truth'] != 'none']
     print(f"held-out J <= 2 on effect sets: {sum(r['J_held_out'] <= 2 for r in eff)}/{len(eff)}")
     ts = sorted(r['seconds'] for r in rows)

@@ -116,6 +116,22 @@ def test_two_effects_both_named_or_not():
     assert s["cause_hit"] and s["both_named"] is False and s["location_hit"]
 
 
+RUB = {"cause": "rubbing", "location": {"node": 16}, "size": {"clearance": 1.8e-3}}
+
+
+def test_outside_the_list_counts_when_not_explained():
+    """A truth with no candidate (ROSS's rub) is handled right when the report says `explained: false`, whatever
+    it names; `cause` still counts it as a miss, `cause_in_list` leaves it out (the issue's two targets)."""
+    rows = [score(report("none", explained=False), RUB), score(report("misalignment", explained=True), RUB),
+            score(report("none"), CLEAN), score(report("misalignment"), CLEAN)]
+    assert [r["outside_list"] for r in rows] == [True, True, False, False]
+    assert [r["outside_handled"] for r in rows] == [True, False, None, None]
+    sm = summarise(rows)
+    assert (sm["cause"]["hits"], sm["cause"]["n"]) == (1, 4)
+    assert (sm["cause_in_list"]["hits"], sm["cause_in_list"]["n"]) == (1, 2)
+    assert (sm["outside_list_unexplained"]["hits"], sm["outside_list_unexplained"]["n"]) == (1, 2)
+
+
 def test_summary_rates_intervals_and_confusion(tmp_path):
     rows = [score(report("none"), CLEAN), score(report("misalignment"), CLEAN),
             score(report("added_mass", {"location": {"node": 15}, "mass_kg": 0.2}), FAMILY_MASS),

@@ -41,6 +41,7 @@ import math
 from pathlib import Path
 
 from ..errors import AnalysisError
+from ..effects import effect_ids
 
 Z95 = 1.959963984540054
 FACTOR = 1.5
@@ -201,7 +202,11 @@ def score(report, truth) -> dict:
     named = rep.get("causes") if isinstance(rep.get("causes"), list) else [cause]
     named = [c if isinstance(c, str) else c.get("effect") for c in named]
     hit = cause in true_ids
+    # a truth the tool has no candidate for (ROSS's rub) is handled right when the report says the records are
+    # not explained, whatever it names (the target: "reported with explained: false")
+    outside = [t for t in true_ids if t not in effect_ids()]
     out = {"truth": "+".join(true_ids), "cause": cause, "cause_hit": hit,
+           "outside_list": bool(outside), "outside_handled": (rep.get("explained") is False) if outside else None,
            "both_named": (all(t in named for t in true_ids) if len(true_ids) > 1 else None),
            "location_hit": None, "size_hit": None,
            "explained": rep.get("explained"), "J_held_out": (rep.get("gain") or {}).get("extended")}
@@ -226,13 +231,17 @@ def _rate(rows, key):
 
 
 def summarise(rows) -> dict:
-    """Hit rates with Wilson 95 % intervals and the confusion matrix (truth -> named cause) of scored rows."""
+    """Hit rates with Wilson 95 % intervals and the confusion matrix (truth -> named cause) of scored rows.
+    ``cause`` counts every set; ``cause_in_list`` only those whose truth has a candidate, and
+    ``outside_list_unexplained`` the others reported ``explained: false``."""
     conf = {}
     for r in rows:
         conf.setdefault(r["truth"], {}).setdefault(r["cause"], 0)
         conf[r["truth"]][r["cause"]] += 1
     clean = [r for r in rows if r["truth"] == "none"]
-    return {"n_sets": len(rows), "cause": _rate(rows, "cause_hit"), "location": _rate(rows, "location_hit"),
+    inside = [r for r in rows if not r.get("outside_list")]
+    return {"n_sets": len(rows), "cause": _rate(rows, "cause_hit"), "cause_in_list": _rate(inside, "cause_hit"),
+            "outside_list_unexplained": _rate(rows, "outside_handled"), "location": _rate(rows, "location_hit"),
             "size": _rate(rows, "size_hit"), "both_named": _rate(rows, "both_named"),
             "false_cause_on_clean": sum(r["cause"] != "none" for r in clean), "clean_sets": len(clean),
             "confusion": conf}
