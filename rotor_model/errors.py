@@ -61,12 +61,12 @@ def check_real(name: str, value, lo: float = -math.inf, hi: float = math.inf, un
     The message is ``"<name>: expected a finite number in <range> <unit>, got <value>"`` (the range is left out
     when there is none).
     """
-    rng = describe_range(lo, hi, lo_open=lo_open, hi_open=hi_open)
-    what = "a finite number" + (f" in {rng}" if rng and rng[0] in "[(" else f" {rng}" if rng else "")
-    expected = f"{what} {unit}".rstrip()
     v = _as_float(value)
     ok = v is not None and math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-    if not ok:
+    if not ok:       # the message is built only here: a fit checks values thousands of times
+        rng = describe_range(lo, hi, lo_open=lo_open, hi_open=hi_open)
+        what = "a finite number" + (f" in {rng}" if rng and rng[0] in "[(" else f" {rng}" if rng else "")
+        expected = f"{what} {unit}".rstrip()
         raise error(f"{name}: expected {expected}, got {show(value)}")
     return v
 

@@ -14,6 +14,7 @@ The value readers and the cross-field checks live in :mod:`rotor_model.rig_check
 """
 from __future__ import annotations
 
+import functools
 import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -29,6 +30,14 @@ from .rig_checks import (DIRECTIONS, MIN_WALL, REL_TOL_NODE, check_keys, check_m
 from .sections import BeamSection, tube_section
 
 FORMAT = "rotor-rig/1"
+
+@functools.lru_cache(maxsize=64)
+def _homogenize_memo(plies, materials, r_in, r_out, eta, eta_model, shear_model, poisson_form, kappa_material):
+    """:func:`~rotor_model.laminate.homogenize` on hashable arguments; its result is frozen (floats and a tuple of
+    frozen rows), so the callers share it safely."""
+    return homogenize(plies, dict(materials), r_in, r_out, eta=eta, eta_model=eta_model, shear_model=shear_model,
+                      poisson_form=poisson_form, kappa_material=kappa_material)
+
 
 def _set_float(obj, attr: str, value: float):
     """Store the validated float back into a frozen dataclass (so an int or numpy scalar becomes a float)."""
@@ -174,12 +183,15 @@ class Rig:
         return len(self.node_positions)
 
     def laminate_section(self) -> LaminateSection:
-        """SHBT homogenisation of the shaft laminate (ply table included)."""
+        """SHBT homogenisation of the shaft laminate (ply table included). A pure function of the plies,
+        materials, radii, retardation times and switches, all frozen values: it is remembered for the last
+        few distinct inputs (a fit changes bearing or effect values thousands of times, and every rig check and
+        model build asks for the section again)."""
         d = self.damping
-        return homogenize(self.laminate.plies, self.materials, self.shaft.inner_diameter / 2,
-                          self.shaft.outer_diameter / 2, eta=(d.eta1, d.eta2, d.eta3), eta_model=d.model,
-                          shear_model=self.model.shear_model, poisson_form=self.model.poisson_form,
-                          kappa_material=self.model.kappa_material)
+        return _homogenize_memo(tuple(self.laminate.plies), tuple(sorted(self.materials.items())),
+                                self.shaft.inner_diameter / 2, self.shaft.outer_diameter / 2,
+                                (d.eta1, d.eta2, d.eta3), d.model, self.model.shear_model, self.model.poisson_form,
+                                self.model.kappa_material)
 
     def beam_section(self) -> BeamSection:
         lam = self.laminate_section()
@@ -226,7 +238,7 @@ class Rig:
         """A new rig with the named parameters replaced (validated as on loading)."""
         if not isinstance(values, dict):
             raise RigError(f"parameters: expected a dict {{name: value}}, got {type(values).__name__} {show(values)}")
-        rig = self
+        rig, comps = self, {}
         for name, v in values.items():
             v = registry.parameter(rig, name).check(v)   # raises on unknown names and out-of-range values
             head, _, attr = name.rpartition(".")
@@ -252,13 +264,13 @@ class Rig:
                 rig = replace(rig, base_origin_y=registry.check("base", "origin_y", v, name))
             elif head == "operation":
                 rig = replace(rig, speed_rpm=registry.check("operation", "speed_rpm", v, name))
-            elif head in {e.key for e in rig.effects}:
-                rig = replace(rig, effects=tuple(replace(e, **{attr: v}) if e.key == head else e
-                                                 for e in rig.effects))
-            else:
-                rig = replace(rig, bearings=tuple(replace(b, **{attr: v}) if b.key == head else b
-                                                  for b in rig.bearings),
-                              disks=tuple(replace(d, **{attr: v}) if d.key == head else d for d in rig.disks))
+            else:        # a bearing, disk or effect: its values are applied together below, one copy each
+                comps.setdefault(head, {})[attr] = v
+        if comps:
+            def upd(c):
+                return replace(c, **comps[c.key]) if c.key in comps else c
+            rig = replace(rig, effects=tuple(map(upd, rig.effects)), bearings=tuple(map(upd, rig.bearings)),
+                          disks=tuple(map(upd, rig.disks)))
         validate_rig(rig)
         return rig
 

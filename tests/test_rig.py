@@ -415,6 +415,39 @@ def test_with_params_valid_changes(rig):
     assert_finite_model(new)
 
 
+
+def test_with_params_batched_equals_one_at_a_time(rig):
+    """with_params applies a component's values together (one copy per bearing, disk or effect): the rig equals
+    the one reached by setting the same values one call at a time (reference: the sequential definition)."""
+    vals = {"bearing1.kxx": 1.3e6, "bearing2.kxz": 250.0, "bearing1.dzz": 77.0, "disk1.unbalance": 2e-5,
+            "disk1.unbalance_phase_deg": 40.0, "ud.E_l": 1.2e11}
+    one = rig
+    for k, v in vals.items():
+        one = one.with_params({k: v})
+    assert rig.with_params(vals) == one
+
+
+def test_laminate_section_remembered_follows_inputs(rig):
+    """Rig.laminate_section remembers its result per distinct input: it equals a direct
+    laminate.homogenize call (the reference) on the default rig and after a change of a ply modulus, a
+    retardation time and the wall, and the changed rigs do get different sections (no stale entry)."""
+    from rotor_model.laminate import homogenize
+
+    def direct(r):
+        d = r.damping
+        return homogenize(r.laminate.plies, r.materials, r.shaft.inner_diameter / 2, r.shaft.outer_diameter / 2,
+                          eta=(d.eta1, d.eta2, d.eta3), eta_model=d.model, shear_model=r.model.shear_model,
+                          poisson_form=r.model.poisson_form, kappa_material=r.model.kappa_material)
+
+    changed = [rig.with_params({"ud.E_l": 1.25 * rig.get("ud.E_l")}),
+               rig.with_params({"damping.eta1": 2 * rig.get("damping.eta1")}),
+               rig.with_params({"shaft.outer_diameter": 1.01 * rig.get("shaft.outer_diameter")})]
+    base = rig.laminate_section()
+    assert base == direct(rig)
+    for r in changed:
+        assert r.laminate_section() == direct(r) and r.laminate_section() != base
+    assert rig.laminate_section() == base
+
 # ============================================================================================== fuzzing ==
 _SPECIAL = [0, -1, 0.0, -0.0, 1.0, -1e-9, 1e-300, 5e-324, 1e300, -1e300, 1.7976931348623157e308, math.nan,
             math.inf, -math.inf, 2 ** 63 - 1, -(2 ** 63), 10 ** 400, 34, 35, 1e12, 1e15, 1e16, 360.0]

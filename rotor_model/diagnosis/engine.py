@@ -237,10 +237,27 @@ class Problem:
         if self.runout and runs:
             names = tuple(names) + tuple((k, part) for k in self.runout_keys for part in ("re", "im"))
             columns = {it.id: np.concatenate([columns[it.id], self._runout_columns(it)]) for it in runs}
-        # runs whose rotor-angle origin is uncertain get an offset delta (their nX rotated by e^{i n delta}),
-        # fitted jointly with the linear coefficients by Gauss-Newton on the residual in the model's angle,
-        # (fixed + columns c - e^{-i n delta} data) / scale, linear in c; held-out runs get theirs afterwards
-        # against the fitted prediction (the offset is the record's own phase reference, not a model parameter)
+        n = np.arange(1, self.harmonics + 1)
+        c, delta = self._linear_fit(p, runs, names, columns, train)
+        model = {it.id: p.runs[it.id].fixed + (np.tensordot(c, columns[it.id], 1) if names else 0.0) for it in runs}
+        for it in runs:
+            if it.phase_free and it.id not in train:
+                delta[it.id] = _phase_offset(it.data, model[it.id], self.scale[it.id], 0.0)
+            pred[it.id] = model[it.id] * np.exp(1j * n * delta[it.id])[None] if it.phase_free else model[it.id]
+        for (src, part), v in zip(names, c):
+            coef[src] = coef.get(src, 0j) + (v if part == "re" else 1j * v)
+        for it in runs:
+            if it.phase_free:
+                coef[f"phase.{it.id}"] = delta[it.id]
+        return pred, coef, p.basis
+
+    def _linear_fit(self, p, runs, names, columns, train):
+        """(c, delta): the linear coefficients c of the ``names`` columns, by weighted least squares on the
+        training runs, and each run's rotor-angle offset delta. A run whose rotor-angle origin is uncertain
+        (``phase_free``) gets an offset (its nX rotated by e^{i n delta}), fitted jointly with c by Gauss-Newton
+        on the residual in the model's angle, (fixed + columns c - e^{-i n delta} data) / scale, linear in c;
+        held-out runs get theirs afterwards, in :meth:`predict`, against the fitted prediction (the offset is
+        the record's own phase reference, not a model parameter)."""
         n = np.arange(1, self.harmonics + 1)
         fit_runs = [it for it in runs if it.id in train]
         free = [it for it in fit_runs if it.phase_free]
@@ -272,17 +289,7 @@ class Problem:
                 if not last:
                     for it in free:
                         delta[it.id] += float(x[len(names) + col[it.id]])
-        model = {it.id: p.runs[it.id].fixed + (np.tensordot(c, columns[it.id], 1) if names else 0.0) for it in runs}
-        for it in runs:
-            if it.phase_free and it.id not in train:
-                delta[it.id] = _phase_offset(it.data, model[it.id], self.scale[it.id], 0.0)
-            pred[it.id] = model[it.id] * np.exp(1j * n * delta[it.id])[None] if it.phase_free else model[it.id]
-        for (src, part), v in zip(names, c):
-            coef[src] = coef.get(src, 0j) + (v if part == "re" else 1j * v)
-        for it in runs:
-            if it.phase_free:
-                coef[f"phase.{it.id}"] = delta[it.id]
-        return pred, coef, p.basis
+        return c, delta
 
     def _runout_columns(self, it):
         """(2 n_keys, n_ch, harmonics) columns of the runout vectors for run ``it``: a unit real and a unit
