@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -30,7 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from rotor_model.diagnosis.scoring import confusion_table, rate_text, score, summarise  # noqa: E402
+from rotor_model.diagnosis.scoring import row_text, score, summarise, summary_text  # noqa: E402
 
 
 def diagnose(set_dir: Path, out: Path, workers: int):
@@ -90,29 +89,16 @@ def main(argv=None):
         r = score(rp, truth)
         r.update({"set": sd.name, "seconds": dt})
         rows.append(r)
-        say(f"{sd.name}: truth {r['truth']}, named {r['cause']} ({'right' if r['cause_hit'] else 'WRONG'}); "
-            f"location {r['location_hit']}, size {r['size_hit']}, explained {r['explained']}, held-out J "
-            f"{r['J_held_out'] if r['J_held_out'] is None else format(r['J_held_out'], '.3g')}, {dt:.0f} s")
+        say(row_text(r))
         # the rows so far, so that a stopped run still leaves what it measured
         res.with_suffix(".partial.json").write_text(json.dumps({"rows": rows}, indent=1, default=str))
     sm = summarise([r for r in rows if r["truth"] != "?"])
     say()
-    say("confusion matrix (rows: truth, columns: named cause)")
-    say(confusion_table(sm["confusion"]))
-    say()
-    for name in ("cause", "cause_in_list", "outside_list_unexplained", "location", "size", "both_named"):
-        say(rate_text(name, sm[name]))
-    say(f"false cause on clean sets: {sm['false_cause_on_clean']} of {sm['clean_sets']}")
-    eff = [r for r in rows if r["truth"] not in ("none", "?") and r.get("J_held_out") is not None]
-    if eff:
-        k = sum(r["J_held_out"] <= 2.0 for r in eff)
-        say(f"extended model's held-out J <= 2: {k}/{len(eff)} effect sets")
+    for line in summary_text([r for r in rows if r["truth"] != "?"], f"workers {a.workers}, subprocess wall clock"):
+        say(line)
     errors = sum(r["cause"] == "error" for r in rows)
     if errors:
         say(f"failed diagnoses: {errors}")
-    ts = sorted(r["seconds"] for r in rows)
-    say(f"time per diagnosis (workers {a.workers}, subprocess wall clock): median {statistics.median(ts):.0f} s, max "
-        f"{ts[-1]:.0f} s, mean {sum(ts) / len(ts):.0f} s")
     res.write_text("\n".join(lines) + "\n")
     res.with_suffix(".json").write_text(json.dumps({"summary": sm, "rows": rows}, indent=1, default=str))
     return 0

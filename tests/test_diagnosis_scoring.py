@@ -8,8 +8,8 @@ import json
 
 import pytest
 
-from rotor_model.diagnosis.scoring import (confusion_table, load_truth, location_hit, rate_text, score, size_hit,
-                                           summarise, wilson)
+from rotor_model.diagnosis.scoring import (confusion_table, load_truth, location_hit, parse_row_text, rate_text,
+                                           row_text, score, size_hit, summarise, wilson)
 from rotor_model.errors import AnalysisError
 
 
@@ -151,3 +151,23 @@ def test_summary_rates_intervals_and_confusion(tmp_path):
     assert load_truth(CLEAN) == [] and load_truth(FAMILY_MASS)[0]["effect"] == "added_mass"
     with pytest.raises(AnalysisError, match="cause"):
         load_truth({"foo": 1})
+
+
+def test_row_text_reads_back_to_the_same_summary():
+    """A table an earlier run left as text is scored as its reports were: every row of :func:`row_text` reads
+    back by :func:`parse_row_text` to the fields :func:`summarise` counts (exact: the only number rounded in
+    the text is the held-out J, to 3 digits, and the seconds; the test's values are given to that precision),
+    and a line of another form is refused, not skipped."""
+    rows = [score(report("none", explained=False), RUB), score(report("none"), CLEAN),
+            score(report("misalignment"), CLEAN),
+            score(report("added_mass", {"location": {"node": 15}, "mass_kg": 0.2}), FAMILY_MASS),
+            score(report("added_mass", {"location": {"node": 30}, "mass_kg": 0.5}), FAMILY_MASS)]
+    for k, r in enumerate(rows):
+        r.update(set=f"x_{k:03d}", seconds=100.0 + k, J_held_out=[0.912, 2.06, 51.9, None, 1e3][k])
+    back = [parse_row_text(row_text(r)) for r in rows]
+    keys = ("truth", "cause", "cause_hit", "location_hit", "size_hit", "both_named", "explained", "outside_list",
+            "outside_handled", "J_held_out", "seconds")
+    assert [{k: b[k] for k in keys} for b in back] == [{k: r[k] for k in keys} for r in rows]
+    assert summarise(back) == summarise(rows)
+    with pytest.raises(AnalysisError, match="bench row"):
+        parse_row_text("x_000: diagnose failed (exit 1) after 12 s: boom")

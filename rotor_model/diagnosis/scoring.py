@@ -38,6 +38,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+import statistics
 from pathlib import Path
 
 from ..errors import AnalysisError
@@ -205,7 +207,7 @@ def score(report, truth) -> dict:
     # a truth the tool has no candidate for (ROSS's rub) is handled right when the report says the records are
     # not explained, whatever it names (the target: "reported with explained: false")
     outside = [t for t in true_ids if t not in effect_ids()]
-    out = {"truth": "+".join(true_ids), "cause": cause, "cause_hit": hit,
+    out = {"truth": "+".join(true_ids), "cause": cause, "named": "+".join(str(c) for c in named), "cause_hit": hit,
            "outside_list": bool(outside), "outside_handled": (rep.get("explained") is False) if outside else None,
            "both_named": (all(t in named for t in true_ids) if len(true_ids) > 1 else None),
            "location_hit": None, "size_hit": None,
@@ -262,3 +264,63 @@ def rate_text(name, r) -> str:
         return f"{name}: not scored on any set"
     return (f"{name}: {r['hits']}/{r['n']} = {100 * r['rate']:.0f} % (Wilson 95 %: {100 * r['ci95'][0]:.0f}-"
             f"{100 * r['ci95'][1]:.0f} %)")
+
+
+# ---- the bench's per-set rows as text, and back ------------------------------------------------------------------
+
+def row_text(r) -> str:
+    """One scored set as a line of a bench table: ``name: truth T, named N[ (report: R)]; cause right|WRONG,
+    location L, size S, both B, explained E, held-out J V, T s`` (``report`` when a rescore named other causes
+    than the report did). :func:`parse_row_text` reads it back."""
+    named = r.get("named") or r["cause"]
+    was = r.get("was") or named
+    j = r.get("J_held_out")
+    return (f"{r['set']}: truth {r['truth']}, named {named}" + (f" (report: {was})" if was != named else "")
+            + f"; cause {'right' if r['cause_hit'] else 'WRONG'}, location {r['location_hit']}, size "
+            f"{r['size_hit']}, both {r['both_named']}, explained {r['explained']}, held-out J "
+            f"{'None' if j is None else format(j, '.3g')}, {r['seconds']:.0f} s")
+
+
+_ROW = re.compile(r"^(?P<set>[\w.-]+): truth (?P<truth>[\w+]+), named (?P<named>[\w+]+)(?: \(report: (?P<was>[\w+]+)\))?; "
+                  r"cause (?P<hit>right|WRONG), location (?P<loc>\w+), size (?P<size>\w+), both (?P<both>\w+), "
+                  r"explained (?P<expl>\w+), held-out J (?P<J>[-+.\w]+), (?P<sec>[\d.]+) s$")
+
+
+def parse_row_text(line: str) -> dict:
+    """The row of :func:`row_text` back as a scored row (what :func:`summarise` needs), for tables an earlier run
+    left as text. Raises AnalysisError on a line of another form."""
+    m = _ROW.match(line.strip())
+    if not m:
+        raise AnalysisError(f"parse_row_text: expected a bench row 'name: truth ..., named ...; cause ...', got "
+                            f"{line.strip()[:80]!r}")
+    tri = {"True": True, "False": False, "None": None}
+
+    def flag(v):
+        if v not in tri:
+            raise AnalysisError(f"parse_row_text: expected True, False or None, got {v!r} in {line.strip()[:80]!r}")
+        return tri[v]
+    true_ids = m["truth"].split("+")
+    outside = [t for t in true_ids if t not in effect_ids()]
+    expl = flag(m["expl"])
+    return {"set": m["set"], "truth": m["truth"], "named": m["named"], "was": m["was"] or m["named"],
+            "cause": m["named"].split("+")[0], "cause_hit": m["hit"] == "right", "location_hit": flag(m["loc"]),
+            "size_hit": flag(m["size"]), "both_named": flag(m["both"]), "explained": expl,
+            "outside_list": bool(outside), "outside_handled": (expl is False) if outside else None,
+            "J_held_out": None if m["J"] == "None" else float(m["J"]), "seconds": float(m["sec"])}
+
+
+def summary_text(rows, timing: str) -> list:
+    """The bench's summary of scored rows as lines: the confusion matrix, the hit rates with their intervals, the
+    clean sets, the held-out J of the effect sets and the time per diagnosis (``timing`` says how it was run)."""
+    sm = summarise(rows)
+    out = ["confusion matrix (rows: truth, columns: named cause)", confusion_table(sm["confusion"]), ""]
+    out += [rate_text(k, sm[k]) for k in ("cause", "cause_in_list", "outside_list_unexplained", "location", "size",
+                                          "both_named")]
+    out.append(f"false cause on clean sets: {sm['false_cause_on_clean']} of {sm['clean_sets']}")
+    eff = [r for r in rows if r["truth"] != "none" and r.get("J_held_out") is not None]
+    out.append(f"extended model's held-out J <= 2: {sum(r['J_held_out'] <= 2.0 for r in eff)}/{len(eff)} effect sets")
+    ts = sorted(r["seconds"] for r in rows)
+    if ts:
+        out.append(f"time per diagnosis ({timing}): median {statistics.median(ts):.0f} s, max {ts[-1]:.0f} s, "
+                   f"mean {sum(ts) / len(ts):.0f} s")
+    return out
