@@ -171,3 +171,18 @@ def test_row_text_reads_back_to_the_same_summary():
     assert summarise(back) == summarise(rows)
     with pytest.raises(AnalysisError, match="bench row"):
         parse_row_text("x_000: diagnose failed (exit 1) after 12 s: boom")
+
+
+def test_own_battery_cross_coupling_truth_has_bearing_and_size():
+    """The own battery writes a cross coupling as the bearing's values (``bearing2.kxz``), not as an effect table;
+    its location (the bearing) and size (the larger |k|) are scored like the other batteries' (the rules of the
+    module docstring: the same bearing; within a factor 1.5)."""
+    own = {"case": {"effect": "bearing_cross_coupling", "effect_table": None, "drift": True,
+                    "values": {"bearing1.kxx": 8.7e5, "bearing2.kxz": -2530.0, "bearing2.kzx": -2530.0}}}
+    assert load_truth(own)[0]["location"] == {"bearing": "bearing2"}
+    right = score(report("bearing_cross_coupling", {"location": {"bearing": "bearing2"}, "kxz_N_per_m": -2400.0,
+                                                    "kzx_N_per_m": -2600.0}), own)
+    other = score(report("bearing_cross_coupling", {"location": {"bearing": "bearing1"}, "kxz_N_per_m": -6000.0,
+                                                    "kzx_N_per_m": 0.0}), own)
+    assert (right["location_hit"], right["size_hit"]) == (True, True)
+    assert (other["location_hit"], other["size_hit"]) == (False, False)

@@ -74,6 +74,12 @@ def load_truth(path_or_dict) -> list:
     elif "case" in d:
         c = d["case"]
         tab = dict(c.get("effect_table") or {})
+        if not tab and c["effect"] == "bearing_cross_coupling":
+            # the own battery writes a cross coupling as values of the bearing ("bearing2.kxz"), not as a table
+            cross = {k: v for k, v in (c.get("values") or {}).items() if k.endswith((".kxz", ".kzx"))}
+            if cross:
+                tab = {"bearing": next(iter(cross)).split(".")[0],
+                       **{k.split(".")[1]: v for k, v in cross.items()}}
         loc = {k: tab[k] for k in ("node", "element", "bearing", "disk") if k in tab}
         out = [{"effect": c["effect"], "location": loc, "size": tab}]
     else:
