@@ -32,10 +32,10 @@ sys.path.insert(0, str(ROOT))
 from rotor_model.diagnosis.scoring import row_text, score, summarise, summary_text  # noqa: E402
 
 
-def diagnose(set_dir: Path, out: Path, workers: int):
+def diagnose(set_dir: Path, out: Path, workers: int, extra=()):
     env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
     cmd = [sys.executable, "-m", "rotor_model.cli", "diagnose", str(set_dir), "--out", str(out), "--workers",
-           str(workers), "--no-figures"]
+           str(workers), "--no-figures", *extra]
     t0 = time.perf_counter()
     p = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True)
     return time.perf_counter() - t0, p
@@ -48,6 +48,7 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=None, help="where the reports go (default: a temporary folder)")
     ap.add_argument("--results", default=None, help="table file (default bench/results/bench_foreign_<name>.txt)")
+    ap.add_argument("--line-folds", action="store_true", help="pass --line-folds to the diagnosis")
     ap.add_argument("--resume", action="store_true",
                     help="keep the reports already in --out (a run that was stopped goes on where it stopped; "
                          "their times are the ones recorded then)")
@@ -77,7 +78,7 @@ def main(argv=None):
         if a.resume and rp.is_file() and timing.is_file():
             dt, p = float(timing.read_text()), subprocess.CompletedProcess([], 0, "", "")
         else:
-            dt, p = diagnose(sd, out_root / sd.name, a.workers)
+            dt, p = diagnose(sd, out_root / sd.name, a.workers, ["--line-folds"] if a.line_folds else [])
             if rp.is_file():
                 timing.write_text(f"{dt:.3f}\n")
         if p.returncode != 0 or not rp.is_file():

@@ -159,6 +159,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model-tolerance", type=float, default=None,
                    help="relative discrepancy below which model and data count as equal (default 3e-4; raise it "
                         "for data simulated with coarse time steps, e.g. 2e-3 for 1 ms at ~1000 rpm)")
+    p.add_argument("--line-folds", action="store_true",
+                   help="hold out the odd lines of the last FRF instead of the whole FRF (each FRF enters as two "
+                        "records of alternate lines; see docs/diagnosis.md, Limits)")
     p.add_argument("--no-figures", action="store_true", help="write the reports and the extended rig only")
     p.add_argument("--json", action="store_true", help="print the diagnosis report as JSON on stdout")
     return ap
@@ -179,7 +182,7 @@ def _run_diagnose(args):
     if tol is not None and not (0.0 <= tol <= 0.1):
         raise AnalysisError(f"--model-tolerance: expected a relative value in [0, 0.1], got {tol!r}")
     return run_diagnose(args.set_dir, args.out, workers=args.workers, held_out=held, effects=effects,
-                        figures_=not args.no_figures, model_tolerance=tol)
+                        figures_=not args.no_figures, model_tolerance=tol, line_folds=args.line_folds)
 
 
 def _run_updating(args, argv):

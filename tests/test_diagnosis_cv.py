@@ -35,11 +35,15 @@ def _synth(tmp_path):
     return load_set(s)
 
 
-def _perturbed(mset, rid, factor):
+def _perturbed(mset, rid, factor, lines=slice(None)):
     recs = []
     for rec in mset.records:
         if rec.id == rid:
-            rec = dataclasses.replace(rec, channels={k: np.asarray(v) * factor for k, v in rec.channels.items()})
+            def scaled(v):
+                v = np.array(v)
+                v[lines] = v[lines] * factor
+                return v
+            rec = dataclasses.replace(rec, channels={k: scaled(v) for k, v in rec.channels.items()})
         recs.append(rec)
     return dataclasses.replace(mset, records=tuple(recs))
 
@@ -51,14 +55,20 @@ def _fold_values(d, k):
     return out
 
 
-def test_a_held_out_record_does_not_influence_its_fold(synth_set):
+@pytest.mark.parametrize("line_folds", [False, True])
+def test_a_held_out_record_does_not_influence_its_fold(synth_set, line_folds):
+    """With ``line_folds`` the held-out FRF record is frf_d2z's odd lines (data.split_lines), its even lines train
+    fold 1, and only the odd lines are perturbed: each half's noise model is its own, so fold 1 must not move."""
     rig, _, mset = synth_set
-    kw = dict(effects=("bearing_cross_coupling", "added_mass"), n_joint=2, workers=1)
+    kw = dict(effects=("bearing_cross_coupling", "added_mass"), n_joint=2, workers=1, line_folds=line_folds)
     d0 = diagnose(rig, mset, **kw)
     P = d0.problem
-    assert [h for _, h in P.folds] == [["run_700"], ["frf_d2z"]]
-    assert "frf_d2z" not in P.screen and "run_700" not in P.screen
-    d1 = diagnose(rig, _perturbed(mset, "frf_d2z", 1.05), **kw)
+    held = "frf_d2z.b" if line_folds else "frf_d2z"
+    assert [h for _, h in P.folds] == [["run_700"], [held]]
+    assert held not in P.screen and "run_700" not in P.screen
+    if line_folds:
+        assert "frf_d2z.a" in P.screen and "frf_d2z.a" in P.folds[1][0]
+    d1 = diagnose(rig, _perturbed(mset, "frf_d2z", 1.05, slice(1, None, 2) if line_folds else slice(None)), **kw)
     # the model-form tolerance is calibrated on the screening records only
     assert d1.problem.rho == P.rho
     # the screening (every candidate's fit and the location kept per effect) saw neither held-out record
@@ -111,3 +121,26 @@ def test_every_fold_drift_fit_ends_no_worse_than_the_baseline(synth_set):
     for k, (train, _) in enumerate(P.folds):
         ref = P.baseline(train=train).total(train)
         assert d.drift.folds[k].total(train) <= ref * (1 + 1e-9), k
+
+
+def test_line_folds_split_every_frf_into_its_alternate_lines(synth_set):
+    """``line_folds`` (data.split_lines): each FRF becomes <id>.a (even lines) and <id>.b (odd lines), which
+    interleave back to the whole record exactly (reference: the record itself); the default fold holds out the
+    last FRF's odd lines; a record named whole in ``held_out`` holds out both halves; each half's noise model is
+    fitted on its own lines (its sigma differs from the whole record's at the same lines)."""
+    rig, _, mset = synth_set
+    whole = Problem(rig, mset)
+    P = Problem(rig, mset, line_folds=True)
+    assert [it.id for it in P.frfs] == [f"{it.id}.{h}" for it in whole.frfs for h in "ab"]
+    for it in whole.frfs:
+        a, b = P.items[it.id + ".a"], P.items[it.id + ".b"]
+        f = np.empty(it.f.size)
+        f[0::2], f[1::2] = a.f, b.f
+        data = np.empty_like(it.data)
+        data[:, 0::2], data[:, 1::2] = a.data, b.data
+        assert np.array_equal(f, it.f) and np.array_equal(data, it.data)
+        if it.noise_source == "estimated":
+            assert not np.allclose(a.sigma, it.sigma[:, 0::2], rtol=1e-6)
+    assert P.folds[1][1] == [whole.frfs[-1].id + ".b"]
+    named = Problem(rig, mset, line_folds=True, held_out=[whole.frfs[-1].id])
+    assert named.held == [whole.frfs[-1].id + ".a", whole.frfs[-1].id + ".b"]

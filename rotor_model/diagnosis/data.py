@@ -192,16 +192,46 @@ def reduce_set(mset: MeasurementSet, model, *, harmonics: int = 3, n_fit: int = 
     return frfs, runs, skipped
 
 
+HALVES = ("a", "b")
+
+
+def split_lines(frfs) -> list:
+    """Each FRF as two records of alternate frequency lines, ``<id>.a`` (lines 0, 2, 4, ...) and ``<id>.b`` (lines
+    1, 3, 5, ...), in the order of ``frfs``. The diagnosis holds out halves, not whole FRFs: an effect whose
+    signature sits in one impact record (a cross coupling with kxz != kzx: kxz in the cross FRF of the z impact,
+    kzx in the x impact's) keeps it in every fold's training records, where a held-out whole record would leave
+    a fold with nothing to learn that parameter from. An estimated noise model is estimated again on each half
+    (from its own lines only), so that a held-out half does not set its training half's weights; adjacent
+    lines' noise is independent, so the halves' residuals are too."""
+    import dataclasses
+    out = []
+    for it in frfs:
+        for k, h in enumerate(HALVES):
+            f, data = it.f[k::2], it.data[:, k::2]
+            if it.noise_source == "estimated":      # each half's noise from its own lines: no half sees the other
+                nm = estimate_frf_noise(data)
+                out.append(dataclasses.replace(it, id=f"{it.id}.{h}", f=f, data=data,
+                                               sigma=np.maximum(nm.sigma(data), 1e-30), noise=nm,
+                                               noise_bands=band_check(data, nm, f)))
+            else:
+                out.append(dataclasses.replace(it, id=f"{it.id}.{h}", f=f, data=data, sigma=it.sigma[:, k::2]))
+    return out
+
+
 def split_held_out(frfs, runs, held_out=None):
     """Training and held-out record ids. Default: the run at the median speed (when there are >= 2 runs) and the
-    last FRF (when there are >= 2 FRFs): held-out data test interpolation in speed and a second impact
-    direction. With fewer records nothing is held out of that kind."""
+    last FRF record (when there is more than one: with :func:`split_lines`, the odd lines of the last impact
+    record): held-out data test interpolation in speed and in frequency. With fewer records nothing is held out
+    of that kind. ``held_out`` names records as the set does: an FRF named whole holds out both its halves."""
     ids = [it.id for it in frfs] + [it.id for it in runs]
     if held_out is not None:
-        bad = [h for h in held_out if h not in ids]
+        halves = {h: [f"{h}.{x}" for x in HALVES] for h in held_out if h not in ids}
+        bad = [h for h, v in halves.items() if not all(x in ids for x in v)]
         if bad:
-            raise AnalysisError(f"held_out: unknown record ids {bad}; the set has {ids}")
-        held = list(held_out)
+            whole = {i[:-2] for i in ids if i[-2:] == ".a" and i[:-2] + ".b" in ids}
+            named = list(dict.fromkeys(i[:-2] if i[:-2] in whole else i for i in ids))
+            raise AnalysisError(f"held_out: unknown record ids {bad}; the set has {named}")
+        held = [x for h in held_out for x in halves.get(h, [h])]
     else:
         held = []
         if len(runs) >= 2:

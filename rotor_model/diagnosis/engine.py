@@ -47,7 +47,7 @@ from ..effects import searched_ids
 from ..errors import AnalysisError
 from ..rig import rig_from_dict, rig_to_dict
 from .candidates import Candidate, Param, candidates, drift_params, pair, pair_name
-from .data import reduce_set, split_held_out
+from .data import reduce_set, split_held_out, split_lines
 from .extended import unbalance_values
 from .forward import Forward, FrfSpec, RunSpec
 from .selection import (RHO_FLOOR, SIGNIFICANCE, accepted, calibrate_tolerance, cells, findings,  # noqa: F401
@@ -166,15 +166,20 @@ class Problem:
     """The records, the forward model and the residuals of the diagnosis of one set against one rig."""
 
     def __init__(self, rig, mset, *, held_out=None, model_tolerance: float = RHO_FLOOR,
-                 harmonics: int = 3):
+                 harmonics: int = 3, line_folds: bool = False):
         self.rig0 = rig
         self.model0 = build_model(rig, with_split=False)
-        self.frfs, self.runs, self.skipped = reduce_set(mset, self.model0, harmonics=harmonics)
+        frfs, self.runs, self.skipped = reduce_set(mset, self.model0, harmonics=harmonics)
+        # line_folds: every FRF as two records of alternate lines, so that a fold holds out half an FRF's lines,
+        # not the whole FRF (data.split_lines)
+        self.line_folds = bool(line_folds)
+        self.frfs = split_lines(frfs) if self.line_folds else frfs
         train, self.held = split_held_out(self.frfs, self.runs, held_out)
         ids = [it.id for it in self.frfs + self.runs]
         if held_out is None and len(self.held) == 2:
             # two folds, each holding out one record: the median-speed run (trained on both FRFs and the other
-            # runs), then the last FRF (trained on the other FRF and every run)
+            # runs), then the last FRF (trained on the other FRF and every run; with line_folds the last FRF's
+            # odd lines, trained on everything else, its even lines included)
             self.folds = [([i for i in ids if i != h], [h]) for h in self.held]
         else:
             self.folds = [(train, list(self.held))]
@@ -485,9 +490,10 @@ class Problem:
 
 
 def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
-             model_tolerance: float | None = None, workers: int = 1) -> Diagnosis:
+             model_tolerance: float | None = None, workers: int = 1, line_folds: bool = False) -> Diagnosis:
     """Diagnose a measurement set against a baseline rig (see the module docstring). ``effects``: the ids to look
-    for (default: every searched id of the effect registry)."""
+    for (default: every searched id of the effect registry). ``line_folds``: hold out the odd lines of the last
+    FRF instead of the whole FRF (:func:`data.split_lines`; docs/diagnosis.md, Limits)."""
     t0 = time.perf_counter()
     say = logging.getLogger(__name__).info     # progress lines (the CLI prints them on stderr)
     searched = searched_ids()
@@ -496,7 +502,7 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     if unknown:
         raise AnalysisError(f"effects: expected ids among {list(searched)}, got {unknown}")
     rho0 = RHO_FLOOR if model_tolerance is None else model_tolerance
-    P = Problem(rig, mset, held_out=held_out, model_tolerance=rho0)
+    P = Problem(rig, mset, held_out=held_out, model_tolerance=rho0, line_folds=line_folds)
     # probe runout, a nuisance of the data: tested on the baseline (screening records). An effect's nX can also
     # pass that test (a misalignment's 2X below the criticals changes little with speed), so the diagnosis runs
     # first without it; only when that leaves the records unexplained does it run again with it, and the better

@@ -455,13 +455,13 @@ def _flat(d, prefix=""):
 
 
 def run_diagnose(set_dir, out, *, workers: int = 1, held_out=None, effects=None, figures_: bool = True,
-                 model_tolerance=None) -> JobOutput:
+                 model_tolerance=None, line_folds: bool = False) -> JobOutput:
     from ..updating.jobs import load_set
     rig, rig_path, mset = load_set(set_dir)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     kw = {} if model_tolerance is None else {"model_tolerance": float(model_tolerance)}
-    d = diagnose(rig, mset, held_out=held_out, effects=effects, workers=workers, **kw)
+    d = diagnose(rig, mset, held_out=held_out, effects=effects, workers=workers, line_folds=line_folds, **kw)
     files = [save_rig(extended_rig(d.extended, rig), out / "extended_rig.toml")]
     figs = figures(d, out) if figures_ else []
     doc = document(d, rig, set_dir=Path(set_dir).resolve())
