@@ -185,4 +185,10 @@ def plies_from_sequence(sequence, r_in: float, r_out: float, *, woven_thickness_
     if ply_order == "outer_first":
         entries.reverse()
     t = (r_out - r_in) / sum(f for _, f, _ in entries)
-    return tuple(Ply(a, f * t, m) for a, f, m in entries)
+    plies = []
+    for i, (a, f, m) in enumerate(entries, start=1):
+        try:
+            plies.append(Ply(a, f * t, m))
+        except RigError as exc:      # e.g. a thickness factor so small that the ply's thickness underflows to 0
+            raise RigError(f"laminate.sequence: ply {i} of {len(entries)} (counted from the inside): {exc}") from None
+    return tuple(plies)
