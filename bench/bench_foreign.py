@@ -93,9 +93,10 @@ def main(argv=None):
         say(row_text(r))
         # the rows so far, so that a stopped run still leaves what it measured
         res.with_suffix(".partial.json").write_text(json.dumps({"rows": rows}, indent=1, default=str))
-    sm = summarise([r for r in rows if r["truth"] != "?"])
+    scored = [r for r in rows if r["truth"] != "?"]
+    sm = summarise(scored)
     say()
-    for line in summary_text([r for r in rows if r["truth"] != "?"], f"workers {a.workers}, subprocess wall clock"):
+    for line in summary_text(scored, f"workers {a.workers}, subprocess wall clock"):
         say(line)
     errors = sum(r["cause"] == "error" for r in rows)
     if errors:

@@ -26,7 +26,7 @@ far more precise (sigma sqrt(2/N) = 1.6 % of the sample noise for 8000 samples),
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -146,12 +146,7 @@ def reduce_set(mset: MeasurementSet, model, *, harmonics: int = 3, n_fit: int = 
             out = tuple(model.station_dof(n[:-1], n[-1]) for n in names)
             data = np.array([rec.channels[n] for n in names])
             f = np.asarray(rec.frequency_hz, float)
-            if rec.noise_std:
-                nm, src, bands = uniform_frf_noise(float(rec.noise_std), *data.shape), "noise_std", ()
-            else:
-                nm, src = estimate_frf_noise(data), "estimated"
-                bands = band_check(data, nm, f)
-            sig = np.maximum(nm.sigma(data), 1e-30)
+            nm, src, bands, sig = _frf_noise(data, f, rec.noise_std)
             frfs.append(FrfItem(rec.id, rec.station, rec.direction, model.station_dof(rec.station, rec.direction),
                                 names, out, f, data, sig, nm, src, bands))
         else:
@@ -203,19 +198,27 @@ def split_lines(frfs) -> list:
     a fold with nothing to learn that parameter from. An estimated noise model is estimated again on each half
     (from its own lines only), so that a held-out half does not set its training half's weights; adjacent
     lines' noise is independent, so the halves' residuals are too."""
-    import dataclasses
     out = []
     for it in frfs:
         for k, h in enumerate(HALVES):
             f, data = it.f[k::2], it.data[:, k::2]
             if it.noise_source == "estimated":      # each half's noise from its own lines: no half sees the other
-                nm = estimate_frf_noise(data)
-                out.append(dataclasses.replace(it, id=f"{it.id}.{h}", f=f, data=data,
-                                               sigma=np.maximum(nm.sigma(data), 1e-30), noise=nm,
-                                               noise_bands=band_check(data, nm, f)))
+                nm, _, bands, sig = _frf_noise(data, f)
+                out.append(replace(it, id=f"{it.id}.{h}", f=f, data=data, sigma=sig, noise=nm, noise_bands=bands))
             else:
-                out.append(dataclasses.replace(it, id=f"{it.id}.{h}", f=f, data=data, sigma=it.sigma[:, k::2]))
+                out.append(replace(it, id=f"{it.id}.{h}", f=f, data=data, sigma=it.sigma[:, k::2]))
     return out
+
+
+def _frf_noise(data, f, noise_std=None):
+    """(noise model, source, band check, sigma per line) of FRF lines ``data`` (n_ch, n_f) at ``f``: white at
+    ``noise_std`` when the record gives it, else floor^2 + (p |H|)^2 per channel fitted from the lines themselves."""
+    if noise_std:
+        nm, src, bands = uniform_frf_noise(float(noise_std), *data.shape), "noise_std", ()
+    else:
+        nm, src = estimate_frf_noise(data), "estimated"
+        bands = band_check(data, nm, f)
+    return nm, src, bands, np.maximum(nm.sigma(data), 1e-30)
 
 
 def split_held_out(frfs, runs, held_out=None):

@@ -762,14 +762,14 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         # family removed 67-73 %)
         n_held = len(P.held or P.train)
         ok4, ok = pair_named(single_score, s, n_held, ok1, ok2)
+        excess = pair_excess(single_score, n_held)
         rows.append({"effects": [best, e2], "label": pc.label, "score": s, "single_score": single_score,
                      "J_held_out": held_score(P, pf) / n_held, "n_held_out": n_held, "n_params": pf.n_params,
                      "lr_vs_first": {"significant": bool(ok1), "chi2_drop": d1, "threshold": t1},
                      "lr_vs_second": {"significant": bool(ok2), "chi2_drop": d2, "threshold": t2},
                      "held_out_drop": {"significant": bool(ok3), "chi2_drop": d3, "threshold": t3,
                                        "gate": False},
-                     "share_of_excess": {"enough": ok4, "score_gain": single_score - s,
-                                         "excess": max(single_score - n_held, 0.0),
+                     "share_of_excess": {"enough": ok4, "score_gain": single_score - s, "excess": excess,
                                          "required_share": PAIR_SHARE},
                      "named": ok, "fit": pf})
         if ok and (named is None or s < named[1]):
@@ -783,13 +783,18 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
     return named[0], {"tried": rows, "decision": f"{best} and {named[2]} named together"}
 
 
+def pair_excess(single_score: float, n_held: int) -> float:
+    """What the single effect leaves above the noise on the ``n_held`` held-out records: its selection score minus
+    one per record (J = 1 is the noise), at least 0."""
+    return max(single_score - n_held, 0.0)
+
+
 def pair_named(single_score: float, score: float, n_held: int, significant_first: bool,
                significant_second: bool) -> tuple:
     """Step 8's rule, a function of the numbers the report keeps for each pair: (share_enough, named). Named when
     the pair is significant against each of its effects alone and removes at least ``PAIR_SHARE`` of what the single
     effect leaves above the noise on the ``n_held`` held-out records (its selection score minus one per record)."""
-    excess = max(single_score - n_held, 0.0)
-    enough = single_score - score >= PAIR_SHARE * excess
+    enough = single_score - score >= PAIR_SHARE * pair_excess(single_score, n_held)
     return bool(enough), bool(significant_first and significant_second and enough and score < single_score)
 
 

@@ -200,6 +200,11 @@ def _finding(report, effect):
     return None
 
 
+def _outside_list(true_ids) -> list:
+    """The truths the tool has no candidate for (ROSS's rub)."""
+    return [t for t in true_ids if t not in effect_ids()]
+
+
 def score(report, truth) -> dict:
     """Score one report (dict or path to report.json) against one truth (dict or path): ``{"truth", "cause",
     "cause_hit", "both_named", "location_hit", "size_hit", "explained", "J_held_out"}`` (None = not scored)."""
@@ -212,7 +217,7 @@ def score(report, truth) -> dict:
     hit = cause in true_ids
     # a truth the tool has no candidate for (ROSS's rub) is handled right when the report says the records are
     # not explained, whatever it names (the target: "reported with explained: false")
-    outside = [t for t in true_ids if t not in effect_ids()]
+    outside = _outside_list(true_ids)
     out = {"truth": "+".join(true_ids), "cause": cause, "named": "+".join(str(c) for c in named), "cause_hit": hit,
            "outside_list": bool(outside), "outside_handled": (rep.get("explained") is False) if outside else None,
            "both_named": (all(t in named for t in true_ids) if len(true_ids) > 1 else None),
@@ -305,8 +310,7 @@ def parse_row_text(line: str) -> dict:
         if v not in tri:
             raise AnalysisError(f"parse_row_text: expected True, False or None, got {v!r} in {line.strip()[:80]!r}")
         return tri[v]
-    true_ids = m["truth"].split("+")
-    outside = [t for t in true_ids if t not in effect_ids()]
+    outside = _outside_list(m["truth"].split("+"))
     expl = flag(m["expl"])
     return {"set": m["set"], "truth": m["truth"], "named": m["named"], "was": m["was"] or m["named"],
             "cause": m["named"].split("+")[0], "cause_hit": m["hit"] == "right", "location_hit": flag(m["loc"]),
