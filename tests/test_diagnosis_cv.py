@@ -144,3 +144,37 @@ def test_line_folds_split_every_frf_into_its_alternate_lines(synth_set):
     assert P.folds[1][1] == [whole.frfs[-1].id + ".b"]
     named = Problem(rig, mset, line_folds=True, held_out=[whole.frfs[-1].id])
     assert named.held == [whole.frfs[-1].id + ".a", whole.frfs[-1].id + ".b"]
+
+
+def _second_located(rig, mset):
+    """Step 8's location of a second effect (an added mass) on top of a first (bearing2's cross coupling fitted
+    with the drift subset on the screening records), as the engine screens it."""
+    from rotor_model.diagnosis.candidates import candidates
+    from rotor_model.diagnosis.engine import _Pool, _screen_second
+    P = Problem(rig, mset)
+    S = P.screen
+    c = next(c for c in candidates(rig, "bearing_cross_coupling") if "bearing2" in c.label)
+    first = P.fit(c.label, c.effect, c, list(c.params) + list(drift_params(rig)), train=S)
+    solo = candidates(rig, "added_mass")[20]            # a location the coarse pass does not hold (node 21)
+    with _Pool(P, 1) as pool:
+        f, n = _screen_second(P, pool, first, "added_mass", solo, rig, S)
+    return f, n
+
+
+@pytest.mark.slow
+def test_the_second_effect_location_sees_no_held_out_record(synth_set):
+    """The second effect of a pair is located on the screening records only (engine._screen_second): perturbing
+    either held-out record (the last FRF, the median-speed run) by 5 % leaves its location and values the same to
+    1e-9 (as above), while perturbing a screening record (the first FRF) moves them, so the test can fail. The
+    screening fits every coarse location, the neighbours of the two best and the location screened alone."""
+    rig, _, mset = synth_set
+    f0, n0 = _second_located(rig, mset)
+    assert n0 >= 12
+    for rid in ("frf_d2z", "run_700"):
+        f1, n1 = _second_located(rig, _perturbed(mset, rid, 1.05))
+        assert (f1.candidate.label, n1) == (f0.candidate.label, n0), rid
+        for k, v in f0.values.items():
+            assert np.isclose(f1.values[k], v, rtol=1e-9, atol=0), (rid, k)
+    f2, _ = _second_located(rig, _perturbed(mset, "frf_d2x", 1.05))
+    moved = max(abs(f2.values[k] / v - 1) for k, v in f0.values.items() if v and k in f2.values)
+    assert f2.candidate.label != f0.candidate.label or moved > 1e-6

@@ -24,8 +24,9 @@ Procedure (the choices and their reasons are in docs/diagnosis.md):
    ranked by Akaike weight. Without held-out records the training records are used (the report says so).
 8. Two effects at once: the chosen effect is refitted together with each other leading effect that was admitted
    on its own (each other leading effect when the chosen one leaves the records unexplained, or their held-out J
-   above ``PAIR_J``) (``candidates.pair``: one structure, the
-   second at its screened location), in every fold from starts no held-out record influenced. A pair is named
+   above ``PAIR_J``) (``candidates.pair``: one structure; the second effect at the place it is screened at on top
+   of the first, on the screening records, and at the place it was screened at alone when that differs), in every
+   fold from starts no held-out record influenced. A pair is named
    when it is significant against each of its effects alone (likelihood ratio in every fold) and removes at
    least ``PAIR_SHARE`` of what the single effect leaves above the noise on the held-out records (selection
    score); the best such pair becomes the extended model.
@@ -681,7 +682,8 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
         short = bool(left) or held_score(P, chosen) / len(ids) > PAIR_J
         partners = [e for e in lead if e != best and (short or e in acc)]
     if partners:
-        pair_fit, two = _second_effect(P, best, fits, screening, partners, dparams, rig, workers, score[best], nbar)
+        pair_fit, two = _second_effect(P, best, fits, screening, partners, dparams, rig, workers, score[best], nbar,
+                                       joint_s[best], S)
         say(f"two effects: {two['decision']}")
         if pair_fit is not None:
             chosen = pair_fit
@@ -712,41 +714,63 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
                      P.skipped, stats, P, pair_fit)
 
 
-def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, single_score, nbar):
-    """Step 8: the chosen effect ``best`` fitted together with each of ``partners`` at its screened location,
-    in every fold on that fold's training records. Starts: the single fit of that fold with the second effect at
-    its screening values (screening records only), or at its own joint fit of that fold. Returns (the pair fit
-    named, or None; what was tried and why)."""
+def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, single_score, nbar, first_s, S):
+    """Step 8: the chosen effect ``best`` fitted together with each of ``partners``, in every fold on that fold's
+    training records, at up to two locations of the second: where it is screened on top of the first
+    (:func:`_screen_second`, on the screening records ``S`` from ``first_s``, the chosen effect's joint fit there)
+    and, when that is elsewhere, where it was screened alone (step 4). Starts: the single fit of that fold with the
+    second effect at the values of its screening there; at the location screened alone, also at its own joint fit
+    of that fold (and at the alone screening's values when the two screenings agree on the place). The held-out
+    score chooses among the pairs named. Returns (the pair fit named, or None; what was tried and why)."""
     single = fits[best]
     jobs, tried = [], []
+    with _Pool(P, workers) as pool:
+        located = {e2: _screen_second(P, pool, first_s, e2, screening[e2][0].candidate, rig, S) for e2 in partners}
     for e2 in partners:
-        c2 = screening[e2][0].candidate
-        pc = pair(single.candidate, c2)
-        if pc is None:
-            continue
-        own2 = {p.name for p in c2.params}
-        for k, (tr, _) in enumerate(P.folds):
-            f1 = single.folds[k] if single.folds else single
-            start = {**{pair_name(n): v for n, v in screening[e2][0].values.items() if n in own2}, **f1.values}
-            params = [_restart(p, start.get(p.name, p.start)) for p in pc.params]
-            params += [_restart(p, f1.values.get(p.name, p.start)) for p in dparams]
-            fixed = {}
-            if pc.nonlinear_unbalance:
-                fixed = ({n: v for n, v in f1.values.items() if ".unbalance" in n}
-                         if single.candidate.nonlinear_unbalance else unbalance_values(f1.coefficients, rig))
-            starts = []
-            if e2 in fits:
-                g = fits[e2].folds[k] if fits[e2].folds else fits[e2]
-                starts.append({pair_name(n): v for n, v in g.values.items() if n in own2})
-            jobs.append((pc.label, best, pc, params, fixed, {"train": tr, "starts": starts}))
-        tried.append((e2, pc))
+        solo = screening[e2][0]
+        solo_values = {pair_name(n): v for n, v in solo.values.items()}
+        own_fit = fits.get(e2)
+        # where the second effect is tried: where it was screened on top of the first and, when that is elsewhere,
+        # where it was screened alone (the held-out score chooses between the pairs as between partners)
+        places = []
+        if located[e2] is not None:
+            cond, n_cand = located[e2]
+            places.append((cond.candidate.partner, {pair_name(n): v for n, v in cond.values.items()},
+                           {"by": "on top of the first", "label": cond.candidate.partner.label,
+                            "J_screening": _J(P, cond, S), "candidates": n_cand}))
+        if not places or places[0][0].label != solo.candidate.label:
+            places.append((solo.candidate, solo_values, {"by": "alone", "label": solo.candidate.label}))
+        for c2, values2, where in places:
+            pc = pair(single.candidate, c2)
+            if pc is None:
+                continue
+            own2 = {pair_name(p.name) for p in c2.params}
+            at_solo = c2.label == solo.candidate.label
+            for k, (tr, _) in enumerate(P.folds):
+                f1 = single.folds[k] if single.folds else single
+                start = {**{n: v for n, v in values2.items() if n in own2}, **f1.values}
+                params = [_restart(p, start.get(p.name, p.start)) for p in pc.params]
+                params += [_restart(p, f1.values.get(p.name, p.start)) for p in dparams]
+                fixed = {}
+                if pc.nonlinear_unbalance:
+                    fixed = ({n: v for n, v in f1.values.items() if ".unbalance" in n}
+                             if single.candidate.nonlinear_unbalance else unbalance_values(f1.coefficients, rig))
+                starts = []
+                if at_solo:
+                    if values2 is not solo_values:
+                        starts.append({n: v for n, v in solo_values.items() if n in own2})
+                    if own_fit is not None:
+                        g = own_fit.folds[k] if own_fit.folds else own_fit
+                        starts.append({pair_name(n): v for n, v in g.values.items() if pair_name(n) in own2})
+                jobs.append((pc.label, best, pc, params, fixed, {"train": tr, "starts": starts}))
+            tried.append((e2, pc, where))
     if not tried:
         return None, {"tried": [], "decision": "no other leading effect can be fitted with it"}
     nf = len(P.folds)
     with _Pool(P, workers) as pool:
         out = pool.map(_fit_one, jobs)
     named, rows = None, []
-    for i, (e2, pc) in enumerate(tried):
+    for i, (e2, pc, located_at) in enumerate(tried):
         pf = P.folded(out[i * nf:(i + 1) * nf])
         s = held_score(P, pf) + PENALTY_PER_PARAMETER * pf.n_params / nbar
         ok1, d1, t1 = significant_in_every_fold(P, single, pf)
@@ -763,7 +787,8 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         n_held = len(P.held or P.train)
         ok4, ok = pair_named(single_score, s, n_held, ok1, ok2)
         excess = pair_excess(single_score, n_held)
-        rows.append({"effects": [best, e2], "label": pc.label, "score": s, "single_score": single_score,
+        rows.append({"effects": [best, e2], "label": pc.label, "second_screened": located_at,
+                     "score": s, "single_score": single_score,
                      "J_held_out": held_score(P, pf) / n_held, "n_held_out": n_held, "n_params": pf.n_params,
                      "lr_vs_first": {"significant": bool(ok1), "chi2_drop": d1, "threshold": t1},
                      "lr_vs_second": {"significant": bool(ok2), "chi2_drop": d2, "threshold": t2},
@@ -781,6 +806,51 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         return None, {"tried": rows, "decision": f"{best} alone: no pair is significant against both its effects "
                       f"and removes {PAIR_SHARE:.0%} of what {best} leaves above the noise on the held-out records"}
     return named[0], {"tried": rows, "decision": f"{best} and {named[2]} named together"}
+
+
+def _screen_second(P, pool, first, e2, solo, rig, S):
+    """Where a second effect ``e2`` sits given the first: every candidate of ``e2`` paired with ``first``'s
+    candidate and fitted on the screening records ``S`` with ``first``'s values (its effect, the drift subset,
+    the unbalances when they are nonlinear parameters) frozen, only the second's own parameters, the linear
+    loads and (else) the unbalances free: a coarse pass, then the neighbours (+-2) of the two best, as step 4
+    does alone, and ``solo`` (the location ``e2`` was screened at alone) in any case. A second effect screened
+    alone against the baseline can take its place from the first's signature (own battery: an added mass near a
+    crack, a second support where the first one's pedestal is). Returns (the best pair fit on ``S``, the number of
+    candidates fitted), or None when no candidate of ``e2`` pairs with ``first``'s."""
+    fixed = dict(first.values)
+    unb = {} if first.candidate.nonlinear_unbalance else unbalance_values(first.coefficients, rig)
+
+    def job(c2):
+        pc = pair(first.candidate, c2)
+        if pc is None:
+            return None
+        own2 = {pair_name(p.name) for p in c2.params}
+        fx = {k: v for k, v in fixed.items() if k not in own2}
+        if pc.nonlinear_unbalance:
+            fx.update(unb)
+        params = [p for p in pc.params if p.name in own2]
+        return (pc.label, first.effect, pc, params, fx, {"max_nfev": SCREEN_ITERATIONS, "train": list(S)})
+
+    allc = candidates(rig, e2)
+    first_pass = [c for c in allc if _coarse(c) or c.label == solo.label]
+    done = {}
+    for batch in (first_pass, None):
+        if batch is None:                    # fine pass: the neighbours of the two best so far
+            if len(first_pass) == len(allc) or not done:
+                break
+            near = set()
+            for f in sorted(done.values(), key=lambda f: f.total(S))[:2]:
+                g = _grid(f.candidate.partner)
+                if g is not None:
+                    near.update(range(g - 2, g + 3))
+            batch = [c for c in allc if c.label not in done and _grid(c) in near]
+        items = [(c, job(c)) for c in batch]
+        items = [(c, j) for c, j in items if j is not None]
+        for (c, _), f in zip(items, pool.map(_fit_light, [j for _, j in items])):
+            done[c.label] = f
+    if not done:
+        return None
+    return min(done.values(), key=lambda f: f.total(S)), len(done)
 
 
 def pair_excess(single_score: float, n_held: int) -> float:
@@ -827,6 +897,11 @@ def _fit_one(args):
     """One :meth:`Problem.fit` in a pool process: (label, effect, candidate, params, fixed values, keywords)."""
     label, eff, cand, params, fixed, kw = args
     return _PROBLEM.fit(label, eff, cand, params, fixed, **kw)
+
+
+def _fit_light(args):
+    """:func:`_fit_one` without the basis and the predictions (what travels between processes stays small)."""
+    return replace(_fit_one(args), basis=None, prediction=None)
 
 
 def _screen_one(args):
