@@ -178,3 +178,31 @@ def test_the_second_effect_location_sees_no_held_out_record(synth_set):
     f2, _ = _second_located(rig, _perturbed(mset, "frf_d2x", 1.05))
     moved = max(abs(f2.values[k] / v - 1) for k, v in f0.values.items() if v and k in f2.values)
     assert f2.candidate.label != f0.candidate.label or moved > 1e-6
+
+
+def test_a_pair_started_at_the_second_effects_null_ends_no_worse_than_the_first_alone(synth_set):
+    """The pair step's nested start (engine._second_effect, ``Param.null``): a pair contains its first effect (the
+    second at its null), so a pair fit given that start ends no worse than the first effect's own fit, up to the
+    Ritz basis. Reference: that fit's chi^2 on the same training records. Slack 2 % relative: a fit keeps the
+    Ritz basis of its first start (here the rotor with a 1 kg mass at mid-span, Problem.fit), which represents
+    the rotor without it to about 1 % in chi^2 (measured: 3262 against 3224); the second effect at its null (1e-4
+    kg) adds far less. Started only from the far point with one iteration, the pair ends far above it (> 2x),
+    so the start is what the test checks."""
+    from rotor_model.diagnosis.candidates import candidates, pair
+    rig, _, mset = synth_set
+    P = Problem(rig, mset)
+    train = P.folds[0][0]
+    dp = drift_params(rig)
+    c = next(c for c in candidates(rig, "bearing_cross_coupling") if "bearing2" in c.label)
+    single = P.fit(c.label, c.effect, c, list(c.params) + list(dp), train=train)
+    c2 = next(c for c in candidates(rig, "added_mass") if c.location == {"node": 17})
+    pc = pair(c, c2)
+    far = {**single.values, "second.mass": 1.0}
+    params = [_restart(p, far.get(p.name, p.start)) for p in pc.params] + \
+        [_restart(p, single.values[p.name]) for p in dp]
+    nested = {p.name: p.null for p in pc.params if p.name.startswith("second.") and p.null is not None}
+    assert set(nested) == {"second.mass", "second.Id", "second.Ip"}
+    bad = P.fit(pc.label, c.effect, pc, params, train=train, max_nfev=1)
+    assert bad.total(train) > 2 * single.total(train)
+    good = P.fit(pc.label, c.effect, pc, params, train=train, max_nfev=1, starts=[nested])
+    assert good.total(train) <= single.total(train) * 1.02

@@ -56,7 +56,7 @@ def pair(first: Candidate, second: Candidate) -> Candidate | None:
     cross coupling)."""
     if first.effect == second.effect or first.partner is not None or second.partner is not None:
         return None
-    p2 = tuple(Param(pair_name(p.name), p.start, p.lo, p.hi, p.log, p.grid) for p in second.params)
+    p2 = tuple(Param(pair_name(p.name), p.start, p.lo, p.hi, p.log, p.grid, p.null) for p in second.params)
     if {p.name for p in first.params} & {p.name for p in p2}:
         return None
     tables = dict(first.tables)

@@ -719,7 +719,8 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
     training records, at up to two locations of the second: where it is screened on top of the first
     (:func:`_screen_second`, on the screening records ``S`` from ``first_s``, the chosen effect's joint fit there)
     and, when that is elsewhere, where it was screened alone (step 4). Starts: the single fit of that fold with the
-    second effect at the values of its screening there; at the location screened alone, also at its own joint fit
+    second effect at the values of its screening there, or at its null (``Param.null``: the pair then ends no
+    worse than the single effect, which it contains); at the location screened alone, also at its own joint fit
     of that fold (and at the alone screening's values when the two screenings agree on the place). The held-out
     score chooses among the pairs named. Returns (the pair fit named, or None; what was tried and why)."""
     single = fits[best]
@@ -755,7 +756,9 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
                 if pc.nonlinear_unbalance:
                     fixed = ({n: v for n, v in f1.values.items() if ".unbalance" in n}
                              if single.candidate.nonlinear_unbalance else unbalance_values(f1.coefficients, rig))
-                starts = []
+                # the nested point: the second effect at its null (the fit then ends no worse than the single one)
+                nested = {p.name: p.null for p in pc.params if p.name in own2 and p.null is not None}
+                starts = [nested] if nested else []
                 if at_solo:
                     if values2 is not solo_values:
                         starts.append({n: v for n, v in solo_values.items() if n in own2})

@@ -115,6 +115,9 @@ class Param:
     hi: float
     log: bool = True
     grid: tuple = ()         #: values tried before the local fit (the best combination starts it)
+    #: the value at which the effect vanishes or is weakest inside the bounds (None: none such): a second effect
+    #: fitted beside a first one starts there too, so the pair ends no worse than the first effect alone
+    null: float | None = None
 
     def to_x(self, v):
         return math.log(v / self.start) if self.log else (v - self.start) / self.scale

@@ -61,9 +61,9 @@ def candidates(rig):
     return [Candidate("added_mass", {"node": n},
                       {KEY: {"type": "added_mass", "node": n, "mass": 0.02, "Id": INERTIA_START,
                                           "Ip": INERTIA_START}},
-                      (Param(f"{KEY}.mass", 0.02, 1e-4, 2.0, grid=MASS_GRID),
-                       Param(f"{KEY}.Id", INERTIA_START, INERTIA_MIN, INERTIA_MAX),
-                       Param(f"{KEY}.Ip", INERTIA_START, INERTIA_MIN, INERTIA_MAX)))
+                      (Param(f"{KEY}.mass", 0.02, 1e-4, 2.0, grid=MASS_GRID, null=1e-4),
+                       Param(f"{KEY}.Id", INERTIA_START, INERTIA_MIN, INERTIA_MAX, null=INERTIA_MIN),
+                       Param(f"{KEY}.Ip", INERTIA_START, INERTIA_MIN, INERTIA_MAX, null=INERTIA_MIN)))
             for n in range(1, rig.n_nodes + 1)]
 
 

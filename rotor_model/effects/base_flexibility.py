@@ -61,9 +61,9 @@ def candidates(rig, support_freqs_hz=SUPPORT_FREQS_HZ):
     return [Candidate("base_flexibility", {"bearing": b.key},
                       {KEY: {"type": "base_flexibility", "bearing": b.key, "mass": m, "kxx": k0, "kzz": k0,
                              "dxx": d0, "dzz": d0}},
-                      (Param(f"{KEY}.mass", m, 0.05, 20.0),
-                       Param(f"{KEY}.kxx", k0, k0 / 100, k0 * 100, grid=tuple(kk)),
-                       Param(f"{KEY}.kzz", k0, k0 / 100, k0 * 100, grid=tuple(kk)),
+                      (Param(f"{KEY}.mass", m, 0.05, 20.0, null=0.05),
+                       Param(f"{KEY}.kxx", k0, k0 / 100, k0 * 100, grid=tuple(kk), null=k0 * 100),
+                       Param(f"{KEY}.kzz", k0, k0 / 100, k0 * 100, grid=tuple(kk), null=k0 * 100),
                        Param(f"{KEY}.dxx", d0, d0 / 100, d0 * 100),
                        Param(f"{KEY}.dzz", d0, d0 / 100, d0 * 100)))
             for b in rig.bearings]

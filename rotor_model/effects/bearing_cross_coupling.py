@@ -22,8 +22,8 @@ def candidates(rig):
     for b in rig.bearings:
         s = math.sqrt(b.kxx * b.kzz)
         out.append(Candidate("bearing_cross_coupling", {"bearing": b.key},
-                             params=(Param(f"{b.key}.kxz", 0.0, -0.9 * s, 0.9 * s, log=False),
-                                     Param(f"{b.key}.kzx", 0.0, -0.9 * s, 0.9 * s, log=False))))
+                             params=(Param(f"{b.key}.kxz", 0.0, -0.9 * s, 0.9 * s, log=False, null=b.kxz),
+                                     Param(f"{b.key}.kzx", 0.0, -0.9 * s, 0.9 * s, log=False, null=b.kzx))))
     return out
 
 

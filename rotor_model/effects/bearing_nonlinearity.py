@@ -100,13 +100,13 @@ def candidates(rig):
     for b in rig.bearings:
         out.append(Candidate("bearing_nonlinearity", {"bearing": b.key},
                              {KEY: {"type": "bearing_nonlinearity", "bearing": b.key, "k3": CUBIC_SCREEN_START}},
-                             (Param(f"{KEY}.k3", CUBIC_SCREEN_START, 1e4, K3_MAX),), nonlinear_unbalance=True))
+                             (Param(f"{KEY}.k3", CUBIC_SCREEN_START, 1e4, K3_MAX, null=1e4),), nonlinear_unbalance=True))
     for b in rig.bearings:
         out.append(Candidate("bearing_nonlinearity", {"bearing": b.key, "form": "axis-wise"},
                              {KEY: {"type": "bearing_nonlinearity", "bearing": b.key, "k3x": CUBIC_SCREEN_START,
                                     "k3z": CUBIC_SCREEN_START}},
-                             (Param(f"{KEY}.k3x", CUBIC_SCREEN_START, 1e4, K3_MAX),
-                              Param(f"{KEY}.k3z", CUBIC_SCREEN_START, 1e4, K3_MAX)), nonlinear_unbalance=True))
+                             (Param(f"{KEY}.k3x", CUBIC_SCREEN_START, 1e4, K3_MAX, null=1e4),
+                              Param(f"{KEY}.k3z", CUBIC_SCREEN_START, 1e4, K3_MAX, null=1e4)), nonlinear_unbalance=True))
     return out
 
 

@@ -112,7 +112,7 @@ def candidates(rig):
     return [Candidate("breathing_crack", {"element": e},
                       {KEY: {"type": "breathing_crack", "element": e, "depth": 0.1, "phase_deg": 0.0,
                              "position": 0.5, "length": LENGTH_START}},
-                      (Param(f"{KEY}.depth", 0.1, 1e-3, 0.85, grid=(0.05, 0.2, 0.5)),
+                      (Param(f"{KEY}.depth", 0.1, 1e-3, 0.85, grid=(0.05, 0.2, 0.5), null=1e-3),
                        Param(f"{KEY}.phase_deg", 0.0, -360.0, 360.0, log=False,
                              grid=tuple(np.arange(0.0, 360.0, 45.0))),
                        Param(f"{KEY}.position", 0.5, 0.0, 1.0, log=False),

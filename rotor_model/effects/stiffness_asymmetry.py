@@ -52,7 +52,7 @@ def operator(model, e, rig, section):
 def candidates(rig):
     return [Candidate("stiffness_asymmetry", {},
                       {KEY: {"type": "stiffness_asymmetry", "ratio": 0.01, "phase_deg": 0.0}},
-                      (Param(f"{KEY}.ratio", 0.01, 1e-4, 0.45, grid=(0.005, 0.02, 0.06)),
+                      (Param(f"{KEY}.ratio", 0.01, 1e-4, 0.45, grid=(0.005, 0.02, 0.06), null=1e-4),
                        Param(f"{KEY}.phase_deg", 0.0, -180.0, 180.0, log=False,
                              grid=tuple(np.arange(-90.0, 90.0, 15.0)))))]
 
