@@ -96,7 +96,10 @@ def main(argv=None):
     scored = [r for r in rows if r["truth"] != "?"]
     sm = summarise(scored)
     say()
-    for line in summary_text(scored, f"workers {a.workers}, subprocess wall clock"):
+    timing = f"workers {a.workers}, subprocess wall clock"
+    if a.resume:
+        timing += "; a report kept by --resume has the time recorded when it was made, which may differ"
+    for line in summary_text(scored, timing):
         say(line)
     errors = sum(r["cause"] == "error" for r in rows)
     if errors:
