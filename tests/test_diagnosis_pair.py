@@ -117,3 +117,28 @@ def test_extended_rig_of_a_pair_holds_both_effects(rig):
     for f in ("force_x", "force_z", "phase_x_deg", "phase_z_deg", "ratio_b", "node", "node_b"):
         assert getattr(got, f) == pytest.approx(getattr(want, f)), f
     build_model(ext2)                       # the extended rig of a pair is a rig the library builds
+
+
+def test_linear_loads_beside_a_cubic_bearing_are_refused_not_dropped(rig):
+    """With a local nonlinearity (a cubic bearing) the runs are a harmonic balance of the fixed loads: loads fitted
+    as linear coefficients (a misalignment's) have no columns there. Such a pair is refused by ``pair`` (in either
+    order), and the forward model asked for those columns beside a cubic bearing raises instead of returning a
+    prediction without the misalignment (before: its loads were silently dropped, and every such pair of the
+    batteries ended 4e3 to 1.1e6 above the misalignment alone in chi^2). Reference: the definition."""
+    from rotor_model.diagnosis.forward import Forward, RunSpec
+    from rotor_model.errors import AnalysisError
+    from rotor_model.rig import rig_from_dict
+    from rotor_model.units import rpm_to_rad_s
+    cubic = _cand(rig, "bearing_nonlinearity", bearing="bearing1")
+    m = _cand(rig, "misalignment", node=3, node_b=4)
+    assert cubic.nonlinear_unbalance and m.linear_effects
+    assert pair(m, cubic) is None and pair(cubic, m) is None
+    # the structure of both effects at once (what the refused pair would have fitted)
+    both = rig_to_dict(rig)
+    both["effects"] = {KEY: dict(cubic.tables[KEY], k3=1e14), PAIR_KEY: dict(m.tables[KEY])}
+    r2 = rig_from_dict(both)
+    out = tuple(i for _, i in build_model(r2, with_split=False).sensors)
+    fw = Forward([], [RunSpec("run", rpm_to_rad_s(992.0), out)])
+    with pytest.raises(AnalysisError, match="local nonlinearity"):
+        fw.evaluate(r2, linear_unbalance=False, linear_effects=True)
+    assert fw.evaluate(r2, linear_unbalance=False).runs["run"].fixed.shape == (len(out), 3)

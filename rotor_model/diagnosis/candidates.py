@@ -52,9 +52,13 @@ def _from_pair(name: str) -> str:
 
 def pair(first: Candidate, second: Candidate) -> Candidate | None:
     """``first`` and ``second`` fitted at once (one structure, one parameter vector), or None when they cannot
-    be: the same effect id, or a parameter of the rig that both would fit (two candidates of one bearing's
-    cross coupling)."""
+    be: the same effect id, a parameter of the rig that both would fit (two candidates of one bearing's
+    cross coupling), or loads fitted as linear coefficients (bow, skew, misalignment) beside a nonlinearity that
+    makes the unbalances nonlinear parameters (a cubic bearing): with a local nonlinearity the response is not
+    a sum of load responses, and the forward model has no columns for those loads there."""
     if first.effect == second.effect or first.partner is not None or second.partner is not None:
+        return None
+    if (first.linear_effects or second.linear_effects) and (first.nonlinear_unbalance or second.nonlinear_unbalance):
         return None
     p2 = tuple(Param(pair_name(p.name), p.start, p.lo, p.hi, p.log, p.grid, p.null) for p in second.params)
     if {p.name for p in first.params} & {p.name for p in p2}:

@@ -328,6 +328,11 @@ class Forward:
             return 2 * (C @ Q[Ns + 1:Ns + 1 + N].T)          # (n_out, N)
 
         if local:
+            if cols:
+                # the harmonic balance solves the fixed loads only: linear columns would be dropped silently
+                raise AnalysisError("forward: loads fitted as linear coefficients (unbalances, bow, skew, "
+                                    "misalignment) cannot be combined with a local nonlinearity (cubic bearing); "
+                                    f"got {len(cols) // 2} complex columns with it")
             return RunPrediction(self._local_balance(m, T, spec, local, solve, rhs, X[:, 0], C, Ns), np.zeros((0,)),
                                  ())
         return RunPrediction(one_sided(X[:, 0]), np.array([one_sided(X[:, j + 1]) for j in range(len(cols))]),
