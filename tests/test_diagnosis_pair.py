@@ -142,3 +142,30 @@ def test_linear_loads_beside_a_cubic_bearing_are_refused_not_dropped(rig):
     with pytest.raises(AnalysisError, match="local nonlinearity"):
         fw.evaluate(r2, linear_unbalance=False, linear_effects=True)
     assert fw.evaluate(r2, linear_unbalance=False).runs["run"].fixed.shape == (len(out), 3)
+
+
+@pytest.mark.slow
+def test_a_rig_with_a_cubic_bearing_is_diagnosed_without_the_linear_load_effects(tmp_path):
+    """A baseline rig that itself carries a cubic bearing (e.g. an extended rig of an earlier diagnosis) is
+    diagnosed with the effects whose loads are linear coefficients (bow, skew, misalignment) left out and named
+    in the report's method, instead of failing in the forward model (which refuses those loads beside a local
+    nonlinearity, test above). Reference: the definition; the set is the project's own (synth, 1 % noise)."""
+    import subprocess
+    import sys
+    from rotor_model.diagnosis.engine import diagnose
+    from rotor_model.rig import rig_from_dict, save_rig
+    from rotor_model.updating.jobs import load_set
+    base = rig_to_dict(default_rig())
+    base["effects"] = {"cubic": {"type": "bearing_nonlinearity", "bearing": "bearing1", "k3": 1e14}}
+    rig_file = save_rig(rig_from_dict(base), tmp_path / "rig.toml")
+    s = tmp_path / "set"
+    r = subprocess.run([sys.executable, "-m", "rotor_model.cli", "synth", str(s), "--rig", str(rig_file),
+                        "--records", "frf_d2x,frf_d2z,run_400,run_700,run_992", "--n-freq", "120", "--seed", "3"],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    rig, _, mset = load_set(s)
+    assert any(e.type == "bearing_nonlinearity" for e in rig.effects)
+    d = diagnose(rig, mset, effects=("misalignment", "added_mass"), n_joint=1, workers=1)
+    assert set(d.stats["skipped_effects"]) == {"misalignment"}
+    assert "misalignment" not in d.screening and "added_mass" in d.screening
+    assert d.cause in ("none", "parameter_drift", "added_mass")

@@ -502,6 +502,16 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     unknown = [e for e in effects if e not in searched]
     if unknown:
         raise AnalysisError(f"effects: expected ids among {list(searched)}, got {unknown}")
+    # loads fitted as linear coefficients (bow, skew, misalignment) cannot sit beside a local nonlinearity of the
+    # baseline rig (a cubic bearing in the rig file): its harmonic balance carries fixed loads only (forward)
+    skipped = {}
+    if any(hasattr(op, "local_force") for op in build_model(rig, with_split=False).extra.get("effects", ())):
+        skipped = {e: "not searched: its loads are linear coefficients, which the harmonic balance of the rig's "
+                      "local nonlinearity (a cubic bearing) cannot carry"
+                   for e in effects if all(c.linear_effects for c in candidates(rig, e))}
+        effects = tuple(e for e in effects if e not in skipped)
+        if not effects:
+            raise AnalysisError(f"effects: none can be searched beside the rig's local nonlinearity: {skipped}")
     rho0 = RHO_FLOOR if model_tolerance is None else model_tolerance
     P = Problem(rig, mset, held_out=held_out, model_tolerance=rho0, line_folds=line_folds)
     # probe runout, a nuisance of the data: tested on the baseline (screening records). An effect's nX can also
@@ -532,6 +542,7 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
             d = d_on if runout["on"] else d_off
     say(f"probe runout nuisance: {'on' if runout['on'] else 'off'} ({runout.get('decision', 'test')})")
     d.stats["runout_test"] = runout
+    d.stats["skipped_effects"] = skipped
     d.stats["seconds"] = time.perf_counter() - t0
     return d
 

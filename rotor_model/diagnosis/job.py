@@ -252,6 +252,7 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                    "significance": "likelihood-ratio test at p = 1e-4 on the training records",
                    "model_tolerance": dict(P.rho), "tolerance_calibration": d.stats["tolerance_calibration"],
                    "screening_records": d.stats["screening_records"],
+                   "effects_not_searched": d.stats.get("skipped_effects") or {},
                    "well_above_noise": ("a cell (FRF channel, run harmonic) of n numbers whose J exceeds "
                                         f"max({J_WELL_ABOVE:g}, chi2_(n, {1 - CELL_P:g}) / n)"),
                    "harmonics_compared": P.runs[0].harmonics if P.runs else None},
