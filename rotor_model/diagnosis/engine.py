@@ -502,18 +502,18 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     unknown = [e for e in effects if e not in searched]
     if unknown:
         raise AnalysisError(f"effects: expected ids among {list(searched)}, got {unknown}")
+    rho0 = RHO_FLOOR if model_tolerance is None else model_tolerance
+    P = Problem(rig, mset, held_out=held_out, model_tolerance=rho0, line_folds=line_folds)
     # loads fitted as linear coefficients (bow, skew, misalignment) cannot sit beside a local nonlinearity of the
     # baseline rig (a cubic bearing in the rig file): its harmonic balance carries fixed loads only (forward)
     skipped = {}
-    if any(hasattr(op, "local_force") for op in build_model(rig, with_split=False).extra.get("effects", ())):
+    if any(hasattr(op, "local_force") for op in P.model0.extra.get("effects", ())):
         skipped = {e: "not searched: its loads are linear coefficients, which the harmonic balance of the rig's "
                       "local nonlinearity (a cubic bearing) cannot carry"
                    for e in effects if all(c.linear_effects for c in candidates(rig, e))}
         effects = tuple(e for e in effects if e not in skipped)
         if not effects:
             raise AnalysisError(f"effects: none can be searched beside the rig's local nonlinearity: {skipped}")
-    rho0 = RHO_FLOOR if model_tolerance is None else model_tolerance
-    P = Problem(rig, mset, held_out=held_out, model_tolerance=rho0, line_folds=line_folds)
     # probe runout, a nuisance of the data: tested on the baseline (screening records). An effect's nX can also
     # pass that test (a misalignment's 2X below the criticals changes little with speed), so the diagnosis runs
     # first without it; only when that leaves the records unexplained does it run again with it, and the better
@@ -601,11 +601,7 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
             allc, coarse = pending[eff]
             if len(coarse) == len(allc):
                 continue
-            ranked = sorted(by_eff[eff], key=lambda f: f.total(S))
-            near = set()
-            for f in ranked[:2]:
-                g = _grid(f.candidate)
-                near.update(range(g - 2, g + 3))
+            near = _near_best([f.candidate for f in sorted(by_eff[eff], key=lambda f: f.total(S))])
             jobs += [(eff, c) for c in allc if not _coarse(c) and _grid(c) in near]
         results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb, S) for eff, c in jobs])
         for (eff, c), f in zip(jobs, results):
@@ -771,7 +767,7 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
                 nested = {p.name: p.null for p in pc.params if p.name in own2 and p.null is not None}
                 starts = [nested] if nested else []
                 if at_solo:
-                    if values2 is not solo_values:
+                    if where["by"] != "alone":         # both screenings put it here: the alone values too
                         starts.append({n: v for n, v in solo_values.items() if n in own2})
                     if own_fit is not None:
                         g = own_fit.folds[k] if own_fit.folds else own_fit
@@ -852,11 +848,7 @@ def _screen_second(P, pool, first, e2, solo, rig, S):
         if batch is None:                    # fine pass: the neighbours of the two best so far
             if len(first_pass) == len(allc) or not done:
                 break
-            near = set()
-            for f in sorted(done.values(), key=lambda f: f.total(S))[:2]:
-                g = _grid(f.candidate.partner)
-                if g is not None:
-                    near.update(range(g - 2, g + 3))
+            near = _near_best([f.candidate.partner for f in sorted(done.values(), key=lambda f: f.total(S))])
             batch = [c for c in allc if c.label not in done and _grid(c) in near]
         items = [(c, job(c)) for c in batch]
         items = [(c, j) for c, j in items if j is not None]
@@ -897,6 +889,17 @@ def _unbalance_start(c, s, rig):
 
 def _grid(c):
     return c.location.get("node", c.location.get("element"))
+
+
+def _near_best(ranked) -> set:
+    """The grid positions (node or element numbers) within 2 of the two best of the ``ranked`` candidates (best
+    first): the fine pass of a location screening."""
+    near = set()
+    for c in ranked[:2]:
+        g = _grid(c)
+        if g is not None:
+            near.update(range(g - 2, g + 3))
+    return near
 
 
 def _coarse(c):
