@@ -13,7 +13,10 @@ The truth rotor is ``tools/ross_rig.py``'s ROSS model of the default rig (ROSS's
 no rotating internal damping: the model-form difference is deliberate), changed by one ROSS effect:
 
 * ``clean``: nothing;
-* ``crack_gasch`` / ``crack_mayes``: ``ross.faults.Crack`` (breathing crack, Gasch or Mayes law) on one element;
+* ``crack_gasch`` / ``crack_mayes``: ``ross.faults.Crack`` (breathing crack, Gasch or Mayes law) on one element,
+  with two corrections of ROSS 3.1's implementation (:func:`crack_class`; ``--ross-crack as_shipped`` keeps ROSS's
+  own): the coupling term of the rotated crack stiffness, which ROSS drops, is kept, and the crack compliance
+  takes the Poisson ratio :data:`CRACK_POISSON` instead of the equivalent material's E / (2 G) - 1 = 3.28;
 * ``misalignment_flex``: ``MisalignmentFlex`` (parallel, angular or combined) at the drive-end element;
 * ``misalignment_rigid``: ``MisalignmentRigid`` at the drive-end element (on this rig it changes mainly the 1X,
   by 1-20 %, most at 400 rpm, and gives no measurable 2X);
@@ -74,6 +77,11 @@ N_FREQ, F_MAX = 400, 250.0
 DT, FS_OUT, WINDOW = 5e-4, 1000.0, 1.0
 T_LSIM, T_NEWMARK, T_RAMP = 3.0, 3.0, 1.0
 NOISE, FRF_FLOOR, PROBE_OFFSET = 0.01, 0.001, 0.5e-3
+
+#: Poisson ratio in the crack compliance (1 - nu^2) / (E R^3) of the Papadopoulos-Dimarogonas coefficients. The
+#: equivalent isotropic material of tools/ross_rig.py has nu = E / (2 G_s) - 1 = 3.28 (a laminate's E and G are not
+#: those of an isotropic solid), which makes 1 - nu^2 = -9.7: a negative compliance ten times too large.
+CRACK_POISSON = 0.3
 
 #: cause -> number of sets (>= 40 in all)
 PLAN = {"clean": 6, "crack_gasch": 4, "crack_mayes": 4, "misalignment_flex": 4, "misalignment_rigid": 2,
@@ -239,12 +247,48 @@ def _linear_steady(rotor, rig, W, t):
     return y, v, F
 
 
+def crack_class(rs, variant: str = "coupled"):
+    """The crack law of the crack sets: ROSS 3.1's ``Crack`` (``as_shipped``), or the same with two corrections
+    (``coupled``, the default of the committed sets).
+
+    ROSS's Gasch and Mayes cracks rotate the crack's two stiffnesses (ke along the crack's axis e at the rotor angle
+    ap, kn across it) into the inertial frame, K = T^T diag(ke, kn) T, and then build the element from K[0, 0] and
+    K[1, 1] only: the coupling K[0, 1] = (ke - kn) cos ap sin ap is dropped. What is left is not a rotating crack
+    but two stiffnesses that pulsate along the fixed x and y axes, whose load on the gravity sag is a vertical
+    force fixed in the base frame: a misalignment's signature, not a crack's. ``coupled`` adds the coupling on the
+    same two deflection measures ROSS uses for the diagonal (its cantilever transformations: the tip deflection
+    of each plane relative to the tangent at the element's first node), so the cracked element is the frozen crack
+    rotated with the rotor. It also rescales ROSS's compliance coefficients from the material's Poisson ratio to
+    :data:`CRACK_POISSON`. Checked by ``check_crack.py`` (rotation invariance, and equality with ROSS's own where
+    the coupling vanishes)."""
+    if variant == "as_shipped":
+        return rs.Crack
+    if variant != "coupled":
+        raise ValueError(f"ross crack variant: expected 'coupled' or 'as_shipped', got {variant!r}")
+
+    class CoupledCrack(rs.Crack):
+        def _get_coefficient(self, coeff):
+            nu = self.shaft_elem.material.Poisson
+            return super()._get_coefficient(coeff) * (1 - CRACK_POISSON ** 2) / (1 - nu ** 2)
+
+        def _compute_crack_stiffness_gasch_mayes(self, Kmodel):
+            K = np.array(super()._compute_crack_stiffness_gasch_mayes(Kmodel), dtype=float)
+            L = self.shaft_elem.L
+            tx = np.array([-1.0, -L, 1.0, 0.0])      # ROSS's Toxy[:, 0] on (x1, beta1, x2, beta2)
+            ty = np.array([-1.0, L, 1.0, 0.0])       # ROSS's Toyz[:, 0] on (y1, alpha1, y2, alpha2)
+            ix, iy = [0, 4, 6, 10], [1, 3, 7, 9]
+            K[np.ix_(ix, iy)] += Kmodel[0, 1] * np.outer(tx, ty)
+            K[np.ix_(iy, ix)] += Kmodel[0, 1] * np.outer(ty, tx)
+            return K
+    return CoupledCrack
+
+
 def _ramp(t):
     """Smooth onset 0 -> 1 over T_RAMP of a fault's force, so that it excites little free vibration."""
     return np.where(t < T_RAMP, 0.5 - 0.5 * np.cos(np.pi * np.minimum(t, T_RAMP) / T_RAMP), 1.0)
 
 
-def run_record(rotor, rig, case, nominal_rpm, true_rpm, rng):
+def run_record(rotor, rig, case, nominal_rpm, true_rpm, rng, crack_variant="coupled"):
     """One constant-speed run: ROSS time integration, last second, noise, keyphasor time."""
     import ross as rs
     W = true_rpm * math.pi / 30
@@ -279,7 +323,8 @@ def run_record(rotor, rig, case, nominal_rpm, true_rpm, rng):
             ang = W * t
             ramp = _ramp(t)
             if kind.startswith("crack"):
-                fault = rs.Crack(rotor, n=R["n"], depth_ratio=R["depth_ratio"], crack_model=R["model"])
+                fault = crack_class(rs, crack_variant)(rotor, n=R["n"], depth_ratio=R["depth_ratio"],
+                                                       crack_model=R["model"])
                 fault.forces = np.zeros((n, t.size))
 
                 def extra(step, **st):
@@ -357,7 +402,7 @@ def write_set(folder: Path, records, description: str):
     (folder / "measurement.json").write_text(json.dumps(doc, indent=2) + "\n")
 
 
-def make_set(rig, case, folder: Path, truth_path: Path, seed: int):
+def make_set(rig, case, folder: Path, truth_path: Path, seed: int, crack_variant: str = "coupled"):
     import ross
     if folder.resolve() in truth_path.resolve().parents:
         raise ValueError(f"truth_path: expected a path outside the set folder {folder}, got {truth_path}")
@@ -371,13 +416,15 @@ def make_set(rig, case, folder: Path, truth_path: Path, seed: int):
         i = ross_rig.NDOF * case["ross"]["n"]
         case["truth"]["size"]["clearance"] = case["ross"]["clearance_frac"] * float(np.max(np.hypot(y[i], y[i + 1])))
     for rpm in NOMINAL_RPM:
-        records.append(run_record(rotor, rig, case, rpm, true_rpm[str(rpm)], rng))
+        records.append(run_record(rotor, rig, case, rpm, true_rpm[str(rpm)], rng, crack_variant))
     write_set(folder, records, "default rig measured on a ROSS model (tools/ross_battery); 1 % noise")
     truth_path.parent.mkdir(parents=True, exist_ok=True)
     truth = {"set": folder.name, "cause": case["expected_cause"], "ross_effect": case["kind"],
              "location": case["truth"].get("location", {}), "size": case["truth"].get("size", {}),
              "note": case["truth"].get("note", ""), "ross_inputs": case["ross"], "true_speed_rpm": true_rpm,
              "seed": seed, "ross_version": ross.__version__,
+             **({"ross_crack": {"variant": crack_variant, "poisson": CRACK_POISSON if crack_variant == "coupled"
+                                else None}} if case["kind"].startswith("crack") else {}),
              "noise": {"runs": "white, 1 % of the channels' AC RMS, probe offset U(-0.5, 0.5) mm",
                        "frf": "complex, 1 % of |H| plus 0.1 % of the record's RMS |H|"}}
     truth_path.write_text(json.dumps(truth, indent=2, default=float) + "\n")
@@ -391,6 +438,8 @@ def main(argv=None):
     ap.add_argument("--part", default="1/1", help="i/n: make every n-th set from the i-th (parallel runs)")
     ap.add_argument("--skip-existing", action="store_true", help="keep sets whose truth file exists")
     ap.add_argument("--kinds", nargs="*", help="make only the first set of each of these kinds (a quick check)")
+    ap.add_argument("--ross-crack", default="coupled", choices=("coupled", "as_shipped"),
+                    help="crack law of the crack sets (see crack_class; the committed sets: coupled)")
     a = ap.parse_args(argv)
     rig = default_rig()
     kinds = [k for k, m in PLAN.items() for _ in range(m)]
@@ -412,7 +461,8 @@ def main(argv=None):
         rng = np.random.default_rng([a.seed, j])
         case = draw_case(kinds[j], rng, rig)
         t0 = time.perf_counter()
-        make_set(rig, case, out / "sets" / name, out / "truth" / f"{name}.json", int(rng.integers(2 ** 31)))
+        make_set(rig, case, out / "sets" / name, out / "truth" / f"{name}.json", int(rng.integers(2 ** 31)),
+                 a.ross_crack)
         print(f"{name}: {kinds[j]} ({time.perf_counter() - t0:.1f} s)", flush=True)
     return 0
 
