@@ -103,9 +103,10 @@ def _global_curvature(model, section, elements):
 class StiffnessVariationOp:
     """Delta K(t) = c0(phi) S + c_c(phi) A + c_s(phi) B on some elements (asymmetry and breathing crack)."""
 
-    def __init__(self, model, section, elements, coeffs, phase_deg):
+    def __init__(self, model, section, elements, coeffs, phase_deg, series=None):
         self.S, self.A, self.B = _global_curvature(model, section, elements)
         self.coeffs = coeffs       # phi -> (c0, cc, cs)
+        self.series = series       # None, or n_max -> {k: (a_k, b_k, c_k)}: the exact Fourier series of coeffs
         self.beta = math.radians(phase_deg)
 
     def delta_K(self, t, speed):
@@ -136,7 +137,10 @@ class StiffnessVariationOp:
     def fourier(self, n_max: int = 4, n_samples: int = 64) -> dict:
         """Fourier coefficients of the variation: Delta K(t) = sum_k e^{i k phi} (a_k S + b_k A + c_k B) with
         phi = Omega t + beta; returns {k: (a_k, b_k, c_k)} for k = -n_max..n_max (exact for trigonometric
-        coefficient functions of degree <= n_max when n_samples > 2 n_max)."""
+        coefficient functions of degree <= n_max when n_samples > 2 n_max). An op given its coefficients' series in
+        closed form (a switching law, whose sampled FFT would alias) returns that instead."""
+        if self.series is not None:
+            return self.series(n_max)
         ph = 2 * np.pi * np.arange(n_samples) / n_samples
         C = np.array([self.coeffs(p) for p in ph])          # (ns, 3)
         F = np.fft.fft(C, axis=0) / n_samples                # F[k] multiplies e^{i k phi}

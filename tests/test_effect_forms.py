@@ -258,12 +258,15 @@ def test_part_crack_form_fits_a_whole_element_crack(tmp_path, rig):
     assert _J(P, f) < 1.1
     assert rep["depth"] == pytest.approx(0.4, rel=0.05)
     assert rep["phase_deg"] == pytest.approx(40.0, abs=2.0)
+    assert rep["switching"] < 0.1                  # the narrow (cosine) law found by the wider form
 
 
 def test_part_crack_form_recovers_a_short_deep_crack(tmp_path, rig):
     """Wider truth: a crack over 40 % of element 15 (centre at 0.3), local depth 0.75: equivalent whole-element
     loss 0.545 (series springs). The part form in element 15: J at the noise, equivalent depth within 10 %
-    (measured 2 %), phase within 3 deg; three elements away (12, 18) it stays above the noise (J > 1.5).
+    (measured 2 %), phase within 3 deg, and the breathing law found to be the cosine (switching share < 0.1,
+    measured 0.0); three elements away (12, 18) it stays above the noise (J > 1.4 over thousands of numbers;
+    measured 1.50 and 8.04 with the breathing law free, 1.77 and 8.59 with the cosine law alone).
     Not determined by four probes at 1 % noise: the position and length inside the element (a part crack and a
     shallower whole-element crack of the same equivalent loss give the same records to the noise; so does the
     crack in element 14, which shares the node 15 the crack sits next to). So the part form's gain is the size
@@ -278,7 +281,8 @@ def test_part_crack_form_recovers_a_short_deep_crack(tmp_path, rig):
     assert _J(P, f) < 1.1
     assert rep["depth"] == pytest.approx(equivalent_depth(0.75, 0.4), rel=0.10)
     assert rep["phase_deg"] == pytest.approx(200.0, abs=3.0)
-    assert min(_J(P, fits[12]), _J(P, fits[18])) > 1.5
+    assert rep["switching"] < 0.1
+    assert min(_J(P, fits[12]), _J(P, fits[18])) > 1.4
 
 
 @pytest.mark.slow

@@ -11,7 +11,7 @@ from rotor_model.assembly import Model, assemble, build_model
 from rotor_model.effect_ops import curvature_matrices, project, rotating
 from rotor_model.effects import CANDIDATE_KEY, Candidate, EffectType, effect_ids, phase_deg, register, unregister
 from rotor_model.effects.bearing_nonlinearity import BearingNonlinearity, CubicBearingOp
-from rotor_model.effects.breathing_crack import BreathingCrack, crack_op
+from rotor_model.effects.breathing_crack import BreathingCrack, crack_op, open_fraction, open_fraction_series
 from rotor_model.effects.disk_skew import DiskSkew, DiskSkewOp
 from rotor_model.effects.stiffness_asymmetry import StiffnessAsymmetry, asymmetry_op
 from rotor_model.elements import R_NODE, disk_element, shaft_element
@@ -264,6 +264,68 @@ def test_crack_fully_open_reduces_the_element_stiffness():
     ref[np.ix_(idx, idx)] = -0.3 * sec.EI * Btt
     np.testing.assert_allclose(op.delta_K(0.0, 1.0), ref, atol=1e-9 * np.max(np.abs(ref)))
     assert np.max(np.abs(op.delta_K(math.pi, 1.0))) < 1e-9 * np.max(np.abs(ref))   # half a turn later: closed
+
+
+@pytest.mark.parametrize("s", [1.0, -1.0])
+def test_switching_open_fraction_series_against_two_quadratures(s):
+    """The crack's open fraction f = (1 - b)(1 - s cos phi)/2 + b (1 - s sgn(cos phi))/2 and the closed form of
+    its Fourier series (open_fraction_series), against (a) for the cosine law b = 0, a trigonometric polynomial,
+    the 64-point DFT of the pointwise law (exact: round-off, 1e-15), and (b) for b = 0.4 and 1 (a jump at
+    phi = +-90 deg) the midpoint rule on 2^16 points of the pointwise law, whose error for a function with a jump
+    is O(1/N): within 2e-5 (measured 3e-6). Also: 0 <= f <= 1, f = 1 where the crack is in tension."""
+    ph64 = 2 * np.pi * np.arange(64) / 64
+    F = np.fft.fft(open_fraction(ph64, s, 0.0)) / 64
+    ref = open_fraction_series(s, 0.0, 9)
+    for k in range(-9, 10):
+        assert abs(F[k % 64] - ref[k]) < 1e-15, k
+    N = 2 ** 16
+    ph = 2 * np.pi * (np.arange(N) + 0.5) / N
+    for b in (0.4, 1.0):
+        f = open_fraction(ph, s, b)
+        assert f.min() >= 0.0 and f.max() <= 1.0
+        assert open_fraction(math.pi if s > 0 else 0.0, s, b) == pytest.approx(1.0)
+        ser = open_fraction_series(s, b, 9)
+        for k in range(-9, 10):
+            quad = np.mean(f * np.exp(-1j * k * ph))
+            assert abs(quad - ser[k]) < 2e-5, (b, k)
+
+
+def test_switching_crack_forward_converges_to_time_integration(rig):
+    """A switching crack (b = 1, Gasch's law; depth 0.15, the size the ROSS cracks are fitted at) two ways: the
+    forward model's harmonic balance on the closed-form Fourier series of the law (diagnosis.forward) against the
+    time stepper, which applies the switch itself at every step (14 s at 0.1 ms, harmonics 1..8 fitted jointly
+    over the last 3 s). At 70 rad/s, where 3X lies beside the 30 Hz modes. The law's harmonics fall off only
+    as 1/k, so the forward model's truncation converges slowly in 3X: the harmonics above the kept ones, driven
+    by the sag at first order, come back to 3X at second order. Measured (max over the probes, over the largest
+    amplitude of each harmonic): 1X 4e-5, 2X 1e-3, 3X 0.106 with the diagnosis' 3 harmonics; 3X 0.032 with 12,
+    0.012 with 30. Asserted: 1X, 2X within 0.5 %, 3X within 15 % at 3 harmonics, and the 3X error at 12 harmonics
+    below 0.4 of that at 3 (the time integration is the limit the harmonic balance converges to). The cosine law
+    at the same depth is further from the switch than those tolerances in 2X and 3X (the comparison sees the
+    law)."""
+    from rotor_model.diagnosis.forward import Forward, RunSpec
+    sp = 70.0
+
+    def rig_b(b):
+        return with_effects(rig, e={"type": "breathing_crack", "element": 12, "depth": 0.15, "phase_deg": 40.0,
+                                    "switching": b})
+    m = build_model(rig_b(1.0), with_split=False)
+    outs = tuple(i for _, i in m.sensors)
+
+    def fw(b, n):
+        return Forward([], [RunSpec("run", sp, outs)], harmonics=n).evaluate(
+            rig_b(b), linear_unbalance=False).runs["run"].fixed[:, :3]
+    m_full = build_model(rig_b(1.0))
+    out = simulate(m_full, sp, 14.0, dt=1e-4, reduction=1000.0, output_every=10)
+    sel = out.time > 11.0
+    H = np.array([[harmonics(out.time[sel], out.channels[name][sel], sp, tuple(range(1, 9)))[n] for n in (1, 2, 3)]
+                  for name, _ in m.sensors])
+    scale = np.max(np.abs(H), axis=0)
+    err3 = np.max(np.abs(fw(1.0, 3) - H), axis=0) / scale
+    err12 = np.max(np.abs(fw(1.0, 12) - H), axis=0) / scale
+    assert err3[0] <= 5e-3 and err3[1] <= 5e-3 and err3[2] <= 0.15, err3
+    assert err12[2] <= 0.4 * err3[2], (err3, err12)
+    cosine = np.max(np.abs(fw(0.0, 3) - H), axis=0) / scale
+    assert cosine[1] > 2 * 5e-3 and cosine[2] > 2 * 0.15, cosine
 
 
 def test_cubic_bearing_circular_orbit_is_exact():
