@@ -205,6 +205,7 @@ def test_diagnose_command_on_a_synth_set_names_parameter_drift(tmp_path):
         assert ("noise_model" in r) == rid.startswith("frf"), rid
         if rid.startswith("run"):
             assert r["speed"]["nominal_rpm"] == pytest.approx(float(rid[4:]))
+            assert r["non_synchronous_tones"] == []        # white noise only: no line to find
     assert [f["effect"] for f in doc["findings"]][0] == "parameter_drift"
     _check_findings(doc)
     assert set(doc["baseline"]["residual"]) == {"frf_d2x", "frf_d2z", "run_400", "run_700", "run_992"}

@@ -8,8 +8,10 @@ unless the speed estimated from the probe signals (offset and linear drift, :mod
 from it. The mean c is a free probe offset (the format says means carry no information unless ``dc_valid``), so
 it is never compared. The standard deviation of a_n and b_n is sigma_ch sqrt(diag((X^T X)^-1)) with sigma_ch the
 record's ``noise_std`` or, if absent, the residual RMS of e(t) per channel (:func:`noise.time_noise`), plus the
-phase uncertainty of an estimated speed in quadrature. Harmonics above N (``n_fit`` > N) are fitted only so that they do not leak into 1X..NX; what is left in
-e(t) beyond the noise is reported as non-synchronous content.
+phase uncertainty of an estimated speed in quadrature. Harmonics above N (``n_fit`` > N) are fitted only so that they do not leak into 1X..NX; so are the run's
+non-synchronous tones (ball-pass lines; :mod:`tones`), found by a search over frequency and fitted jointly with
+the harmonics (the harmonics' std then from the joint design). What is left in e(t) beyond the noise is reported
+as non-synchronous content.
 
 FRFs: noise std per line sigma = sqrt(floor^2 + (p |H|)^2) per channel, estimated from the data
 (:mod:`noise`), or the record's ``noise_std`` (white) when the file gives it.
@@ -34,6 +36,7 @@ from ..errors import AnalysisError
 from ..measurements import MeasurementSet
 from .noise import FrfNoise, band_check, estimate_frf_noise, time_noise, uniform_frf_noise
 from .speed import SpeedEstimate, estimate_speed, harmonic_fit_phase, harmonic_std
+from .tones import find_tones
 
 DEFAULT_MODEL_TOLERANCE = 3e-4
 
@@ -100,6 +103,7 @@ class RunItem:
     speed_estimate: SpeedEstimate = None   #: speed from the data (used for the fit when ``.used``)
     phi: np.ndarray = None       #: (n_t,) rotor angle the harmonics were fitted at [rad]
     std_noise: np.ndarray = None  #: (n_ch, n_fit) the noise part of ``std`` alone (without the speed's phase part)
+    tones: tuple = ()            #: non-synchronous lines fitted beside the harmonics (:class:`tones.Tone`)
 
     @property
     def phase_free(self) -> bool:
@@ -170,17 +174,25 @@ def reduce_set(mset: MeasurementSet, model, *, harmonics: int = 3, n_fit: int = 
                 continue
             est = estimate_speed(t, Y, w, n_fit=min(n_fit, 3)) if estimate_speeds else None
             phi = est.phi(t) if est is not None else w * t
-            amp, std1, resid = harmonic_fit_phase(phi, Y, n_fit)
+            # non-synchronous lines (ball-pass tones...), fitted beside the harmonics so that they do not leak
+            # into them (:mod:`tones`); the speed is estimated again with them when there are any
+            tones = find_tones(t, phi, Y, n_fit, harmonics,
+                               np.full(len(names), float(rec.noise_std)) if rec.noise_std else None)
+            omegas = [2 * np.pi * tn.hz for tn in tones]
+            if omegas and est is not None:
+                est = estimate_speed(t, Y, w, n_fit=min(n_fit, 3), tones=omegas)
+                phi = est.phi(t)
+            amp, std1, resid = harmonic_fit_phase(phi, Y, n_fit, t=t, tones=omegas)
             if rec.noise_std:
                 sig_ch, src = np.full(len(names), float(rec.noise_std)), "noise_std"
             else:
-                sig_ch, src = time_noise(resid, 2 * n_fit + 1), "residual"
+                sig_ch, src = time_noise(resid, 2 * n_fit + 1 + 2 * len(omegas)), "residual"
             std_noise = np.broadcast_to(std1, amp.shape) * sig_ch[:, None]
             std = harmonic_std(std1, sig_ch, amp, est) if est is not None else std_noise
             w_fit = est.speed if (est is not None and est.used) else w
             runs.append(RunItem(rec.id, w_fit, float(rec.speed_rpm), names, out, t, Y, amp, std,
                                 float(np.sqrt(np.mean(sig_ch ** 2))), resid, harmonics, sig_ch, src, est, phi,
-                                std_noise))
+                                std_noise, tuple(tones)))
     if not frfs and not runs:
         raise AnalysisError("measurement set: no record the diagnosis can use (impact FRFs at rest, fixed-base "
                             "runs at constant speed); skipped: " + "; ".join(f"{i}: {r}" for i, r in skipped))

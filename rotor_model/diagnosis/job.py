@@ -241,7 +241,9 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                         "use": "held out" if k in held else "training", "n_numbers": P.n_data[k],
                         "noise": float(P.items[k].sigma_level if hasattr(P.items[k], "sigma") else P.items[k].sigma_t),
                         **({"noise_model": P.items[k].noise_summary()} if hasattr(P.items[k], "noise_summary")
-                           else {"speed": P.items[k].speed_summary()})}
+                           else {"speed": P.items[k].speed_summary(),
+                                 "non_synchronous_tones": [tn.as_dict(P.items[k].names)
+                                                           for tn in P.items[k].tones]})}
                     for k in P.items},
         "skipped_records": [{"id": i, "reason": r} for i, r in P.skipped],
         "probe_runout": _runout(d, ext),
@@ -430,6 +432,11 @@ def report_md(doc, figs=()) -> str:
         elif r.get("speed"):
             L.append(f"- {rid}: speed " + ", ".join(f"{k} {v:.6g}" if isinstance(v, float) else f"{k} {v}"
                                                      for k, v in r["speed"].items()))
+        if r.get("non_synchronous_tones"):
+            L.append(f"- {rid}: non-synchronous tones fitted beside the harmonics: " + "; ".join(
+                f"{tn['hz']:.3f} Hz ({tn['order']:.3f}X, {tn['lobes_from_harmonic']:.2f} lobes from the nearest "
+                f"harmonic, up to {max(tn['amplitude_m'].values()):.3g} m, chi^2 drop {tn['chi2_drop']:.0f} "
+                f"against {tn['threshold']:.0f})" for tn in r["non_synchronous_tones"]))
     L.append("")
     if doc["skipped_records"]:
         L += ["Skipped records: " + "; ".join(f"{s['id']} ({s['reason']})" for s in doc["skipped_records"]), ""]

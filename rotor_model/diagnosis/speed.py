@@ -54,16 +54,22 @@ def _design(phi, n_fit):
     return X
 
 
-def harmonic_fit_phase(phi, Y, n_fit):
+def harmonic_fit_phase(phi, Y, n_fit, *, t=None, tones=()):
     """Joint fit of mean + n = 1..n_fit harmonics of the rotor angle ``phi(t)`` per row of Y: (amplitudes
     (n_ch, n_fit) complex Y_n = a_n - i b_n, std of the real/imaginary parts (n_fit,) per unit noise, residual
-    (n_ch, n_t)). With phi = speed t this is :func:`data.harmonic_fit`."""
+    (n_ch, n_t)). With phi = speed t this is :func:`data.harmonic_fit`. ``tones`` [rad/s] at times ``t``:
+    non-synchronous lines fitted with the harmonics (:mod:`tones`); the harmonics' std is then that of the
+    joint design."""
+    from .tones import tone_columns
     phi = np.asarray(phi, float)
     Y = np.atleast_2d(np.asarray(Y, float))
     X = _design(phi, n_fit)
+    if len(tones):
+        X = np.column_stack([X, tone_columns(t, tones)])
     coef, *_ = np.linalg.lstsq(X, Y.T, rcond=None)
     resid = Y - (X @ coef).T
-    cov = np.linalg.inv(X.T @ X)
+    cov = np.linalg.inv(X.T @ X)[:2 * n_fit + 1, :2 * n_fit + 1]
+    coef = coef[:2 * n_fit + 1]
     a, b = coef[1::2], coef[2::2]
     amp = (a - 1j * b).T
     std = np.sqrt(0.5 * (np.diag(cov)[1::2] + np.diag(cov)[2::2]))
@@ -112,23 +118,26 @@ class SpeedEstimate:
                 "chi2_vs_nominal": self.chi2, "used": self.used}
 
 
-def _weights(Y, phi, n_fit):
-    _, _, r = harmonic_fit_phase(phi, Y, n_fit)
+def _weights(Y, phi, n_fit, t, tones):
+    _, _, r = harmonic_fit_phase(phi, Y, n_fit, t=t, tones=tones)
     s = np.sqrt(np.mean(r * r, axis=1))
     return 1.0 / np.maximum(s, 1e-300 + 1e-12 * max(float(s.max()), 1e-300))
 
 
-def _residual(theta, t, Yw, t_c, n_fit):
+def _residual(theta, t, Yw, t_c, n_fit, tc=None):
     phi = phase_angle(t, theta[0], theta[1], t_c)
-    X = _design(phi, n_fit)
+    X = _design(phi, n_fit) if tc is None else np.column_stack([_design(phi, n_fit), tc])
     coef = np.linalg.solve(X.T @ X, X.T @ Yw.T)        # normal equations: the columns are nearly orthogonal
     return (Yw - (X @ coef).T).ravel()
 
 
-def estimate_speed(t, Y, nominal, *, n_fit: int = 6, drift: bool = True) -> SpeedEstimate:
+def estimate_speed(t, Y, nominal, *, n_fit: int = 6, drift: bool = True, tones=()) -> SpeedEstimate:
     """Speed offset and linear drift of a run from probe signals ``Y`` (n_ch, n_t) at keyphasor times ``t``;
-    ``nominal`` [rad/s] > 0 is the set point. See the module docstring."""
+    ``nominal`` [rad/s] > 0 is the set point. ``tones`` [rad/s]: non-synchronous lines fitted beside the
+    harmonics (:mod:`tones`), so that a line near nX does not pull the speed. See the module docstring."""
     from scipy.optimize import least_squares
+
+    from .tones import tone_columns
     t = np.asarray(t, float)
     Y = np.atleast_2d(np.asarray(Y, float))
     if not nominal > 0:
@@ -138,25 +147,26 @@ def estimate_speed(t, Y, nominal, *, n_fit: int = 6, drift: bool = True) -> Spee
                             f"channel, got t {t.size}, Y {Y.shape}")
     T = float(t[-1] - t[0])
     t_c = 0.5 * float(t[0] + t[-1])
-    Yw = Y * _weights(Y, nominal * t, n_fit)[:, None]
+    tc = tone_columns(t, tones) if len(tones) else None
+    Yw = Y * _weights(Y, nominal * t, n_fit, t, tones)[:, None]
     # scan of the centre speed over +-2 lobe widths (lobe: 2 pi / T) about the nominal, 2 points per lobe
     # (Gauss-Newton captures within about half a lobe)
     grid = nominal + (2 * np.pi / T) * np.linspace(-2.0, 2.0, 9)
-    cost = [np.sum(_residual((w, 0.0), t, Yw, t_c, n_fit) ** 2) for w in grid]
+    cost = [np.sum(_residual((w, 0.0), t, Yw, t_c, n_fit, tc) ** 2) for w in grid]
     w0 = float(grid[int(np.argmin(cost))])
     x_scale = np.array([1.0 / T, 1.0 / T ** 2])
     if drift:
-        sol = least_squares(_residual, np.array([w0, 0.0]), args=(t, Yw, t_c, n_fit), x_scale=x_scale,
+        sol = least_squares(_residual, np.array([w0, 0.0]), args=(t, Yw, t_c, n_fit, tc), x_scale=x_scale,
                             method="lm", xtol=1e-12, ftol=1e-12)
         theta, Jt = sol.x, sol.jac
     else:
-        sol = least_squares(lambda th: _residual((th[0], 0.0), t, Yw, t_c, n_fit), np.array([w0]),
+        sol = least_squares(lambda th: _residual((th[0], 0.0), t, Yw, t_c, n_fit, tc), np.array([w0]),
                             x_scale=x_scale[:1], method="lm", xtol=1e-12, ftol=1e-12)
         theta, Jt = np.array([sol.x[0], 0.0]), np.column_stack([sol.jac[:, 0], np.zeros(sol.jac.shape[0])])
     # weighted residuals have unit variance per channel: cov = (J^T J)^-1 (the projected Jacobian of VarPro
     # is the full one with the linear parameters eliminated, so this is the marginal covariance)
     r = sol.fun
-    dof = max(r.size - Y.shape[0] * (2 * n_fit + 1) - (2 if drift else 1), 1)
+    dof = max(r.size - Y.shape[0] * (2 * n_fit + 1 + 2 * len(tones)) - (2 if drift else 1), 1)
     s2 = float(r @ r) / dof
     JTJ = Jt.T @ Jt
     if not drift:
