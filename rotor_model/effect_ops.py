@@ -10,7 +10,9 @@ Operator protocol. An operator is built once from the assembled model (``EffectT
 * a state effect that acts at rest: ``tangent_stiffness(q)`` and ``restoring_force(q)`` (frozen at rest:
   :func:`rest_equilibrium`, :func:`frozen_stiffness`);
 * one harmonic-space form, for the periodic steady state of the diagnosis' forward model:
-  ``harmonic_load(speed)`` -> (order, V), the load Re(V e^{i order speed t}) (forcing effects); or the attributes
+  ``harmonic_load(speed)`` -> (order, V), the load Re(V e^{i order speed t}) (forcing effects; one with
+  components, each linear in its own amplitude and at its own order, also gives ``harmonic_loads(speed)`` ->
+  [(suffix, order, V)], which the forward model prefers); or the attributes
   of :class:`StiffnessVariationOp` (``S, A, B, beta, fourier()``: a stiffness varying with the rotor angle); or
   ``local_dofs`` and ``local_force(u)`` (a nonlinear force that depends on a few DOFs only: harmonic balance
   condensed on them; ``u`` is (n_local, n_samples) and the force must be instantaneous, each sample's force

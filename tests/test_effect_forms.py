@@ -64,6 +64,10 @@ WIDE_TABLES = {
     "axis_cubic": {"type": "bearing_nonlinearity", "bearing": "bearing1", "k3x": 2e15, "k3z": 2.9e16},
     "part_crack": {"type": "breathing_crack", "element": 15, "depth": 0.75, "phase_deg": 200.0,
                    "position": 0.3, "length": 0.4},
+    "rigid_pair": {"type": "misalignment", "node": 1, "force_1x": 3.0, "phase_1x_deg": 40.0, "node_b": 2,
+                   "ratio_b": 1.0},
+    "rigid_and_2x": {"type": "misalignment", "node": 3, "force_1x": 2.0, "phase_1x_deg": 300.0, "force_x": 1.0,
+                     "phase_x_deg": 20.0},
 }
 
 
@@ -73,7 +77,8 @@ def test_wide_forms_forward_equals_time_sampled_harmonic_balance(rig, form):
     time-domain terms (prepare) over a revolution and projects them (a different algorithm), at the forward
     model's own harmonic truncation (4; 8 for the condensed cubic: LOCAL_HARMONICS), within 1e-5 of the 1X
     amplitude (the narrow forms' tolerance in test_diagnosis; the same truncation leaves round-off and the
-    Newton tolerance). Each form but the collar has a real 2X, so the comparison covers it."""
+    Newton tolerance). Each form but the collar and the rigid coupling's 1X load has a real 2X, so the comparison
+    covers it; the rigid load with a 2X elliptic load beside it checks a table with loads of both orders."""
     r = with_effect(rig, WIDE_TABLES[form])
     m = build_model(r, with_split=False)
     outs = tuple(i for _, i in m.sensors)
@@ -84,7 +89,7 @@ def test_wide_forms_forward_equals_time_sampled_harmonic_balance(rig, form):
     Yh = np.array([h.at_sensors[n][1:4] for n, _ in m.sensors])
     scale = np.max(np.abs(Yh[:, 0]))
     assert np.max(np.abs(Y - Yh)) <= 1e-5 * scale
-    if form != "collar":
+    if form not in ("collar", "rigid_pair"):
         assert np.max(np.abs(Yh[:, 1])) > 1e-4 * scale
 
 
@@ -331,3 +336,48 @@ def test_assembly_reuses_the_shaft_matrices_without_sharing_them(rig):
     for k, v in ref.items():
         assert np.array_equal(getattr(b, k), v), k
     assert np.array_equal(b.split["Muu"], muu)
+
+
+def test_rigid_coupling_load_at_a_disk_node_is_an_unbalance_of_F_over_Omega_squared(rig):
+    """Closed form: a force F1 turning with the rotor, F_x = F1 sin(Omega t + b), F_z = F1 cos(Omega t + b), is
+    the load of an unbalance m d = F1 / Omega^2 at phase b. The rigid-coupling load at disk 1's node against the
+    rig with disk 1's unbalance changed by that amount (the forward model's unbalance path, not the effect's):
+    the runs' harmonics agree to round-off (1e-10 of the 1X)."""
+    import dataclasses
+
+    F1, b = 2.0, 70.0
+    m0 = build_model(rig, with_split=False)
+    node = m0.unbalances[0].node
+    d0 = rig.disks[0]
+    z = d0.unbalance * np.exp(1j * math.radians(d0.unbalance_phase_deg)) + F1 / W992 ** 2 * np.exp(1j * math.radians(b))
+    d1 = dataclasses.replace(d0, unbalance=float(abs(z)), unbalance_phase_deg=float(np.degrees(np.angle(z)) % 360))
+    r_unb = dataclasses.replace(rig, disks=(d1,) + tuple(rig.disks[1:]))
+    r_mis = with_effect(rig, {"type": "misalignment", "node": node, "force_1x": F1, "phase_1x_deg": b})
+    outs = tuple(i for _, i in m0.sensors)
+    fw = Forward([], [RunSpec("run", W992, outs)])
+    Y_mis = fw.evaluate(r_mis, linear_unbalance=False).runs["run"].fixed
+    Y_unb = fw.evaluate(r_unb, linear_unbalance=False).runs["run"].fixed
+    assert np.max(np.abs(Y_mis - Y_unb)) <= 1e-10 * np.max(np.abs(Y_unb[:, 0]))
+    # and the load itself is 1X only
+    op = build_model(r_mis, with_split=False).extra["effects"][0]
+    assert [c[1] for c in op.harmonic_loads(W992)] == [1]
+
+
+def test_rigid_coupling_form_recovers_a_turning_1x_couple_the_2x_forms_cannot(tmp_path, rig):
+    """Truth: the rigid coupling's reaction as ROSS models it (Hussain & Redmond 2002), a 1X force turning with
+    the rotor across element 1 (node 1, 3 N at 40 deg; node 2 minus it: ratio 1). The rigid form at node 1:
+    force within 5 %, phase within 3 deg, ratio within 5 % (measured < 1 %), J at the noise. The elliptic 2X
+    pair at the same nodes stays far above it (J > 5; measured 9.0 against 0.97): the 1X does not scale as Omega^2, which the disks'
+    unbalances (fitted in both) cannot follow."""
+    P = _problem(tmp_path, rig, {"type": "misalignment", "node": 1, "force_1x": 3.0, "phase_1x_deg": 40.0,
+                                 "node_b": 2, "ratio_b": 1.0}, "rigid")
+    c = next(c for c in candidates(rig, "misalignment") if c.location == {"node": 1, "node_b": 2, "form": "rigid"})
+    f = P.fit(c.label, "misalignment", c, c.params, {})
+    rep = effect_type("misalignment").report(f)
+    assert rep["form"] == "rigid"
+    assert _J(P, f) < 1.1
+    assert rep["force_1x_N"] == pytest.approx(3.0, rel=0.05)
+    assert (rep["phase_1x_deg"] - 40.0 + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=3.0)
+    assert rep["ratio_b"] == pytest.approx(1.0, rel=0.05)
+    c2 = _cand(rig, "misalignment", node=1, node_b=2)
+    assert _J(P, P.fit(c2.label, "misalignment", c2, c2.params, {})) > 5

@@ -285,17 +285,18 @@ class Forward:
             for ub in m.unbalances:
                 add_fixed(1, unit_unbalance(ub.node) * ub.md * np.exp(1j * ub.phase))
         for op in forcing:
+            # an operator with several components (of one order or several) gives them one by one: fitted, one
+            # complex coefficient each (<key>.<suffix>); fixed, each at its own order
+            comps = op.harmonic_loads(W) if hasattr(op, "harmonic_loads") else [("", *op.harmonic_load(W))]
             if lin_eff:
                 key = getattr(op, "key", type(op).__name__)
-                # an operator with several components gives one complex coefficient each (<key>.<suffix>)
-                comps = op.harmonic_loads(W) if hasattr(op, "harmonic_loads") else [("", *op.harmonic_load(W))]
                 for sfx, n, V in comps:
                     name = f"{key}.{sfx}" if sfx else key
                     cols.append(((name, "re"), n, V))
                     cols.append(((name, "im"), n, 1j * V))
             else:
-                n, V = op.harmonic_load(W)
-                add_fixed(n, V)
+                for _, n, V in comps:
+                    add_fixed(n, V)
         # operator in harmonic space: Z_n on the diagonal, the variation's Fourier terms D_k off it
         Z = [Kr - (n * W) ** 2 * Mr + 1j * n * W * Cr for n in range(Ns + 1)]
         D = {}
