@@ -47,6 +47,7 @@ P_FALSE = 1e-3          #: probability per run of a tone accepted in noise alone
 EXCLUDE_LOBES = 0.25    #: no tone searched within this many lobes (1 / T) of a harmonic
 OVERSAMPLE = 8          #: grid points per lobe
 MAX_TONES = 4
+BLOCK_NUMBERS = 2_000_000   #: numbers per (frequencies x samples) array of the search (memory, not results)
 TRIALS_PER_LOBE = 3.0   #: independent trials per lobe of the search (calibrated on noise, module docstring)
 
 
@@ -127,10 +128,11 @@ def find_tones(t, phi, Y, n_fit, harmonics, sigma=None, *, p_false: float = P_FA
         s = np.asarray(sigma, float) if fixed_sigma else np.sqrt(np.sum(R * R, axis=1) / dof)
         Rw = R / np.maximum(s, 1e-300)[:, None]
         drop = np.empty(grid.size)
-        for j in range(0, grid.size, 256):                 # blocks: (256, n_t) at a time
-            g = grid[j:j + 256]
-            drop[j:j + 256] = _pair_drop(Q, Rw, np.cos(2 * np.pi * np.outer(g, t)),
-                                         np.sin(2 * np.pi * np.outer(g, t)))
+        nb = max(1, min(256, BLOCK_NUMBERS // n_t))        # frequencies per block: (nb, n_t) arrays of ~16 MB
+        for j in range(0, grid.size, nb):
+            g = grid[j:j + nb]
+            drop[j:j + nb] = _pair_drop(Q, Rw, np.cos(2 * np.pi * np.outer(g, t)),
+                                        np.sin(2 * np.pi * np.outer(g, t)))
         k = int(np.argmax(drop))
 
         def neg(f):
