@@ -42,8 +42,9 @@ def phase_angle(t, speed_c, alpha, t_c):
     return speed_c * t + alpha * (0.5 * t * t - t_c * t)
 
 
-def _design(phi, n_fit):
-    """Columns 1, cos phi, sin phi, ..., cos n_fit phi, sin n_fit phi (powers of e^{i phi})."""
+def _design(phi, n_fit, extra=None):
+    """Columns 1, cos phi, sin phi, ..., cos n_fit phi, sin n_fit phi (powers of e^{i phi}), then the columns
+    ``extra`` (n_t, k) if given (the tones' :func:`tone_columns`)."""
     e1 = np.exp(1j * np.asarray(phi, float))
     X = np.empty((e1.size, 2 * n_fit + 1))
     X[:, 0] = 1.0
@@ -51,7 +52,14 @@ def _design(phi, n_fit):
     for n in range(1, n_fit + 1):
         e = e * e1
         X[:, 2 * n - 1], X[:, 2 * n] = e.real, e.imag
-    return X
+    return X if extra is None else np.column_stack([X, extra])
+
+
+def tone_columns(t, omegas):
+    """(n_t, 2 len(omegas)) columns cos w t, sin w t of non-synchronous tones at ``omegas`` [rad/s] (:mod:`tones`)."""
+    t = np.asarray(t, float)
+    cols = [f(w * t) for w in omegas for f in (np.cos, np.sin)]
+    return np.column_stack(cols) if cols else np.empty((t.size, 0))
 
 
 def harmonic_fit_phase(phi, Y, n_fit, *, t=None, tones=()):
@@ -60,12 +68,9 @@ def harmonic_fit_phase(phi, Y, n_fit, *, t=None, tones=()):
     (n_ch, n_t)). With phi = speed t this is :func:`data.harmonic_fit`. ``tones`` [rad/s] at times ``t``:
     non-synchronous lines fitted with the harmonics (:mod:`tones`); the harmonics' std is then that of the
     joint design."""
-    from .tones import tone_columns
     phi = np.asarray(phi, float)
     Y = np.atleast_2d(np.asarray(Y, float))
-    X = _design(phi, n_fit)
-    if len(tones):
-        X = np.column_stack([X, tone_columns(t, tones)])
+    X = _design(phi, n_fit, tone_columns(t, tones) if len(tones) else None)
     coef, *_ = np.linalg.lstsq(X, Y.T, rcond=None)
     resid = Y - (X @ coef).T
     cov = np.linalg.inv(X.T @ X)[:2 * n_fit + 1, :2 * n_fit + 1]
@@ -126,7 +131,7 @@ def _weights(Y, phi, n_fit, t, tones):
 
 def _residual(theta, t, Yw, t_c, n_fit, tc=None):
     phi = phase_angle(t, theta[0], theta[1], t_c)
-    X = _design(phi, n_fit) if tc is None else np.column_stack([_design(phi, n_fit), tc])
+    X = _design(phi, n_fit, tc)
     coef = np.linalg.solve(X.T @ X, X.T @ Yw.T)        # normal equations: the columns are nearly orthogonal
     return (Yw - (X @ coef).T).ravel()
 
@@ -136,8 +141,6 @@ def estimate_speed(t, Y, nominal, *, n_fit: int = 6, drift: bool = True, tones=(
     ``nominal`` [rad/s] > 0 is the set point. ``tones`` [rad/s]: non-synchronous lines fitted beside the
     harmonics (:mod:`tones`), so that a line near nX does not pull the speed. See the module docstring."""
     from scipy.optimize import least_squares
-
-    from .tones import tone_columns
     t = np.asarray(t, float)
     Y = np.atleast_2d(np.asarray(Y, float))
     if not nominal > 0:

@@ -43,6 +43,8 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 from scipy.stats import chi2 as _chi2
 
+from .speed import _design, tone_columns
+
 P_FALSE = 1e-3          #: probability per run of a tone accepted in noise alone (Bonferroni over the search)
 EXCLUDE_LOBES = 0.25    #: no tone searched within this many lobes (1 / T) of a harmonic
 OVERSAMPLE = 8          #: grid points per lobe
@@ -69,13 +71,6 @@ class Tone:
                 "chi2_drop": self.drop, "threshold": self.threshold}
 
 
-def tone_columns(t, omegas):
-    """(n_t, 2 len(omegas)) columns cos w t, sin w t of the tones at ``omegas`` [rad/s]."""
-    t = np.asarray(t, float)
-    cols = [f(w * t) for w in omegas for f in (np.cos, np.sin)]
-    return np.column_stack(cols) if cols else np.empty((t.size, 0))
-
-
 def _pair_drop(Q, R, C, S):
     """Drop of sum |R|^2 (rows: weighted channels, already orthogonal to Q's columns) when the pairs (C_j, S_j)
     (rows of C, S: one frequency each) are added to the columns Q (orthonormal): (n_f,)."""
@@ -94,7 +89,6 @@ def find_tones(t, phi, Y, n_fit, harmonics, sigma=None, *, p_false: float = P_FA
     """Non-synchronous tones of the run ``Y`` (n_ch, n_t) at times ``t`` with rotor angle ``phi`` (see the module
     docstring): a list of :class:`Tone`, strongest first. ``sigma`` (n_ch,): the channels' noise std (default:
     the residual RMS of the harmonic fit, updated as tones are found)."""
-    from .speed import _design
     t = np.asarray(t, float)
     Y = np.atleast_2d(np.asarray(Y, float))
     n_ch, n_t = Y.shape
@@ -117,11 +111,10 @@ def find_tones(t, phi, Y, n_fit, harmonics, sigma=None, *, p_false: float = P_FA
     grid = grid[ok]
     M = max(TRIALS_PER_LOBE * (f_hi - f_lo) * T, 1.0)
     thr = float(_chi2.isf(p_false / M, 2 * n_ch))
-    X0 = _design(phi, n_fit)
     tones, omegas = [], []
     fixed_sigma = sigma is not None
     while len(tones) < max_tones and grid.size:
-        X = np.column_stack([X0, tone_columns(t, omegas)])
+        X = _design(phi, n_fit, tone_columns(t, omegas))
         Q, _ = np.linalg.qr(X)
         R = Y - (Y @ Q) @ Q.T
         dof = max(n_t - X.shape[1], 1)
@@ -148,8 +141,7 @@ def find_tones(t, phi, Y, n_fit, harmonics, sigma=None, *, p_false: float = P_FA
         if d_best <= thr:
             break
         omegas.append(2 * np.pi * f_best)
-        X = np.column_stack([X0, tone_columns(t, omegas)])
-        coef, *_ = np.linalg.lstsq(X, Y.T, rcond=None)
+        coef, *_ = np.linalg.lstsq(_design(phi, n_fit, tone_columns(t, omegas)), Y.T, rcond=None)
         ab = coef[-2:]
         tones.append(Tone(f_best, f_best / fr, float(dist[0]), tuple(float(v) for v in np.hypot(ab[0], ab[1])),
                           float(d_best), thr))
