@@ -10,6 +10,7 @@ few degrees of freedom) and by the recovered parameters, each tolerance stated w
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -20,7 +21,7 @@ import pytest
 from rotor_model.assembly import build_model
 from rotor_model.diagnosis.battery import refine_rig, with_effect
 from rotor_model.diagnosis.candidates import candidates
-from rotor_model.diagnosis.engine import Problem
+from rotor_model.diagnosis.engine import SCREEN_ITERATIONS, Problem
 from rotor_model.diagnosis.forward import LOCAL_HARMONICS, Forward, RunSpec
 from rotor_model.effect_ops import curvature_matrices
 from rotor_model.effects import Candidate, Param, effect_type
@@ -381,3 +382,59 @@ def test_rigid_coupling_form_recovers_a_turning_1x_couple_the_2x_forms_cannot(tm
     assert rep["ratio_b"] == pytest.approx(1.0, rel=0.05)
     c2 = _cand(rig, "misalignment", node=1, node_b=2)
     assert _J(P, P.fit(c2.label, "misalignment", c2, c2.params, {})) > 5
+
+
+# ---- the crack's phase: the start grid and the twin basin ------------------------------------------------------
+HALF_CRACK = {"type": "breathing_crack", "element": 12, "depth": 0.46, "phase_deg": 69.7, "position": 0.25,
+              "length": 0.5}
+
+
+def test_crack_phase_grid_stays_off_the_rest_switch(tmp_path, rig):
+    """With a switching share b > 0 the crack's state at rest jumps where cos(phase) = 0 (open fraction
+    b (1 - s sgn(cos phi)) / 2 + ...), so the FRFs at rest, and the finite-difference Jacobian, jump there: a start
+    grid holding 90 or 270 deg left the trust-region fit where it started (J 141 for the truth below, the phase
+    stuck at exactly 90 deg). Reference: the truth that wrote the set (forward model, 1 % white noise; own
+    battery set_026's crack, half of element 12, local depth 0.46). The screening fit (its 15 iterations) from
+    the grid: J at the noise (< 1.1 over ~7000 numbers), the phase within 1 deg (measured 0.0 deg), the
+    equivalent whole-element depth within 10 % (series springs, 0.299)."""
+    c = _cand(rig, "breathing_crack", element=12)
+    grid = next(p.grid for p in c.params if p.name.endswith("phase_deg"))
+    assert all(abs(math.cos(math.radians(g))) > 0.3 for g in grid)
+    P = _problem(tmp_path, rig, HALF_CRACK, "half")
+    f = P.fit(c.label, "breathing_crack", c, c.params, {}, max_nfev=SCREEN_ITERATIONS, train=P.all_ids)
+    rep = effect_type("breathing_crack").report(f)
+    assert _J(P, f) < 1.1
+    assert rep["phase_deg"] == pytest.approx(69.7, abs=1.0)
+    assert rep["depth"] == pytest.approx(equivalent_depth(0.46, 0.5), rel=0.10)
+
+
+@pytest.mark.parametrize("mirror", [180.0, None])
+def test_crack_fit_leaves_the_twin_basin_by_its_mirror(tmp_path, rig, mirror):
+    """A crack at phase p and one at p + 180 deg give the same 2X (the open fraction's mean part turns with
+    2 phi) and 1X/3X of opposite signs, so the fit has a twin minimum 180 deg away; the unbalance, fitted
+    linearly, absorbs part of the 1X and keeps the twin deep. A grid start in the twin's basin (here forced: the
+    phase grid (249.7,) only) ends there (J 3.27, depth 0.13: the set_026 failure, named stiffness asymmetry +
+    crack before). With the phase's ``mirror`` the fit runs again from its end point + 180 deg and keeps the
+    better end: the truth (reference: the set's truth, as above), J at the noise, the phase within 1 deg
+    (measured 0.03). Without the mirror the same fit stays in the twin (J > 2): the test can fail."""
+    c = _cand(rig, "breathing_crack", element=12)
+    params = tuple(dataclasses.replace(p, grid=(249.7,), mirror=mirror) if p.name.endswith("phase_deg") else p
+                   for p in c.params)
+    P = _problem(tmp_path, rig, HALF_CRACK, "half")
+    f = P.fit(c.label, "breathing_crack", c, params, {}, max_nfev=SCREEN_ITERATIONS, train=P.all_ids)
+    rep = effect_type("breathing_crack").report(f)
+    if mirror is None:
+        assert _J(P, f) > 2.0
+        assert rep["phase_deg"] == pytest.approx(249.7, abs=5.0)
+    else:
+        assert _J(P, f) < 1.1
+        assert rep["phase_deg"] == pytest.approx(69.7, abs=1.0)
+        assert rep["depth"] == pytest.approx(equivalent_depth(0.46, 0.5), rel=0.10)
+
+
+def test_param_mirror_stays_inside_the_bounds():
+    """Param.mirrored: v + mirror, or v - mirror when that leaves the bounds, clipped (closed form)."""
+    p = Param("x.phase_deg", 0.0, -360.0, 360.0, log=False, mirror=180.0)
+    assert p.mirrored(100.0) == 280.0
+    assert p.mirrored(300.0) == 120.0
+    assert Param("y", 0.0, 0.0, 100.0, log=False, mirror=180.0).mirrored(50.0) == 0.0

@@ -60,7 +60,7 @@ def pair(first: Candidate, second: Candidate) -> Candidate | None:
         return None
     if (first.linear_effects or second.linear_effects) and (first.nonlinear_unbalance or second.nonlinear_unbalance):
         return None
-    p2 = tuple(Param(pair_name(p.name), p.start, p.lo, p.hi, p.log, p.grid, p.null) for p in second.params)
+    p2 = tuple(replace(p, name=pair_name(p.name)) for p in second.params)
     if {p.name for p in first.params} & {p.name for p in p2}:
         return None
     tables = dict(first.tables)

@@ -351,8 +351,9 @@ class Problem:
         the linear coefficients by variable projection; ``fixed_values`` are set and not fitted. ``starts``:
         other start points (dicts name -> value; names missing keep the parameter's start): the local fit
         starts from whichever of them and the parameters' own start has the lowest chi^2 on ``train``, so the
-        fit ends no worse than any of them (a trust-region step is only taken when it lowers the cost).
-        Returns a :class:`Fit` (chi^2 on every record)."""
+        fit ends no worse than any of them (a trust-region step is only taken when it lowers the cost). A fit
+        started from its parameters' grid also runs from the ``mirror`` of its end point (the twin minimum of a
+        crack's phase) and keeps the lower cost. Returns a :class:`Fit` (chi^2 on every record)."""
         train = list(self.train if train is None else train)
         rig_s = self.structure(cand)
         fixed_values = dict(fixed_values or {})
@@ -388,7 +389,8 @@ class Problem:
                 return np.full(n_train, 1e6)
             return v
 
-        if any(p.grid for p in params):
+        gridded = any(p.grid for p in params)
+        if gridded:
             params = self._grid_start(params, rig_s, fixed_values, basis, nonlin_unb, lin_eff, train)
         if params and starts:
             params = self._best_start(params, starts, fun)
@@ -401,6 +403,18 @@ class Problem:
             sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", diff_step=1e-6, x_scale=1.0,
                                 max_nfev=max_nfev or MAX_ITERATIONS, xtol=1e-10, ftol=1e-10)
             x = sol.x
+            twins = [i for i, p in enumerate(params) if p.mirror is not None]
+            if gridded and twins:
+                # the grid picked one of two twin basins (a crack's phase and phase + 180 deg fit the 2X alike);
+                # the local fit runs again from the mirror of its end point, and the lower cost is kept
+                xm = x.copy()
+                for i in twins:
+                    xm[i] = params[i].to_x(params[i].mirrored(params[i].from_x(x[i])))
+                alt = least_squares(fun, np.clip(xm, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), method="trf",
+                                    diff_step=1e-6, x_scale=1.0, max_nfev=max_nfev or MAX_ITERATIONS, xtol=1e-10,
+                                    ftol=1e-10)
+                if alt.cost < sol.cost:
+                    x = alt.x
         else:
             x = np.zeros(0)
         rig = rig_of(x)
@@ -875,9 +889,10 @@ def pair_named(single_score: float, score: float, n_held: int, significant_first
 
 
 def _restart(p, value):
-    """The parameter restarted at ``value`` (clipped to its bounds), without a grid."""
+    """The parameter restarted at ``value`` (clipped to its bounds), without a grid (its mirror kept: a fit
+    whose grid picked the start still tries the twin basin)."""
     v = min(max(value, p.lo), p.hi)
-    return Param(p.name, v, p.lo, p.hi, p.log)
+    return Param(p.name, v, p.lo, p.hi, p.log, mirror=p.mirror)
 
 
 def _unbalance_start(c, s, rig):

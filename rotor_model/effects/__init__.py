@@ -118,6 +118,15 @@ class Param:
     #: the value at which the effect vanishes or is weakest inside the bounds (None: none such): a second effect
     #: fitted beside a first one starts there too, so the pair ends no worse than the first effect alone
     null: float | None = None
+    #: a shift of the parameter that leads from one local minimum to a twin of it (the crack's phase + 180 deg:
+    #: the same 2X, the 1X and 3X of the opposite sign); a fit started from the grid runs again from the
+    #: mirror of its end point and keeps the better end (None: no twin)
+    mirror: float | None = None
+
+    def mirrored(self, v):
+        """``v`` shifted by ``mirror`` (or back by it when the shift leaves the bounds), clipped to them."""
+        w = v + self.mirror if v + self.mirror <= self.hi else v - self.mirror
+        return min(max(w, self.lo), self.hi)
 
     def to_x(self, v):
         return math.log(v / self.start) if self.log else (v - self.start) / self.scale

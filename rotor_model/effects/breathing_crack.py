@@ -17,7 +17,9 @@ series (:func:`open_fraction_series`, which the harmonic balance uses: a sampled
 the DFT (cosine law, exact) and vs quadrature (switch); the switch's harmonic balance converging to the time
 integration (its 3X slowly: docs/effects.md).
 
-Diagnosis: in every element, depth (log, start grid 0.05/0.2/0.5) and phase (grid of 45 deg) fitted, and
+Diagnosis: in every element, depth (log, start grid 0.05/0.2/0.5) and phase (grid 22.5 + 45 k deg: off the rest
+state's switch at cos(phase) = 0; mirror 180 deg: the fit also runs from its end + 180 deg, the twin minimum of
+the same 2X, docs/effects.md) fitted, and
 the cracked part: position (linear, 0..1, start 0.5) and length (linear, :data:`MIN_LENGTH`..1, start
 :data:`LENGTH_START`, near the whole element), and the law (switching, linear, 0..1, start
 :data:`SWITCHING_START`). For a short crack only depth x length is well determined (first order in the stiffness loss);
@@ -157,7 +159,7 @@ def candidates(rig):
                              "switching": SWITCHING_START}},
                       (Param(f"{KEY}.depth", 0.1, 1e-3, 0.85, grid=(0.05, 0.2, 0.5), null=1e-3),
                        Param(f"{KEY}.phase_deg", 0.0, -360.0, 360.0, log=False,
-                             grid=tuple(np.arange(0.0, 360.0, 45.0))),
+                             grid=tuple(np.arange(22.5, 360.0, 45.0)), mirror=180.0),
                        Param(f"{KEY}.position", 0.5, 0.0, 1.0, log=False),
                        Param(f"{KEY}.length", LENGTH_START, MIN_LENGTH, 1.0, log=False),
                        Param(f"{KEY}.switching", SWITCHING_START, 0.0, 1.0, log=False)))
