@@ -311,7 +311,8 @@ def test_axis_cubic_form_recovers_a_stiff_vertical_cubic_bearing(tmp_path, rig):
 def test_base_flexibility_fits_the_housing_mass(tmp_path, rig):
     """The housing mass is a fitted parameter (start 1 kg): a 2.5 kg housing at B2 on 60/90 Hz supports
     (damping 3 %) is found with its mass within 10 % (the support modes fix k/m; the mass follows from the
-    bearing-housing coupling) and J at the noise."""
+    bearing-housing coupling) and J at the noise; the axes' angle of the wider form comes back within 1 deg of 0
+    (the narrow, axis-aligned truth)."""
     m = 2.5
     kx, kz = m * (2 * math.pi * 60) ** 2, m * (2 * math.pi * 90) ** 2
     P = _problem(tmp_path, rig, {"type": "base_flexibility", "bearing": "bearing2", "mass": m, "kxx": kx,
@@ -321,6 +322,31 @@ def test_base_flexibility_fits_the_housing_mass(tmp_path, rig):
     f = P.fit(c.label, "base_flexibility", c, c.params, {})
     assert _J(P, f) < 1.1
     assert f.values["diag.mass"] == pytest.approx(m, rel=0.10)
+    assert abs(f.values["diag.angle_deg"]) < 1.0            # the narrow (axis-aligned) truth: angle 0 found
+
+
+@pytest.mark.parametrize("angle", [25.0, -20.0])
+def test_base_flexibility_recovers_a_support_with_turned_axes(tmp_path, rig, angle):
+    """Wider truth: a 1.8 kg housing at B1 on 60/110 Hz supports whose principal axes are turned by the angle
+    (stiffness and damping alike; the realistic family's pedestals are turned by -30..30 deg). Reference: the
+    truth that wrote the set (forward model, 1 % noise). The fitted form: J at the noise (< 1.1; measured
+    0.96), the angle within 1 deg (measured 0.01) and the support frequencies within 2 % (measured 0.05 %);
+    the axis-aligned form (angle held at 0) stays far above the noise (J > 50; measured 634 and 433)."""
+    m = 1.8
+    kx, kz = m * (2 * math.pi * 60) ** 2, m * (2 * math.pi * 110) ** 2
+    P = _problem(tmp_path, rig, {"type": "base_flexibility", "bearing": "bearing1", "mass": m, "kxx": kx, "kzz": kz,
+                                 "dxx": 2 * 0.03 * math.sqrt(kx * m), "dzz": 2 * 0.03 * math.sqrt(kz * m),
+                                 "angle_deg": angle}, "turned")
+    c = _cand(rig, "base_flexibility", bearing="bearing1")
+    f = P.fit(c.label, "base_flexibility", c, c.params, {})
+    rep = effect_type("base_flexibility").report(f)
+    assert _J(P, f) < 1.1
+    assert rep["axes_angle_deg"] == pytest.approx(angle, abs=1.0)
+    assert rep["support_frequency_x_hz"] == pytest.approx(60.0, rel=0.02)
+    assert rep["support_frequency_z_hz"] == pytest.approx(110.0, rel=0.02)
+    fixed = {"diag.angle_deg": 0.0}
+    g = P.fit(c.label, "base_flexibility", c, [p for p in c.params if p.name not in fixed], fixed)
+    assert _J(P, g) > 50.0
 
 
 def test_assembly_reuses_the_shaft_matrices_without_sharing_them(rig):

@@ -112,6 +112,39 @@ def test_base_flexibility_static_series_springs(rig):
     assert n1 == n2 + 2
 
 
+def test_base_flexibility_rotated_axes_static_series_springs(rig):
+    """A support with principal axes turned by 25 deg (kxx != kzz, stiffness and damping alike) in series with
+    the bearing acts statically as the 2x2 series spring (K_b^-1 + K_s^-1)^-1, K_s = R diag(kxx, kzz) R^T:
+    a unit load at D1 (gravity off) deflects the shaft identically (round-off, 1e-9) in the model with the support
+    DOFs and in one whose bearing 2 has that full 2x2 stiffness (kxz = kzx != 0: the rotation's closed form).
+    Second reference, a symmetry: axes at 90 deg with kxx and kzz swapped are the axis-aligned support."""
+    from rotor_model.effects.base_flexibility import principal_axes
+    kx, kz, ang = 2e4, 6e4, 25.0
+    r1 = with_effects(rig, bf={"type": "base_flexibility", "bearing": "bearing2", "mass": 1.5, "kxx": kx,
+                               "kzz": kz, "dxx": 30.0, "dzz": 60.0, "angle_deg": ang})
+    t = math.radians(ang)
+    Ks = np.array([[kx * math.cos(t) ** 2 + kz * math.sin(t) ** 2, (kx - kz) * math.sin(t) * math.cos(t)],
+                   [(kx - kz) * math.sin(t) * math.cos(t), kx * math.sin(t) ** 2 + kz * math.cos(t) ** 2]])
+    np.testing.assert_allclose(principal_axes(kx, kz, ang), Ks, rtol=1e-12)
+    Kb = np.diag([rig.get("bearing2.kxx"), rig.get("bearing2.kzz")])
+    Ke = np.linalg.inv(np.linalg.inv(Kb) + np.linalg.inv(Ks))
+    r2 = rig.with_params({"bearing2.kxx": Ke[0, 0], "bearing2.kzz": Ke[1, 1], "bearing2.kxz": Ke[0, 1],
+                          "bearing2.kzx": Ke[1, 0]})
+    m1, m2 = build_model(r1), build_model(r2)
+    for d in ("x", "z"):
+        f1 = np.zeros(m1.n_dof); f1[m1.station_dof("D1", d)] = 1.0
+        f2 = np.zeros(m2.n_dof); f2[m2.station_dof("D1", d)] = 1.0
+        q1 = np.linalg.solve(m1.K0(0.0), f1)[:m1.n_shaft_dof]
+        q2 = np.linalg.solve(m2.K0(0.0), f2)
+        np.testing.assert_allclose(q1, q2, rtol=1e-9, atol=1e-9 * np.max(np.abs(q2)))
+    a = build_model(with_effects(rig, bf={"type": "base_flexibility", "bearing": "bearing2", "mass": 1.5,
+                                          "kxx": kz, "kzz": kx, "dxx": 60.0, "dzz": 30.0, "angle_deg": 90.0}))
+    b = build_model(with_effects(rig, bf={"type": "base_flexibility", "bearing": "bearing2", "mass": 1.5,
+                                          "kxx": kx, "kzz": kz, "dxx": 30.0, "dzz": 60.0}))
+    np.testing.assert_allclose(a.Kb, b.Kb, rtol=0, atol=1e-9 * np.max(np.abs(b.Kb)))
+    np.testing.assert_allclose(a.Db, b.Db, rtol=0, atol=1e-9 * np.max(np.abs(b.Db)))
+
+
 def test_base_flexibility_follows_a_moving_base(rig):
     """Onboard consistency of the support DOFs: with every stiffness scaled by lambda the relative deflection
     (shaft and housing) vanishes as 1/lambda under base translation and rotation (ratio 10 within 2 %)."""
