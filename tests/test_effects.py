@@ -90,6 +90,16 @@ def test_added_mass_rayleigh_quotient(rig, model):
             assert (w2b[k] - w2[k]) == pytest.approx(pred, rel=0.01)
 
 
+def _assert_same_shaft_deflection(m1, m2, tol):
+    """A unit load at D1, x then z: the shaft DOFs of model m1 (support DOFs after them) deflect as m2's."""
+    for d in ("x", "z"):
+        f1 = np.zeros(m1.n_dof); f1[m1.station_dof("D1", d)] = 1.0
+        f2 = np.zeros(m2.n_dof); f2[m2.station_dof("D1", d)] = 1.0
+        q1 = np.linalg.solve(m1.K0(0.0), f1)[:m1.n_shaft_dof]
+        q2 = np.linalg.solve(m2.K0(0.0), f2)
+        np.testing.assert_allclose(q1, q2, rtol=tol, atol=tol * np.max(np.abs(q2)))
+
+
 def test_base_flexibility_static_series_springs(rig):
     """A flexible housing (k_s to the base) under a bearing (k) acts statically as springs in series,
     k k_s / (k + k_s): a unit load at D1 (gravity off) deflects the shaft identically (round-off, 1e-10) in the
@@ -100,12 +110,7 @@ def test_base_flexibility_static_series_springs(rig):
     k_x, k_z = rig.get("bearing2.kxx"), rig.get("bearing2.kzz")
     r2 = rig.with_params({"bearing2.kxx": k_x * ks / (k_x + ks), "bearing2.kzz": k_z * ks / (k_z + ks)})
     m1, m2 = build_model(r1), build_model(r2)
-    for d in ("x", "z"):
-        f1 = np.zeros(m1.n_dof); f1[m1.station_dof("D1", d)] = 1.0
-        f2 = np.zeros(m2.n_dof); f2[m2.station_dof("D1", d)] = 1.0
-        q1 = np.linalg.solve(m1.K0(0.0), f1)[:m1.n_shaft_dof]
-        q2 = np.linalg.solve(m2.K0(0.0), f2)
-        np.testing.assert_allclose(q1, q2, rtol=1e-10, atol=1e-10 * np.max(np.abs(q2)))
+    _assert_same_shaft_deflection(m1, m2, 1e-10)
     # and it adds a support mode: one more undamped frequency below 1 kHz
     n1 = np.sum(sla.eigh(m1.Ks + m1.Kb, m1.M, eigvals_only=True) < (2 * np.pi * 1000) ** 2)
     n2 = np.sum(sla.eigh(m2.Ks + m2.Kb, m2.M, eigvals_only=True) < (2 * np.pi * 1000) ** 2)
@@ -131,12 +136,7 @@ def test_base_flexibility_rotated_axes_static_series_springs(rig):
     r2 = rig.with_params({"bearing2.kxx": Ke[0, 0], "bearing2.kzz": Ke[1, 1], "bearing2.kxz": Ke[0, 1],
                           "bearing2.kzx": Ke[1, 0]})
     m1, m2 = build_model(r1), build_model(r2)
-    for d in ("x", "z"):
-        f1 = np.zeros(m1.n_dof); f1[m1.station_dof("D1", d)] = 1.0
-        f2 = np.zeros(m2.n_dof); f2[m2.station_dof("D1", d)] = 1.0
-        q1 = np.linalg.solve(m1.K0(0.0), f1)[:m1.n_shaft_dof]
-        q2 = np.linalg.solve(m2.K0(0.0), f2)
-        np.testing.assert_allclose(q1, q2, rtol=1e-9, atol=1e-9 * np.max(np.abs(q2)))
+    _assert_same_shaft_deflection(m1, m2, 1e-9)
     a = build_model(with_effects(rig, bf={"type": "base_flexibility", "bearing": "bearing2", "mass": 1.5,
                                           "kxx": kz, "kzz": kx, "dxx": 60.0, "dzz": 30.0, "angle_deg": 90.0}))
     b = build_model(with_effects(rig, bf={"type": "base_flexibility", "bearing": "bearing2", "mass": 1.5,

@@ -400,8 +400,11 @@ class Problem:
             hi = np.array([p.x_bounds[1] for p in params])
             x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
             # max_nfev counts iterations here (the finite-difference Jacobian's evaluations come on top)
-            sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", diff_step=1e-6, x_scale=1.0,
-                                max_nfev=max_nfev or MAX_ITERATIONS, xtol=1e-10, ftol=1e-10)
+            def local(start):
+                return least_squares(fun, start, bounds=(lo, hi), method="trf", diff_step=1e-6, x_scale=1.0,
+                                     max_nfev=max_nfev or MAX_ITERATIONS, xtol=1e-10, ftol=1e-10)
+
+            sol = local(x0)
             x = sol.x
             twins = [i for i, p in enumerate(params) if p.mirror is not None]
             if gridded and twins:
@@ -410,9 +413,7 @@ class Problem:
                 xm = x.copy()
                 for i in twins:
                     xm[i] = params[i].to_x(params[i].mirrored(params[i].from_x(x[i])))
-                alt = least_squares(fun, np.clip(xm, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), method="trf",
-                                    diff_step=1e-6, x_scale=1.0, max_nfev=max_nfev or MAX_ITERATIONS, xtol=1e-10,
-                                    ftol=1e-10)
+                alt = local(np.clip(xm, lo + 1e-9, hi - 1e-9))
                 if alt.cost < sol.cost:
                     x = alt.x
         else:
