@@ -51,8 +51,9 @@ from .candidates import Candidate, Param, candidates, drift_params, pair, pair_n
 from .data import reduce_set, split_held_out, split_lines
 from .extended import unbalance_values
 from .forward import Forward, FrfSpec, RunSpec
-from .selection import (RHO_FLOOR, SIGNIFICANCE, accepted, calibrate_tolerance, cells, findings,  # noqa: F401
-                        held_out_drop, held_score, left_over, mean_size, significant, significant_in_every_fold)
+from .selection import (RHO_FLOOR, SHARE_OF_EXCESS, SIGNIFICANCE, accepted, calibrate_tolerance,  # noqa: F401
+                        cells, excess_over_noise, findings, held_out_drop, held_score, left_over, mean_size,
+                        significant, significant_in_every_fold)
 
 PENALTY_PER_PARAMETER = 2.0
 #: least-squares budgets (iterations; each adds a finite-difference Jacobian): joint fits, screening fits
@@ -62,8 +63,9 @@ SCREEN_ITERATIONS = 15
 #: J above this (the issue's "extended model explains the records" level)
 PAIR_J = 2.0
 #: a second effect must also remove at least this share of what the chosen effect leaves above the noise on the
-#: held-out records (its selection score minus one per held-out record, the score at the noise level)
-PAIR_SHARE = 0.5
+#: held-out records (its selection score minus one per held-out record, the score at the noise level); the same
+#: share the admission asks of a first extension whose reference is already within the clean band (selection)
+PAIR_SHARE = SHARE_OF_EXCESS
 
 
 def __getattr__(name):
@@ -876,8 +878,8 @@ def _screen_second(P, pool, first, e2, solo, rig, S):
 
 def pair_excess(single_score: float, n_held: int) -> float:
     """What the single effect leaves above the noise on the ``n_held`` held-out records: its selection score minus
-    one per record (J = 1 is the noise), at least 0."""
-    return max(single_score - n_held, 0.0)
+    one per record (J = 1 is the noise), at least 0 (:func:`selection.excess_over_noise`)."""
+    return excess_over_noise(single_score, n_held)
 
 
 def pair_named(single_score: float, score: float, n_held: int, significant_first: bool,

@@ -121,8 +121,16 @@ def _evidence(P, d, entry, char_base):
     if P.held:
         txt += f"; held-out J {entry['J_ref_held_out']:.4g} -> {entry['J_held_out']:.4g}"
         if not entry.get("admitted", True):
-            txt += (" - not admitted: " + ("not significant on the training records" if not lr["significant"]
-                                            else "no better prediction of the held-out records"))
+            pr = entry.get("practical") or {}
+            if not lr["significant"]:
+                why = "not significant on the training records"
+            elif pr.get("passes", True) or (pr.get("share_removed") or 0.0) <= 0.0:
+                why = "no better prediction of the held-out records"
+            else:
+                why = (f"the reference already predicts the held-out records within the clean band (mean J "
+                       f"{pr['reference_J_held_out']:.3g}), and this removes {pr['share_removed']:.0%} of what it "
+                       f"leaves above the noise there, less than the {pr['required_share']:.0%} asked")
+            txt += " - not admitted: " + why
     kind = effect_type(e)
     if kind.signature:
         txt += f". Signature sought: {kind.signature}"
@@ -202,7 +210,8 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
         findings.append({"effect": e, "score": float(entry["score"]), "evidence": _evidence(P, d, entry, char_base),
                          "parameters": params, "label": entry["label"], "n_params": entry["n_params"],
                          "J_train": entry["J_train"], "J_held_out": entry["J_held_out"],
-                         "selection_score": entry["selection_score"], "admitted": entry.get("admitted", False)})
+                         "selection_score": entry["selection_score"], "admitted": entry.get("admitted", False),
+                         **({"practical": entry["practical"]} if "practical" in entry else {})})
     # every effect id appears once (effects the engine was not asked to look for are listed as such)
     seen = {f["effect"] for f in findings}
     for e in effect_ids():

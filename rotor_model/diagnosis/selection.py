@@ -31,6 +31,12 @@ RHO_CAP = 3e-3
 #: a cell's J is "well above the noise" beyond max(J_WELL_ABOVE, chi^2 quantile at 1 - CELL_P over n)
 J_WELL_ABOVE = 3.0
 CELL_P = 1e-3
+#: a reference that already predicts the held-out records within the clean band (mean held-out J at most
+#: ``J_CLEAN_MAX``, the upper end of what a clean set's baseline shows, docs/diagnosis.md) is extended only by a
+#: model that removes at least ``SHARE_OF_EXCESS`` of what the reference leaves above the noise there; the same
+#: share is asked of a second effect (engine, step 8)
+J_CLEAN_MAX = 2.0
+SHARE_OF_EXCESS = 0.5
 
 
 # ---- the model-form tolerance --------------------------------------------------------------------------------
@@ -118,18 +124,46 @@ def mean_size(P):
     return sum(P.n_data[i] for i in ids) / len(ids)
 
 
+def excess_over_noise(score: float, n_held: int) -> float:
+    """What a model leaves above the noise on ``n_held`` held-out records: its held-out score (a sum of J over
+    the records) minus one per record (J = 1 is the noise), at least 0."""
+    return max(score - n_held, 0.0)
+
+
+def removed_share(ref_score: float, score: float, n_held: int):
+    """The share of the reference's excess over the noise (:func:`excess_over_noise`) that the extension removes
+    on the held-out records; None when the reference has none (at or below the noise everywhere)."""
+    ex = excess_over_noise(ref_score, n_held)
+    return None if ex <= 0.0 else (ref_score - score) / ex
+
+
+def worth_naming(ref_score: float, score: float, n_held: int) -> bool:
+    """The practical test beside the likelihood-ratio one: a reference whose mean held-out J is above
+    ``J_CLEAN_MAX`` may be extended by any better model; one already within the clean band only by a model that
+    removes at least ``SHARE_OF_EXCESS`` of what it leaves above the noise. A model-form difference that the
+    rig's own parameters soak up in part (the ROSS battery's clean ross_029: a bearing damping x2.6 takes the
+    baseline's mean held-out J from 1.42 to 1.29, 31 % of its excess) is no cause to report."""
+    if n_held <= 0 or ref_score / n_held > J_CLEAN_MAX:
+        return True
+    share = removed_share(ref_score, score, n_held)
+    return share is None or share >= SHARE_OF_EXCESS
+
+
 def accepted(P, base, drift, fits):
     """Models that improve on their reference beyond the noise: significant on the training records of every
-    fold (likelihood ratio) and better on the held-out records (cross-validated). The baseline is always a
+    fold (likelihood ratio), better on the held-out records (cross-validated) and, where the reference already
+    predicts them within the clean band, by a practical share (:func:`worth_naming`). The baseline is always a
     candidate."""
     acc = {"none": base}
+    n = len(P.held or P.train)
     h = {k: held_score(P, f) for k, f in (("none", base), ("parameter_drift", drift), *fits.items())}
     ok, _, _ = significant_in_every_fold(P, base, drift)
-    if ok and h["parameter_drift"] < h["none"]:
+    if ok and h["parameter_drift"] < h["none"] and worth_naming(h["none"], h["parameter_drift"], n):
         acc["parameter_drift"] = drift
     for e, f in fits.items():
         ok, _, _ = significant_in_every_fold(P, drift, f)
-        if ok and h[e] < h["parameter_drift"] and h[e] < h["none"]:
+        ref = min(h["parameter_drift"], h["none"])
+        if ok and h[e] < ref and worth_naming(ref, h[e], n):
             acc[e] = f
     return acc
 
@@ -204,10 +238,19 @@ def findings(P, models, score, screening, ids, acc, screen_refs):
         if k != "none":
             ref = models["none"] if k == "parameter_drift" else models["parameter_drift"]
             ok, drop, thr = significant_in_every_fold(P, ref, f)
+            # the practical test's reference: the baseline for drift, the better of the two for an effect
+            h_ref = held_score(P, models["none"])
+            if k != "parameter_drift":
+                h_ref = min(h_ref, held_score(P, models["parameter_drift"]))
+            h_k = held_score(P, f)
             entry.update(reference="baseline" if k == "parameter_drift" else "drift-only fit",
                          J_ref_train=_J(P, ref, P.train), J_ref_held_out=held_score(P, ref) / nh,
                          lr={"significant": ok, "chi2_drop": drop, "threshold": thr,
-                             "added_parameters": max(f.n_params - ref.n_params, 1)})
+                             "added_parameters": max(f.n_params - ref.n_params, 1)},
+                         practical={"reference_J_held_out": h_ref / nh,
+                                    "share_removed": removed_share(h_ref, h_k, nh),
+                                    "required_share": SHARE_OF_EXCESS if h_ref / nh <= J_CLEAN_MAX else None,
+                                    "passes": worth_naming(h_ref, h_k, nh)})
         out.append(entry)
     base_s = screen_refs
     for e, (s, n) in screening.items():

@@ -1,0 +1,85 @@
+"""The admission's practical test (``selection.worth_naming``) beside the likelihood-ratio test.
+
+Reference: the rule's closed form (docs/diagnosis.md, step 9): a reference whose mean held-out J is at most
+``J_CLEAN_MAX`` is extended only by a model that removes at least ``SHARE_OF_EXCESS`` of its excess over the noise
+(held-out score minus one per record). The numbers of the first case are those of the ROSS battery's clean set
+ross_029 (ROSS 3.1 records, another code): baseline held-out score 2.844 on 2 records, drift fit 2.582. The
+comparisons are exact (the rule is arithmetic on the given scores), so the tolerances are those of the floats.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import pytest
+
+from rotor_model.diagnosis.selection import (J_CLEAN_MAX, SHARE_OF_EXCESS, accepted, excess_over_noise,
+                                             removed_share, worth_naming)
+
+
+def test_the_share_of_the_excess_in_closed_form():
+    assert excess_over_noise(2.844, 2) == pytest.approx(0.844, abs=1e-12)
+    assert excess_over_noise(1.7, 2) == 0.0
+    assert removed_share(2.844, 2.582, 2) == pytest.approx(0.262 / 0.844, abs=1e-12)
+    assert removed_share(1.9, 1.5, 2) is None           # a reference at or below the noise has no excess
+
+
+@pytest.mark.parametrize("ref, ext, n, expected", [
+    (2.844, 2.582, 2, False),     # ross_029 (clean): drift removes 31 % of a within-band baseline's excess
+    (2.844, 2.30, 2, True),       # 64 % of it: named
+    (3.0, 3.0 - SHARE_OF_EXCESS, 2, True),   # excess 1, exactly the share asked (binary fractions: exact)
+    (6.0, 5.9, 2, True),          # the reference is above the clean band (mean 3): any better model may extend it
+    (1.8, 1.75, 2, True),         # no excess over the noise: the likelihood-ratio test alone decides
+])
+def test_worth_naming(ref, ext, n, expected):
+    assert J_CLEAN_MAX == 2.0
+    assert worth_naming(ref, ext, n) is expected
+
+
+# ---- accepted() on fits whose numbers are given (no forward model) --------------------------------------------
+@dataclass
+class _Fit:
+    chi2_train: float                  # chi^2 on the single fold's training records
+    cv: dict                           # held-out record -> chi^2 (each predicted by the fold that left it out)
+    n_params: int
+    folds: tuple = field(default=())
+
+    def total(self, ids):
+        return self.chi2_train
+
+
+@dataclass
+class _Problem:
+    held: tuple = ("frf_a", "run_b")
+    train: tuple = ("frf_c",)
+    n_data: dict = field(default_factory=lambda: {"frf_a": 1000, "run_b": 24, "frf_c": 1000})
+
+    @property
+    def folds(self):
+        return ((self.train, ()),)
+
+
+def _fit(train, held_means, n_params):
+    P = _Problem()
+    cv = {k: m * P.n_data[k] for k, m in zip(P.held, held_means)}
+    f = _Fit(train, cv, n_params)
+    f.folds = (f,)
+    return f
+
+
+def test_accepted_applies_the_practical_test_after_the_likelihood_ratio():
+    P = _Problem()
+    base = _fit(1500.0, (1.60, 1.244), 4)           # held-out score 2.844: within the clean band
+    # drift: significant on the training records (chi^2 drop 300 against ~33 for 8 parameters), held-out 2.582
+    weak = _fit(1200.0, (1.45, 1.132), 12)
+    assert set(accepted(P, base, weak, {})) == {"none"}
+    strong = _fit(1200.0, (1.10, 1.10), 12)         # removes 76 % of the excess
+    assert set(accepted(P, base, strong, {})) == {"none", "parameter_drift"}
+    # an effect is held to the better of its two references; the likelihood-ratio test still gates first
+    eff_weak = _fit(1100.0, (1.06, 1.06), 14)       # 2.12 against the drift's 2.20: 40 % of its 0.20
+    eff_ok = _fit(1100.0, (1.0, 1.05), 14)          # 2.05: 75 %
+    eff_not_significant = _fit(1199.0, (1.0, 1.0), 14)
+    acc = accepted(P, base, strong, {"a": eff_weak, "b": eff_ok, "c": eff_not_significant})
+    assert set(acc) == {"none", "parameter_drift", "b"}
+    # a reference above the band: a better, significant model is admitted whatever share it removes
+    bad = _fit(1500.0, (3.0, 3.0), 4)
+    assert set(accepted(P, bad, _fit(1200.0, (2.9, 2.9), 12), {})) == {"none", "parameter_drift"}
