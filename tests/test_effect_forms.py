@@ -308,6 +308,25 @@ def test_axis_cubic_form_recovers_a_stiff_vertical_cubic_bearing(tmp_path, rig):
     assert _J(P, fr) > 5
 
 
+@pytest.mark.slow
+def test_cubic_start_grid_reaches_a_very_stiff_vertical_cubic_bearing(tmp_path, rig):
+    """Wider truth: rf_006's cubic bearing (realistic family: k3z 2.3e17, k3x 2.5e16 N/m^3 at B1, above the former
+    1e17 bound; the tangent stiffness at the sag is ~20 x kzz). Reference: the truth that wrote the set (forward
+    model, 1 % noise). With the bound 1e18 the axis-wise form ends at the noise (J < 1.1) with k3z
+    within 10 % (measured: J 0.97, k3z 2 %); within the former bound 1e17 the same fit stays at twice the noise
+    (J > 1.5; measured 1.98), so the test can fail. ~15 s (condensed harmonic balance in every evaluation)."""
+    table = {"type": "bearing_nonlinearity", "bearing": "bearing1", "k3x": 2.5e16, "k3z": 2.3e17}
+    P = _problem(tmp_path, rig, table, "stiff_cubic")
+    axis = [c for c in candidates(rig, "bearing_nonlinearity") if c.location["bearing"] == "bearing1"][1]
+    assert all(p.grid for p in axis.params) and max(p.hi for p in axis.params) >= 1e18
+    f = P.fit(axis.label, "bearing_nonlinearity", axis, axis.params, {}, max_nfev=SCREEN_ITERATIONS)
+    assert _J(P, f) < 1.1
+    assert f.values["diag.k3z"] == pytest.approx(2.3e17, rel=0.10)
+    old = [dataclasses.replace(p, hi=1e17) for p in axis.params]
+    f0 = P.fit(axis.label, "bearing_nonlinearity", axis, old, {}, max_nfev=SCREEN_ITERATIONS)
+    assert _J(P, f0) > 1.5
+
+
 def test_base_flexibility_fits_the_housing_mass(tmp_path, rig):
     """The housing mass is a fitted parameter (start 1 kg): a 2.5 kg housing at B2 on 60/90 Hz supports
     (damping 3 %) is found with its mass within 10 % (the support modes fix k/m; the mass follows from the

@@ -10,7 +10,8 @@ the diagnosis). A set is diagnosed as a user would do it (``onboard-rotor diagno
 The slice holds what the diagnosis gets right today, so that CI catches a regression: a clean ROSS set (none,
 explained), a ROSS rub (outside the effect list: not explained), the realistic family's collar (added mass
 with rotary inertia: cause, location and size) and a clean realistic set with probe runout and a drifting speed
-(none, explained: it was named misalignment before the run nuisances, docs/diagnosis_data.md). bench/bench_foreign.py scores whole batteries (results and what fails
+(none, explained: it was named misalignment before the run nuisances, docs/diagnosis_data.md) and its stiffest cubic
+bearing (cause, location, size, explained). bench/bench_foreign.py scores whole batteries (results and what fails
 in docs/diagnosis.md and bench/results/)."""
 import json
 import os
@@ -30,6 +31,9 @@ SLICE = [
     ("ross_battery", "ross_000", {"explained": False}),                                   # rubbing
     ("realistic_family", "rf_008", {"cause_hit": True, "location_hit": True, "size_hit": True}),   # collar
     ("realistic_family", "rf_010", {"cause_hit": True, "explained": True}),   # clean, probe runout, speed drift
+    # a very stiff vertical cubic at B1 (k3z 2.3e17 N/m^3, one channel missing): named parameter drift before the
+    # cubic's start grid and the 1e18 bound (with the bound but no grid: still drift)
+    ("realistic_family", "rf_006", {"cause_hit": True, "location_hit": True, "size_hit": True, "explained": True}),
 ]
 
 

@@ -7,8 +7,9 @@ equilibrium; harmonic balance vs time integration; frozen at rest = the tangent 
 
 Diagnosis: per bearing, two forms: the radial k3 (log, 1e4..:data:`K3_MAX`, start :data:`CUBIC_SCREEN_START`),
 and the axis-wise pair k3x, k3z (same scale and bounds; a stiff rolling-element or clearance bearing is stiffer
-vertically, where gravity loads it). The bound was 1e15: a stiff cubic bearing (3 k3 w_s^2 a fraction of kzz
-with a small sag w_s) needs up to ~1e17. The model is nonlinear in q, so the unbalances become nonlinear
+vertically, where gravity loads it). The bound was 1e15, then 1e17: a stiff cubic bearing (3 k3 w_s^2 a fraction,
+or a multiple, of kzz with a small sag w_s) needs up to ~1e17 (the realistic family's rf_006: 2.3e17). Start grid
+:data:`K3_GRID` (two decades apart; the axis-wise form tries every pair). The model is nonlinear in q, so the unbalances become nonlinear
 parameters. Signature: 2X/3X super-harmonics and a gravity-dependent
 vertical bearing stiffness.
 
@@ -28,7 +29,12 @@ from . import CANDIDATE_KEY as KEY
 from . import Candidate, EffectType, Param
 
 CUBIC_SCREEN_START = 1e8     #: [N/m^3]
-K3_MAX = 1e17                #: [N/m^3] upper bound of the fitted cubic stiffnesses
+K3_MAX = 1e18                #: [N/m^3] upper bound of the fitted cubic stiffnesses
+#: start grid of every fitted cubic stiffness [N/m^3], one value every two decades: the stiffness that matters
+#: spans nine decades (the rig's B2, sag 1.4 mm: 3 k3 w_s^2 = kzz at 1.8e9; B1, sag 16 um: at 2.5e14; the
+#: realistic family's stiff B1 cubics reach 2.3e17), and from the start (1e8, no effect) a local fit sees no
+#: gradient towards them
+K3_GRID = (1e9, 1e11, 1e13, 1e15, 1e17)
 RANGES = {"frac": (0.2, 0.5)}
 
 
@@ -100,13 +106,13 @@ def candidates(rig):
     for b in rig.bearings:
         out.append(Candidate("bearing_nonlinearity", {"bearing": b.key},
                              {KEY: {"type": "bearing_nonlinearity", "bearing": b.key, "k3": CUBIC_SCREEN_START}},
-                             (Param(f"{KEY}.k3", CUBIC_SCREEN_START, 1e4, K3_MAX, null=1e4),), nonlinear_unbalance=True))
+                             (Param(f"{KEY}.k3", CUBIC_SCREEN_START, 1e4, K3_MAX, grid=K3_GRID, null=1e4),), nonlinear_unbalance=True))
     for b in rig.bearings:
         out.append(Candidate("bearing_nonlinearity", {"bearing": b.key, "form": "axis-wise"},
                              {KEY: {"type": "bearing_nonlinearity", "bearing": b.key, "k3x": CUBIC_SCREEN_START,
                                     "k3z": CUBIC_SCREEN_START}},
-                             (Param(f"{KEY}.k3x", CUBIC_SCREEN_START, 1e4, K3_MAX, null=1e4),
-                              Param(f"{KEY}.k3z", CUBIC_SCREEN_START, 1e4, K3_MAX, null=1e4)), nonlinear_unbalance=True))
+                             (Param(f"{KEY}.k3x", CUBIC_SCREEN_START, 1e4, K3_MAX, grid=K3_GRID, null=1e4),
+                              Param(f"{KEY}.k3z", CUBIC_SCREEN_START, 1e4, K3_MAX, grid=K3_GRID, null=1e4)), nonlinear_unbalance=True))
     return out
 
 
