@@ -157,7 +157,7 @@ def _second_located(rig, mset):
     first = P.fit(c.label, c.effect, c, list(c.params) + list(drift_params(rig)), train=S)
     solo = candidates(rig, "added_mass")[20]            # a location the coarse pass does not hold (node 21)
     with _Pool(P, 1) as pool:
-        f, n = _screen_second(P, pool, first, "added_mass", solo, rig, S)
+        f, n, _ = _screen_second(P, pool, first, "added_mass", solo, rig, S)
     return f, n
 
 

@@ -66,6 +66,9 @@ PAIR_J = 2.0
 #: held-out records (its selection score minus one per held-out record, the score at the noise level); the same
 #: share the admission asks of a first extension whose reference is already within the clean band (selection)
 PAIR_SHARE = SHARE_OF_EXCESS
+#: when the chosen effect leaves the records unexplained, every other effect is screened on top of it and this
+#: many of the best there are fitted with it as pairs (beside the leading effects admitted on their own)
+N_PARTNERS = 2
 
 
 def __getattr__(name):
@@ -701,13 +704,17 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
     # partners: every other leading effect when the chosen one leaves the records unexplained (or above PAIR_J),
     # else those admitted on their own (step 6: significant against the drift fit and better on the held-out
     # records), which a second effect that the chosen one does not explain away is
-    partners = []
+    partners, admitted = [], []
     if best not in ("none", "parameter_drift"):
         short = bool(left) or held_score(P, chosen) / len(ids) > PAIR_J
-        partners = [e for e in lead if e != best and (short or e in acc)]
+        admitted = [e for e in lead if e != best and e in acc]
+        # short: forward stepwise selection, every other screened effect is screened on top of the chosen one and
+        # the N_PARTNERS best there are tried (a second effect screened alone against the baseline competes with
+        # the first one's residual: rf_014's cross coupling beside a misalignment was the fourth, not a leader)
+        partners = [e for e in screening if e != best] if short else admitted
     if partners:
         pair_fit, two = _second_effect(P, best, fits, screening, partners, dparams, rig, workers, score[best], nbar,
-                                       joint_s[best], S)
+                                       joint_s[best], S, keep=admitted if short else None)
         say(f"two effects: {two['decision']}")
         if pair_fit is not None:
             chosen = pair_fit
@@ -738,7 +745,8 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
                      P.skipped, stats, P, pair_fit)
 
 
-def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, single_score, nbar, first_s, S):
+def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, single_score, nbar, first_s, S,
+                   keep=None):
     """Step 8: the chosen effect ``best`` fitted together with each of ``partners``, in every fold on that fold's
     training records, at up to two locations of the second: where it is screened on top of the first
     (:func:`_screen_second`, on the screening records ``S`` from ``first_s``, the chosen effect's joint fit there)
@@ -746,11 +754,35 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
     second effect at the values of its screening there, or at its null (``Param.null``: the pair then ends no
     worse than the single effect, which it contains); at the location screened alone, also at its own joint fit
     of that fold (and at the alone screening's values when the two screenings agree on the place). The held-out
-    score chooses among the pairs named. Returns (the pair fit named, or None; what was tried and why)."""
+    score chooses among the pairs named. ``keep`` (a list): ``partners`` are all screened on top of the first, and
+    only ``keep`` and the ``N_PARTNERS`` best there (chi^2 on ``S`` + the penalty per parameter) are fitted as
+    pairs. Returns (the pair fit named, or None; what was tried and why)."""
     single = fits[best]
     jobs, tried = [], []
     with _Pool(P, workers) as pool:
-        located = {e2: _screen_second(P, pool, first_s, e2, screening[e2][0].candidate, rig, S) for e2 in partners}
+        if keep is None:
+            located = {e2: _screen_second(P, pool, first_s, e2, screening[e2][0].candidate, rig, S)
+                       for e2 in partners}
+        else:
+            # every effect's coarse pass ranks them; the fine pass runs for those tried only
+            coarse = {e2: _screen_second(P, pool, first_s, e2, screening[e2][0].candidate, rig, S, fine=False)
+                      for e2 in partners}
+            on_top = {e2: v[0].total(S) + PENALTY_PER_PARAMETER * v[0].n_params
+                      for e2, v in coarse.items() if v is not None}
+            ranked = sorted(on_top, key=on_top.get)
+            chosen = set(ranked[:N_PARTNERS]) | set(keep)
+            partners = [e for e in partners if e in chosen]
+            located = {e2: _screen_second(P, pool, first_s, e2, screening[e2][0].candidate, rig, S,
+                                          done=coarse[e2][2]) if coarse[e2] is not None else None
+                       for e2 in partners}
+            logging.getLogger(__name__).info(
+                f"screened on top of {best}: " + ", ".join(f"{e} J {_J(P, coarse[e][0], S):.4g}" for e in ranked)
+                + f"; pairs tried with {', '.join(partners) or 'none'}")
+    on_top = {e2: {"J_screening": _J(P, v[0], S), "candidates": v[1]} for e2, v in located.items()
+              if v is not None}
+    if keep is not None:
+        on_top.update({e2: {"J_screening": _J(P, v[0], S), "candidates": v[1], "coarse_pass_only": True}
+                       for e2, v in coarse.items() if v is not None and e2 not in on_top})
     for e2 in partners:
         solo = screening[e2][0]
         solo_values = {pair_name(n): v for n, v in solo.values.items()}
@@ -759,7 +791,7 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         # where it was screened alone (the held-out score chooses between the pairs as between partners)
         places = []
         if located[e2] is not None:
-            cond, n_cand = located[e2]
+            cond, n_cand, _ = located[e2]
             places.append((cond.candidate.partner, {pair_name(n): v for n, v in cond.values.items()},
                            {"by": "on top of the first", "label": cond.candidate.partner.label,
                             "J_screening": _J(P, cond, S), "candidates": n_cand}))
@@ -791,8 +823,10 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
                         starts.append({pair_name(n): v for n, v in g.values.items() if pair_name(n) in own2})
                 jobs.append((pc.label, best, pc, params, fixed, {"train": tr, "starts": starts}))
             tried.append((e2, pc, where))
+    screened_on_top = on_top
     if not tried:
-        return None, {"tried": [], "decision": "no other leading effect can be fitted with it"}
+        return None, {"tried": [], "decision": "no other effect can be fitted with it",
+                      "screened_on_top": screened_on_top}
     nf = len(P.folds)
     with _Pool(P, workers) as pool:
         out = pool.map(_fit_one, jobs)
@@ -831,19 +865,22 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         del r["fit"]
     if named is None:
         return None, {"tried": rows, "decision": f"{best} alone: no pair is significant against both its effects "
-                      f"and removes {PAIR_SHARE:.0%} of what {best} leaves above the noise on the held-out records"}
-    return named[0], {"tried": rows, "decision": f"{best} and {named[2]} named together"}
+                      f"and removes {PAIR_SHARE:.0%} of what {best} leaves above the noise on the held-out records",
+                      "screened_on_top": screened_on_top}
+    return named[0], {"tried": rows, "decision": f"{best} and {named[2]} named together",
+                      "screened_on_top": screened_on_top}
 
 
-def _screen_second(P, pool, first, e2, solo, rig, S):
+def _screen_second(P, pool, first, e2, solo, rig, S, *, fine=True, done=None):
     """Where a second effect ``e2`` sits given the first: every candidate of ``e2`` paired with ``first``'s
     candidate and fitted on the screening records ``S`` with ``first``'s values (its effect, the drift subset,
     the unbalances when they are nonlinear parameters) frozen, only the second's own parameters, the linear
     loads and (else) the unbalances free: a coarse pass, then the neighbours (+-2) of the two best, as step 4
     does alone, and ``solo`` (the location ``e2`` was screened at alone) in any case. A second effect screened
     alone against the baseline can take its place from the first's signature (own battery: an added mass near a
-    crack, a second support where the first one's pedestal is). Returns (the best pair fit on ``S``, the number of
-    candidates fitted), or None when no candidate of ``e2`` pairs with ``first``'s."""
+    crack, a second support where the first one's pedestal is). ``fine`` False: the coarse pass only; ``done``: the
+    fits of an earlier call (label -> fit), not repeated. Returns (the best pair fit on ``S``, the number of
+    candidates fitted, the fits by label), or None when no candidate of ``e2`` pairs with ``first``'s."""
     fixed = dict(first.values)
     unb = {} if first.candidate.nonlinear_unbalance else unbalance_values(first.coefficients, rig)
 
@@ -860,20 +897,20 @@ def _screen_second(P, pool, first, e2, solo, rig, S):
 
     allc = candidates(rig, e2)
     first_pass = [c for c in allc if _coarse(c) or c.label == solo.label]
-    done = {}
+    done = dict(done or {})
     for batch in (first_pass, None):
         if batch is None:                    # fine pass: the neighbours of the two best so far
-            if len(first_pass) == len(allc) or not done:
+            if len(first_pass) == len(allc) or not done or not fine:
                 break
             near = _near_best([f.candidate.partner for f in sorted(done.values(), key=lambda f: f.total(S))])
             batch = [c for c in allc if c.label not in done and _grid(c) in near]
-        items = [(c, job(c)) for c in batch]
+        items = [(c, job(c)) for c in batch if c.label not in done]
         items = [(c, j) for c, j in items if j is not None]
         for (c, _), f in zip(items, pool.map(_fit_light, [j for _, j in items])):
             done[c.label] = f
     if not done:
         return None
-    return min(done.values(), key=lambda f: f.total(S)), len(done)
+    return min(done.values(), key=lambda f: f.total(S)), len(done), done
 
 
 def pair_excess(single_score: float, n_held: int) -> float:
