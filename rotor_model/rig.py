@@ -149,6 +149,16 @@ class Bearing:
 
 
 @dataclass(frozen=True)
+class Coupling:
+    """A shaft coupling (the drive's, or one between shafts): a place, no parameters. The diagnosis looks for a
+    misalignment at the couplings and bearings a rig declares (docs/diagnosis.md); the forward model has no
+    coupling element (a coupling's stiffness is not modelled)."""
+    key: str
+    station: str
+    node: int                    #: 1-based node number
+
+
+@dataclass(frozen=True)
 class Sensor:
     name: str        #: channel name, e.g. 'D1x'
     station: str
@@ -176,6 +186,7 @@ class Rig:
     assumptions: tuple = ()        #: human-readable notes, printed by tools
     source: str | None = None
     effects: tuple = ()            #: model extensions (rotor_model.effects), from [effects.<key>]
+    couplings: tuple = ()          #: shaft couplings (places only), from [couplings.<key>]
 
     # ----- derived properties -------------------------------------------------------------------------------
     @property
@@ -202,7 +213,7 @@ class Rig:
     def stations(self) -> dict:
         """Station name -> 1-based node: disks, bearings, and 'N<k>' for every node."""
         st = {f"N{k}": k for k in range(1, self.n_nodes + 1)}
-        for c in self.disks + self.bearings:
+        for c in self.disks + self.bearings + self.couplings:
             st[c.station] = c.node
         return st
 
@@ -282,7 +293,7 @@ def _rescale_plies(lam: Laminate, old: Shaft, new: Shaft) -> Laminate:
 
 # ================================================================================================ loading ==
 _TOP_KEYS = {"format", "name", "assumptions", "operation", "shaft", "materials", "laminate", "damping", "model",
-             "mesh", "base", "gravity", "bearings", "disks", "sensors", "effects"}
+             "mesh", "base", "gravity", "bearings", "disks", "couplings", "sensors", "effects"}
 
 
 def rig_from_dict(data: dict, source: str | None = None) -> Rig:
@@ -451,6 +462,14 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
                           read_num(dd, "density", w + "."), read_num(dd, "unbalance", w + ".", 0.0),
                           read_num(dd, "unbalance_phase_deg", w + ".", 0.0)))
 
+    couplings = []
+    for ck, cd in read_table(data, "couplings", "", required=False).items():
+        w = f"couplings.{ck}"
+        if not isinstance(cd, dict):
+            raise RigError(f"{w}: expected a table {{station = ..., node = ... or y = ...}}, got {show(cd)}")
+        check_keys(cd, {"station", "node", "y"}, w + ".")
+        couplings.append(Coupling(ck, read_str(cd, "station", w + "."), locate(cd, w)))
+
     sensors = []
     sd = read_table(data, "sensors", "", required=False)
     for sk, sv in sd.items():
@@ -477,7 +496,7 @@ def rig_from_dict(data: dict, source: str | None = None) -> Rig:
         raise RigError(f"name: expected a string, got {show(name)}")
     rig = Rig(name=name, shaft=shaft, materials=mats, laminate=lam, damping=damping, model=switches,
               node_positions=nodes, disks=tuple(disks), bearings=tuple(bearings), sensors=tuple(sensors),
-              gravity_enabled=read_bool(gr, "enabled", "gravity.", True),
+              couplings=tuple(couplings), gravity_enabled=read_bool(gr, "enabled", "gravity.", True),
               g=registry.check("gravity", "g", read_num(gr, "g", "gravity.", 9.81), "gravity.g"),
               base_origin_y=origin_y,
               speed_rpm=registry.check("operation", "speed_rpm", read_num(op, "speed_rpm", "operation.", 0.0),
@@ -552,6 +571,8 @@ def rig_to_dict(rig: Rig) -> dict:
                   for d in rig.disks},
         "sensors": {s.name: {"station": s.station, "direction": s.direction} for s in rig.sensors},
     }
+    if rig.couplings:
+        doc["couplings"] = {c.key: {"station": c.station, "node": c.node} for c in rig.couplings}
     if rig.effects:
         doc["effects"] = {e.key: effect_to_dict(e) for e in rig.effects}
     return doc

@@ -122,7 +122,8 @@ def validate_rig(rig: Rig):
                                f"'{k}.<attr>' must be unambiguous), got {show(k)}")
             heads[k] = kind
     seen = {}
-    for kind, c in [("bearing", b) for b in rig.bearings] + [("disk", d) for d in rig.disks]:
+    for kind, c in ([("bearing", b) for b in rig.bearings] + [("disk", d) for d in rig.disks]
+                    + [("coupling", c) for c in rig.couplings]):
         if not (1 <= c.node <= rig.n_nodes):
             raise RigError(f"{kind}s.{c.key}.node: expected an integer in [1, {rig.n_nodes}], got {c.node}")
         if not isinstance(c.station, str) or not c.station.strip():

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from rotor_model.diagnosis.selection import (J_CLEAN_MAX, SHARE_OF_EXCESS, accepted, excess_over_noise,
-                                             removed_share, worth_naming)
+from rotor_model.diagnosis.selection import (J_CLEAN_MAX, SHARE_OF_EXCESS, accepted, alike, alike_threshold,
+                                             excess_over_noise, removed_share, worth_naming)
 
 
 def test_the_share_of_the_excess_in_closed_form():
@@ -83,3 +83,15 @@ def test_accepted_applies_the_practical_test_after_the_likelihood_ratio():
     # a reference above the band: a better, significant model is admitted whatever share it removes
     bad = _fit(1500.0, (3.0, 3.0), 4)
     assert set(accepted(P, bad, _fit(1200.0, (2.9, 2.9), 12), {})) == {"none", "parameter_drift"}
+
+
+def test_places_that_fit_alike_are_the_likelihood_ratio_set():
+    """``alike``: the candidates within the 95 % quantile of chi^2 with one degree of freedom of the best one.
+    Reference: the quantile's closed form, 1.959964^2 = 3.841459 (the square of the normal 97.5 % point), and
+    the definition, on made-up chi^2 values shaped like a misalignment screening along the shaft (two places far
+    apart fit alike, a third does not; 1-3 sits 3.86 above the best, just outside)."""
+    assert alike_threshold() == pytest.approx(1.959963984540054 ** 2, rel=1e-12)
+    got = alike({"19-21": 52967.2, "19-20": 52970.1, "1-2": 52970.8, "14-15": 53014.0, "1-3": 52971.06})
+    assert [k for k, _ in got] == ["19-21", "19-20", "1-2"]
+    assert got[0][1] == 0.0 and got[2][1] == pytest.approx(3.6, abs=1e-9)
+    assert alike({}) == [] and alike({"only": 5.0}) == [("only", 0.0)]

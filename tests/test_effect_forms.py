@@ -483,3 +483,23 @@ def test_param_mirror_stays_inside_the_bounds():
     assert p.mirrored(100.0) == 280.0
     assert p.mirrored(300.0) == 120.0
     assert Param("y", 0.0, 0.0, 100.0, log=False, mirror=180.0).mirrored(50.0) == 0.0
+
+
+# ---- where a misalignment is looked for ----------------------------------------------------------------------
+def test_misalignment_is_searched_at_the_couplings_and_bearings(rig):
+    """A misalignment's loads act where shafts are joined or a bearing is out of line: with the default rig's
+    motor coupling (node 1, [ASSUMED] in the rig file) and bearings (nodes 3, 28), the candidates are the
+    elliptic pair with the next node and the one after it, and the rigid form with the next node, at those three
+    nodes only; all of them enter the screening's coarse pass (they are not a run of consecutive nodes). A rig
+    without a coupling is searched at every node as before (34 nodes x 3 forms), every 3rd in the coarse pass.
+    Reference: the definition (docs/diagnosis.md, step 4)."""
+    from rotor_model.diagnosis.engine import _coarse_pass
+    got = sorted((c.location["node"], c.location["node_b"], c.location.get("form", "elliptic"))
+                 for c in candidates(rig, "misalignment"))
+    assert got == sorted([(n, n + s, "elliptic") for n in (1, 3, 28) for s in (1, 2)]
+                         + [(n, n + 1, "rigid") for n in (1, 3, 28)])
+    assert len(_coarse_pass(candidates(rig, "misalignment"))) == 9
+    bare = dataclasses.replace(rig, couplings=())
+    allc = candidates(bare, "misalignment")
+    assert len(allc) == 3 * 34 and {c.location["node"] for c in allc} == set(range(1, 35))
+    assert {c.location["node"] for c in _coarse_pass(allc)} == set(range(1, 35, 3))

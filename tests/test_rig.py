@@ -33,7 +33,7 @@ from rotor_model.rig import Rig, default_rig, load_rig, rig_from_dict, rig_to_di
 DEFAULT_TEXT = resources.files("rotor_model").joinpath("data/default_rig.toml").read_text(encoding="utf-8")
 DEFAULT_DOC = tomllib.loads(DEFAULT_TEXT)
 TOP_KEYS = ("format", "name", "assumptions", "operation", "shaft", "materials", "laminate", "damping", "model",
-            "mesh", "base", "gravity", "bearings", "disks", "sensors")
+            "mesh", "base", "gravity", "bearings", "disks", "couplings", "sensors")
 #: a RigError message from a rig document starts with the field it is about: a top-level key, then ., [ or :
 FIELD_RE = re.compile(r"^(%s)(\.|\[|:| )" % "|".join(TOP_KEYS))
 N_EXAMPLES = int(os.environ.get("ROTOR_RIG_EXAMPLES", "150"))
@@ -117,6 +117,8 @@ def test_default_rig_matches_rig_md(rig):
     assert [(s.name, s.station, s.direction) for s in rig.sensors] == \
         [("D1x", "D1", "x"), ("D1z", "D1", "z"), ("D2x", "D2", "x"), ("D2z", "D2", "z")]
     assert rig.speed_rpm == 992.0 and rig.base_origin_y == 0.0 and rig.gravity_enabled and rig.g == 9.81
+    # the motor coupling [ASSUMED] at the drive end (a place only)
+    assert [(c.key, c.station, c.node) for c in rig.couplings] == [("motor", "C1", 1)] and st_["C1"] == 1
     assert (rig.model.shear_model, rig.model.poisson_form, rig.model.full_timoshenko_mass,
             rig.damping.model, rig.laminate.ply_order) == ("shbt_inplane", "seed", True, "directional", "inner_first")
     # docs/rig_assumptions.md and physics.md 3.1: EI = 309.67 N m^2 (independent implementation, 5 significant digits)
@@ -134,6 +136,7 @@ def test_round_trip_dict_preserves_every_parameter(rig):
     assert back.stations() == rig.stations()
     assert back.laminate.plies == rig.laminate.plies
     assert back.model == rig.model and back.damping == rig.damping and back.sensors == rig.sensors
+    assert back.couplings == rig.couplings
 
 
 def test_round_trip_file_preserves_every_parameter(rig, tmp_path):
@@ -306,6 +309,11 @@ REJECTIONS = [
     ("sensor_bad_direction", _mut(("sensors", "D1x", "direction"), "y"), ["sensors.D1x.direction", "'x' or 'z'",
                                                                           "'y'"]),
     ("duplicate_station", _mut(("disks", "disk2", "station"), "B1"), ["disks.disk2.station", "'B1'", "already used"]),
+    ("coupling_station_taken", _mut(("couplings", "motor", "station"), "D1"),
+     ["couplings.motor.station", "'D1'", "already used"]),
+    ("coupling_off_mesh", _mut(("couplings", "motor", "node"), 35), ["couplings.motor.node", "[1, 34]", "35"]),
+    ("coupling_unknown_key", _mut(("couplings", "motor", "kxx"), 1e6), ["couplings.motor", "kxx"]),
+    ("coupling_not_table", _mut(("couplings", "motor"), 1), ["couplings.motor", "expected a table", "1"]),
     ("kappa_material", _mut(("model", "kappa_material"), "steel"), ["model.kappa_material", "'ud'", "'steel'"]),
     ("woven_material_missing", _delete(("materials", "woven")), ["laminate.woven_material", "['ud']", "'woven'"]),
     ("no_bearings", _mut(("bearings",), {}), ["bearings", "at least one bearing", "got none"]),

@@ -51,7 +51,7 @@ from .candidates import Candidate, Param, candidates, drift_params, pair, pair_n
 from .data import reduce_set, split_held_out, split_lines
 from .extended import unbalance_values
 from .forward import Forward, FrfSpec, RunSpec
-from .selection import (RHO_FLOOR, SHARE_OF_EXCESS, SIGNIFICANCE, accepted, calibrate_tolerance,  # noqa: F401
+from .selection import (RHO_FLOOR, SHARE_OF_EXCESS, SIGNIFICANCE, accepted, alike, calibrate_tolerance,  # noqa: F401
                         cells, excess_over_noise, findings, held_out_drop, held_score, left_over, mean_size,
                         significant, significant_in_every_fold)
 
@@ -609,7 +609,7 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
         pending = {}
         for eff in effects:
             allc = candidates(rig, eff)
-            pending[eff] = (allc, [c for c in allc if _coarse(c)])
+            pending[eff] = (allc, _coarse_pass(allc))
         jobs = [(eff, c) for eff in effects for c in pending[eff][1]]
         results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb, S) for eff, c in jobs])
         by_eff = {eff: [] for eff in effects}
@@ -622,14 +622,18 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
             if len(coarse) == len(allc):
                 continue
             near = _near_best([f.candidate for f in sorted(by_eff[eff], key=lambda f: f.total(S))])
-            jobs += [(eff, c) for c in allc if not _coarse(c) and _grid(c) in near]
+            first = {c.label for c in coarse}
+            jobs += [(eff, c) for c in allc if c.label not in first and _grid(c) in near]
         results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb, S) for eff, c in jobs])
         for (eff, c), f in zip(jobs, results):
             by_eff[eff].append(f)
+        alike_places = {}
         for eff in effects:
             fl = by_eff[eff]
             best = min(fl, key=lambda f: f.total(S))
             screening[eff] = (best, len(fl))
+            alike_places[eff] = [{"label": k, "chi2_above_best": v}
+                                 for k, v in alike({f.label: f.total(S) for f in fl})]
             say(f"screen {eff}: best {best.label}, J screening records {_J(P, best, S):.4g} ({len(fl)} candidates)")
         t2 = time.perf_counter()
         # every fold refits each model on its own training records, from starts no held-out record influenced
@@ -701,9 +705,10 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
     # after the model was fitted to it is unexplained a fortiori: a rub at one speed only, never held out)
     left = left_over(cells(P, chosen, P.all_ids))
     pair_fit, two = None, None
-    # partners: every other leading effect when the chosen one leaves the records unexplained (or above PAIR_J),
-    # else those admitted on their own (step 6: significant against the drift fit and better on the held-out
-    # records), which a second effect that the chosen one does not explain away is
+    # partners: when the chosen effect leaves the records unexplained (or above PAIR_J), every other screened
+    # effect, ranked on top of it below; else the leading effects admitted on their own (step 6: significant
+    # against the drift fit and better on the held-out records), which a second effect the chosen one does not
+    # explain away is
     partners, admitted = [], []
     if best not in ("none", "parameter_drift"):
         short = bool(left) or held_score(P, chosen) / len(ids) > PAIR_J
@@ -740,7 +745,7 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
              "model_tolerance": P.rho, "tolerance_calibration": tolerance, "score": score,
              "screening_records": list(S), "explained": not left, "left": left, "held_out_cells": held_cells,
              "baseline_left": base_left, "J_held_out_extended": held_score(P, chosen) / len(ids),
-             "two_effects": two}
+             "two_effects": two, "alike": alike_places}
     return Diagnosis(best, finds, base, drift, fits, screening, P.train, P.held, P.n_data, P.frfs, P.runs,
                      P.skipped, stats, P, pair_fit)
 
@@ -767,9 +772,9 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
             # every effect's coarse pass ranks them; the fine pass runs for those tried only
             coarse = {e2: _screen_second(P, pool, first_s, e2, screening[e2][0].candidate, rig, S, fine=False)
                       for e2 in partners}
-            on_top = {e2: v[0].total(S) + PENALTY_PER_PARAMETER * v[0].n_params
-                      for e2, v in coarse.items() if v is not None}
-            ranked = sorted(on_top, key=on_top.get)
+            rank_score = {e2: v[0].total(S) + PENALTY_PER_PARAMETER * v[0].n_params
+                          for e2, v in coarse.items() if v is not None}
+            ranked = sorted(rank_score, key=rank_score.get)
             chosen = set(ranked[:N_PARTNERS]) | set(keep)
             partners = [e for e in partners if e in chosen]
             located = {e2: _screen_second(P, pool, first_s, e2, screening[e2][0].candidate, rig, S,
@@ -823,10 +828,9 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
                         starts.append({pair_name(n): v for n, v in g.values.items() if pair_name(n) in own2})
                 jobs.append((pc.label, best, pc, params, fixed, {"train": tr, "starts": starts}))
             tried.append((e2, pc, where))
-    screened_on_top = on_top
     if not tried:
         return None, {"tried": [], "decision": "no other effect can be fitted with it",
-                      "screened_on_top": screened_on_top}
+                      "screened_on_top": on_top}
     nf = len(P.folds)
     with _Pool(P, workers) as pool:
         out = pool.map(_fit_one, jobs)
@@ -866,9 +870,9 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
     if named is None:
         return None, {"tried": rows, "decision": f"{best} alone: no pair is significant against both its effects "
                       f"and removes {PAIR_SHARE:.0%} of what {best} leaves above the noise on the held-out records",
-                      "screened_on_top": screened_on_top}
+                      "screened_on_top": on_top}
     return named[0], {"tried": rows, "decision": f"{best} and {named[2]} named together",
-                      "screened_on_top": screened_on_top}
+                      "screened_on_top": on_top}
 
 
 def _screen_second(P, pool, first, e2, solo, rig, S, *, fine=True, done=None):
@@ -896,7 +900,8 @@ def _screen_second(P, pool, first, e2, solo, rig, S, *, fine=True, done=None):
         return (pc.label, first.effect, pc, params, fx, {"max_nfev": SCREEN_ITERATIONS, "train": list(S)})
 
     allc = candidates(rig, e2)
-    first_pass = [c for c in allc if _coarse(c) or c.label == solo.label]
+    coarse = {c.label for c in _coarse_pass(allc)}
+    first_pass = [c for c in allc if c.label in coarse or c.label == solo.label]
     done = dict(done or {})
     for batch in (first_pass, None):
         if batch is None:                    # fine pass: the neighbours of the two best so far
@@ -957,9 +962,14 @@ def _near_best(ranked) -> set:
     return near
 
 
-def _coarse(c):
-    g = _grid(c)
-    return g is None or (g - 1) % 3 == 0
+def _coarse_pass(allc) -> list:
+    """The coarse pass of a location screening: every 3rd node or element when the candidates run over
+    consecutive ones (a search along the shaft), else every candidate (a few listed places: the couplings and
+    bearings of a misalignment)."""
+    g = sorted({_grid(c) for c in allc if _grid(c) is not None})
+    if not g or g != list(range(g[0], g[-1] + 1)):
+        return list(allc)
+    return [c for c in allc if _grid(c) is None or (_grid(c) - 1) % 3 == 0]
 
 
 _PROBLEM = None

@@ -19,7 +19,7 @@ from ..rig import save_rig
 from .candidates import KEY, PAIR_KEY, views
 from .engine import diagnose
 from .extended import effect_parameters, extended_rig, unbalance_values
-from .selection import CELL_P, J_WELL_ABOVE
+from .selection import CELL_P, J_WELL_ABOVE, alike_threshold
 
 FORMAT = "rotor-diagnosis/2"
 GAIN_METRIC = ("mean over the held-out records of J, the mean square of (model - measured)/scale over the record's "
@@ -211,7 +211,8 @@ def document(d, rig, *, set_dir=None, rig_file="extended_rig.toml") -> dict:
                          "parameters": params, "label": entry["label"], "n_params": entry["n_params"],
                          "J_train": entry["J_train"], "J_held_out": entry["J_held_out"],
                          "selection_score": entry["selection_score"], "admitted": entry.get("admitted", False),
-                         **({"practical": entry["practical"]} if "practical" in entry else {})})
+                         **({"practical": entry["practical"]} if "practical" in entry else {}),
+                         **({"alike": d.stats["alike"][e]} if e in d.stats.get("alike", {}) else {})})
     # every effect id appears once (effects the engine was not asked to look for are listed as such)
     seen = {f["effect"] for f in findings}
     for e in effect_ids():
@@ -414,6 +415,10 @@ def report_md(doc, figs=()) -> str:
     L += ["### Why the named cause explains the data and the others do not", ""]
     for f in doc["findings"]:
         L.append(f"- **{f['effect']}**: {f['evidence']}.")
+        if len(f.get("alike") or ()) > 1:
+            L.append(f"  Candidates that fit alike on the screening records (within {alike_threshold():.2f} in chi^2 of "
+                     f"the best, the 95 % likelihood-ratio set): "
+                     + "; ".join(f"{a['label']} (+{a['chi2_above_best']:.2g})" for a in f["alike"]) + ".")
     L.append("")
     L += ["## Records: where the baseline departs from the noise", "",
           "| record | use | J baseline | J extended | where |", "|---|---|---|---|---|"]

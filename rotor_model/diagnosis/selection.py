@@ -37,6 +37,8 @@ CELL_P = 1e-3
 #: share is asked of a second effect (engine, step 8)
 J_CLEAN_MAX = 2.0
 SHARE_OF_EXCESS = 0.5
+#: confidence level of the places reported as fitting alike (the likelihood-ratio set of one location)
+ALIKE_LEVEL = 0.95
 
 
 # ---- the model-form tolerance --------------------------------------------------------------------------------
@@ -85,6 +87,23 @@ def lr_threshold(added: int) -> float:
     p = ``SIGNIFICANCE``: the 1 - SIGNIFICANCE quantile of chi^2 with that many degrees of freedom."""
     from scipy.stats import chi2 as chi2_dist
     return float(chi2_dist.ppf(1.0 - SIGNIFICANCE, max(int(added), 1)))
+
+
+def alike_threshold(level: float = ALIKE_LEVEL) -> float:
+    """The ``level`` quantile of chi^2 with one degree of freedom (3.84 at 95 %)."""
+    from scipy.stats import chi2 as chi2_dist
+    return float(chi2_dist.ppf(level, 1))
+
+
+def alike(chi2_by_label: dict, level: float = ALIKE_LEVEL) -> list:
+    """The candidates (of one effect, screened on the same records) whose chi^2 is within the ``level``
+    quantile of chi^2 with one degree of freedom of the best one (3.84 at 95 %): the likelihood-ratio
+    confidence set of the effect's place (and start). [(label, chi^2 above the best)], best first."""
+    if not chi2_by_label:
+        return []
+    thr = alike_threshold(level)
+    lo = min(chi2_by_label.values())
+    return [(k, float(v - lo)) for k, v in sorted(chi2_by_label.items(), key=lambda kv: kv[1]) if v - lo <= thr]
 
 
 def held_out_drop(P, ref, ext) -> tuple:

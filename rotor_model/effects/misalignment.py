@@ -20,12 +20,13 @@ Verified: frequency-domain solution at 2 Omega; the elliptic load with equal pha
 rigid-coupling load at a disk node equals an unbalance F1 / Omega^2 there (the forward model's unbalance path);
 the forward model equals the harmonic balance that samples the time-domain forcing, for every form.
 
-Diagnosis: at every node, the elliptic load with a partner node (the next node, and the one after it, as the
+Diagnosis: at every coupling and bearing the rig declares (:func:`places`; every node when it declares no
+coupling), the elliptic load with a partner node (the next node, and the one after it, as the
 other side of a coupling): F_x and F_z are two complex linear coefficients (unit :data:`MISALIGNMENT_UNIT`), the
 partner's ratio one nonlinear parameter (linear scale [-1.5, 1.5], start 0: the single-node load). This nests the
 narrow line load of one node (ratio 0, equal phases), which the battery draws. The former line-load candidate
 fitted the direction on a 15-deg grid; the elliptic form needs no grid. Signature: a 2X load fixed in the base
-frame (no change of the FRFs at rest). And at every node, the rigid-coupling load with the next node as partner
+frame (no change of the FRFs at rest). And at the same nodes, the rigid-coupling load with the next node as partner
 (``form: rigid`` in the candidate's location; one complex coefficient, the ratio as above): a 1X that does not
 scale as Omega^2, largest where the unbalance response is small (low speed).
 
@@ -164,14 +165,23 @@ def _candidate_rigid(n, nb):
                      linear_effects=True, n_linear=2)
 
 
+def places(rig) -> tuple:
+    """Nodes where a misalignment is looked for: the rig's couplings and bearings when it declares a coupling
+    (a misalignment's loads act where shafts are joined or a bearing is out of line), else every node."""
+    if rig.couplings:
+        return tuple(sorted({c.node for c in rig.couplings} | {b.node for b in rig.bearings}))
+    return tuple(range(1, rig.n_nodes + 1))
+
+
 def candidates(rig):
     nn = rig.n_nodes
+    nodes = places(rig)
     out = []
     for step in (1, 2):
-        for n in range(1, nn + 1):
+        for n in nodes:
             nb = n + step if n + step <= nn else n - step
             out.append(_candidate(n, nb))
-    for n in range(1, nn + 1):
+    for n in nodes:
         out.append(_candidate_rigid(n, n + 1 if n < nn else n - 1))
     return out
 
