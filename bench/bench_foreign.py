@@ -62,7 +62,7 @@ def main(argv=None):
         print(f"no measurement sets under {bat / 'sets'}", file=sys.stderr)
         return 2
     out_root = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="bench_foreign_"))
-    rows, lines = [], []
+    rows, lines, kept = [], [], []
 
     def say(s=""):
         print(s, flush=True)
@@ -77,6 +77,7 @@ def main(argv=None):
         timing = out_root / sd.name / "bench_seconds.txt"
         if a.resume and rp.is_file() and timing.is_file():
             dt, p = float(timing.read_text()), subprocess.CompletedProcess([], 0, "", "")
+            kept.append(json.loads(rp.read_text()).get("stats", {}).get("workers"))
         else:
             dt, p = diagnose(sd, out_root / sd.name, a.workers, ["--line-folds"] if a.line_folds else [])
             if rp.is_file():
@@ -97,8 +98,13 @@ def main(argv=None):
     sm = summarise(scored)
     say()
     timing = f"workers {a.workers}, subprocess wall clock"
-    if a.resume:
-        timing += "; a report kept by --resume has the time recorded when it was made, which may differ"
+    if kept:
+        # a report kept by --resume was made by another run: say how (its report records the workers it used)
+        counts = {w: kept.count(w) for w in dict.fromkeys(kept)}
+        timing = (f"workers {a.workers} for the {len(rows) - len(kept)} sets diagnosed by this run; "
+                  f"{len(kept)} reports kept by --resume, made with workers " +
+                  ", ".join(f"{'not recorded' if w is None else w} ({n})" for w, n in counts.items()) +
+                  ", their time as recorded then, subprocess wall clock")
     for line in summary_text(scored, timing):
         say(line)
     errors = sum(r["cause"] == "error" for r in rows)

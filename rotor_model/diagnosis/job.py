@@ -488,6 +488,7 @@ def run_diagnose(set_dir, out, *, workers: int = 1, held_out=None, effects=None,
     figs = figures(d, out) if figures_ else []
     doc = document(d, rig, set_dir=Path(set_dir).resolve())
     doc["figures"] = [Path(f).name for f in figs]
+    doc["stats"]["workers"] = int(workers or 1)
     files.append(io.write_json(doc, out / "report.json"))
     (out / "report.md").write_text(report_md(doc, figs), encoding="utf-8")
     files.append(out / "report.md")

@@ -168,6 +168,13 @@ def worth_naming(ref_score: float, score: float, n_held: int) -> bool:
     return share is None or share >= SHARE_OF_EXCESS
 
 
+def practical_reference(h: dict, k: str) -> float:
+    """The held-out score the practical test (:func:`worth_naming`) compares model ``k`` with, from the held-out
+    scores ``h`` by model: the baseline's for the drift fit, the better of the baseline's and the drift fit's for
+    an effect."""
+    return h["none"] if k == "parameter_drift" else min(h["none"], h["parameter_drift"])
+
+
 def accepted(P, base, drift, fits):
     """Models that improve on their reference beyond the noise: significant on the training records of every
     fold (likelihood ratio), better on the held-out records (cross-validated) and, where the reference already
@@ -181,7 +188,7 @@ def accepted(P, base, drift, fits):
         acc["parameter_drift"] = drift
     for e, f in fits.items():
         ok, _, _ = significant_in_every_fold(P, drift, f)
-        ref = min(h["parameter_drift"], h["none"])
+        ref = practical_reference(h, e)
         if ok and h[e] < ref and worth_naming(ref, h[e], n):
             acc[e] = f
     return acc
@@ -250,6 +257,7 @@ def findings(P, models, score, screening, ids, acc, screen_refs):
     tot = sum(w.values())
     out = []
     nh = len(P.held or P.train)
+    h = {k: held_score(P, f) for k, f in models.items()}
     for k, f in models.items():
         entry = {"effect": k, "score": w[k] / tot, "label": f.label, "n_params": f.n_params,
                  "selection_score": score[k], "J_train": _J(P, f, P.train), "J_held_out": held_score(P, f) / nh,
@@ -257,11 +265,7 @@ def findings(P, models, score, screening, ids, acc, screen_refs):
         if k != "none":
             ref = models["none"] if k == "parameter_drift" else models["parameter_drift"]
             ok, drop, thr = significant_in_every_fold(P, ref, f)
-            # the practical test's reference: the baseline for drift, the better of the two for an effect
-            h_ref = held_score(P, models["none"])
-            if k != "parameter_drift":
-                h_ref = min(h_ref, held_score(P, models["parameter_drift"]))
-            h_k = held_score(P, f)
+            h_ref, h_k = practical_reference(h, k), h[k]
             entry.update(reference="baseline" if k == "parameter_drift" else "drift-only fit",
                          J_ref_train=_J(P, ref, P.train), J_ref_held_out=held_score(P, ref) / nh,
                          lr={"significant": ok, "chi2_drop": drop, "threshold": thr,
