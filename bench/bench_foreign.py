@@ -101,7 +101,8 @@ def main(argv=None):
     if kept:
         # a report kept by --resume was made by another run: say how (its report records the workers it used)
         counts = {w: kept.count(w) for w in dict.fromkeys(kept)}
-        timing = (f"workers {a.workers} for the {len(rows) - len(kept)} sets diagnosed by this run; "
+        ran = len(rows) - len(kept)
+        timing = ((f"workers {a.workers} for the {ran} sets diagnosed by this run; " if ran else "") +
                   f"{len(kept)} reports kept by --resume, made with workers " +
                   ", ".join(f"{'not recorded' if w is None else w} ({n})" for w, n in counts.items()) +
                   ", their time as recorded then, subprocess wall clock")
