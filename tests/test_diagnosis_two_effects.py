@@ -10,10 +10,12 @@ required; J 1.03) - not the tolerance to other forms
 (the realistic family's two-effect sets do that, bench/bench_foreign.py).
 
 Tolerances: location as a user scores it (rotor_model.diagnosis.scoring: the same bearing, a node within 1);
-size within the scoring factor 1.5. When this test was written the cross coupling came back within 6 % (3951 and
--4212 N/m for +-4000) and the misalignment at node 2 with its partner at node 4 (truth: nodes 1 and 2, so the
-load sits one node inboard) with 0.71 of the true force: inside the factor, near its edge, because a load one
-node further from the drive end reaches the records with another lever."""
+size within the scoring factor 1.5. The misalignment's size is compared as the records determine it, the pair's
+resultant (1 - ratio) F and its moment ratio F d about the coupling: a pair across nodes 1-3 is the static
+equivalent of the truth's across nodes 1-2 (ratio 2/3 for 0.8, with 0.6 of the force), and the two fit alike, so
+the force alone depends on which partner was chosen. Measured at af93ec1 (the misalignment looked for at the
+coupling and bearings): the pair at nodes 1-3, force 0.60 of the truth's, resultant 1.10 and moment 0.95 of the
+truth's; the cross coupling within 6 % when the test was written (3951 and -4212 N/m for +-4000)."""
 from __future__ import annotations
 
 import math
@@ -47,5 +49,14 @@ def test_two_hidden_effects_are_both_named(tmp_path):
     assert location_hit(cc["location"], {"bearing": "bearing2"})
     assert location_hit(mis["location"], {"node": 1})
     assert 1 / 1.5 <= max(abs(cc["kxz_N_per_m"]), abs(cc["kzx_N_per_m"])) / KXZ <= 1.5, cc
-    assert 1 / 1.5 <= mis["force_N"] / math.hypot(MIS["force_x"], MIS["force_z"]) <= 1.5, mis
+    # the misalignment's size as the records determine it: the resultant of the pair and its moment about the
+    # coupling (a pair across nodes 1-3 is the static equivalent of the truth's across nodes 1-2, ratio 2/3 for 0.8
+    # with 0.6 of the force, so the force alone depends on which partner was chosen)
+    y = rig.node_positions
+    f_true = math.hypot(MIS["force_x"], MIS["force_z"])
+    r = mis["ratio_b"]
+    lever = y[mis["location"]["node_b"] - 1] - y[mis["location"]["node"] - 1]
+    resultant, moment = (1 - r) * mis["force_N"], r * mis["force_N"] * lever
+    assert 1 / 1.5 <= resultant / ((1 - MIS["ratio_b"]) * f_true) <= 1.5, mis
+    assert 1 / 1.5 <= moment / (MIS["ratio_b"] * f_true * (y[MIS["node_b"] - 1] - y[MIS["node"] - 1])) <= 1.5, mis
     assert d.stats["explained"], d.stats["left"][:3]
