@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -100,7 +101,7 @@ def main(argv=None):
     timing = f"workers {a.workers}, subprocess wall clock"
     if kept:
         # a report kept by --resume was made by another run: say how (its report records the workers it used)
-        counts = {w: kept.count(w) for w in dict.fromkeys(kept)}
+        counts = Counter(kept)
         ran = len(rows) - len(kept)
         timing = ((f"workers {a.workers} for the {ran} sets diagnosed by this run; " if ran else "") +
                   f"{len(kept)} reports kept by --resume, made with workers " +

@@ -85,14 +85,17 @@ def significant(P, ref, ext, train=None) -> tuple:
 def lr_threshold(added: int) -> float:
     """The chi^2 drop a chance improvement with ``added`` more parameters (at least 1) stays below at
     p = ``SIGNIFICANCE``: the 1 - SIGNIFICANCE quantile of chi^2 with that many degrees of freedom."""
+    return _chi2_quantile(1.0 - SIGNIFICANCE, max(int(added), 1))
+
+
+def _chi2_quantile(q: float, dof: int) -> float:
     from scipy.stats import chi2 as chi2_dist
-    return float(chi2_dist.ppf(1.0 - SIGNIFICANCE, max(int(added), 1)))
+    return float(chi2_dist.ppf(q, dof))
 
 
 def alike_threshold(level: float = ALIKE_LEVEL) -> float:
     """The ``level`` quantile of chi^2 with one degree of freedom (3.84 at 95 %)."""
-    from scipy.stats import chi2 as chi2_dist
-    return float(chi2_dist.ppf(level, 1))
+    return _chi2_quantile(level, 1)
 
 
 def alike(chi2_by_label: dict, level: float = ALIKE_LEVEL) -> list:
@@ -197,8 +200,7 @@ def accepted(P, base, drift, fits):
 # ---- explained or not ----------------------------------------------------------------------------------------
 def cell_threshold(n):
     """The J beyond which a cell of n numbers is well above the noise (module docstring)."""
-    from scipy.stats import chi2 as chi2_dist
-    return max(J_WELL_ABOVE, float(chi2_dist.ppf(1.0 - CELL_P, n)) / n)
+    return max(J_WELL_ABOVE, _chi2_quantile(1.0 - CELL_P, n) / n)
 
 
 def cells(P, f, ids, *, held_fits=None):
