@@ -133,7 +133,7 @@ def validate_rig(rig: Rig):
         if c.station.startswith("N") and c.station[1:].isdigit():
             raise RigError(f"{kind}s.{c.key}.station: names N<k> are reserved for nodes, got {show(c.station)}")
         seen[c.station] = f"{kind}s.{c.key}"
-    for group, name in ((rig.disks, "disks"), (rig.bearings, "bearings")):
+    for group, name in ((rig.disks, "disks"), (rig.bearings, "bearings"), (rig.couplings, "couplings")):
         nodes = {}
         for c in group:
             if c.node in nodes:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import pytest
 
 from rotor_model.diagnosis.selection import (J_CLEAN_MAX, SHARE_OF_EXCESS, accepted, alike, alike_threshold,
-                                             excess_over_noise, removed_share, worth_naming)
+                                             choose_place, excess_over_noise, removed_share, worth_naming)
 
 
 def test_the_share_of_the_excess_in_closed_form():
@@ -95,3 +95,17 @@ def test_places_that_fit_alike_are_the_likelihood_ratio_set():
     assert [k for k, _ in got] == ["19-21", "19-20", "1-2"]
     assert got[0][1] == 0.0 and got[2][1] == pytest.approx(3.6, abs=1e-9)
     assert alike({}) == [] and alike({"only": 5.0}) == [("only", 0.0)]
+
+
+def test_the_place_named_is_the_lowest_rank_that_fits_alike():
+    """``choose_place``: among the candidates that fit alike (within 3.84 of the best chi^2, the test above), the
+    lowest rank, the lower chi^2 among equal ranks; a candidate outside that set is never named whatever its rank.
+    Reference: the definition (docs/diagnosis.md, step 4), on made-up chi^2 values shaped like rf_022's
+    misalignment screening (bearing B1 0.31 below the coupling)."""
+    chi2 = {"B1 3-4": 4000.0, "C1 1-3": 4000.32, "C1 1-2": 4000.31, "B2 28-29": 4003.9}
+    rank = {"B1 3-4": 1, "C1 1-2": 0, "C1 1-3": 0, "B2 28-29": 1}
+    assert choose_place(chi2, rank) == "C1 1-2"
+    assert choose_place(chi2, {}) == "B1 3-4"             # every rank equal: the best chi^2
+    far = {"B1 3-4": 4000.0, "C1 1-2": 4003.9}
+    assert choose_place(far, {"B1 3-4": 1, "C1 1-2": 0}) == "B1 3-4"     # 3.9 > 3.84: not alike
+    assert choose_place({"only": 1.0}, {"only": 5}) == "only"

@@ -499,7 +499,10 @@ def test_misalignment_is_searched_at_the_couplings_and_bearings(rig):
     assert got == sorted([(n, n + s, "elliptic") for n in (1, 3, 28) for s in (1, 2)]
                          + [(n, n + 1, "rigid") for n in (1, 3, 28)])
     assert len(_coarse_pass(candidates(rig, "misalignment"))) == 9
+    # where records that cannot tell the places apart name it: the coupling first (rank 0), the bearings after
+    assert {(c.location["node"], c.rank) for c in candidates(rig, "misalignment")} == {(1, 0), (3, 1), (28, 1)}
     bare = dataclasses.replace(rig, couplings=())
     allc = candidates(bare, "misalignment")
     assert len(allc) == 3 * 34 and {c.location["node"] for c in allc} == set(range(1, 35))
     assert {c.location["node"] for c in _coarse_pass(allc)} == set(range(1, 35, 3))
+    assert {c.rank for c in allc} == {0}

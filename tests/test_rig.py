@@ -314,6 +314,8 @@ REJECTIONS = [
     ("coupling_off_mesh", _mut(("couplings", "motor", "node"), 35), ["couplings.motor.node", "[1, 34]", "35"]),
     ("coupling_unknown_key", _mut(("couplings", "motor", "kxx"), 1e6), ["couplings.motor", "kxx"]),
     ("coupling_not_table", _mut(("couplings", "motor"), 1), ["couplings.motor", "expected a table", "1"]),
+    ("two_couplings_one_node", _mut(("couplings", "drive2"), {"station": "C2", "node": 1}),
+     ["couplings.drive2.node", "node 1 carries couplings.motor", "got 1"]),
     ("kappa_material", _mut(("model", "kappa_material"), "steel"), ["model.kappa_material", "'ud'", "'steel'"]),
     ("woven_material_missing", _delete(("materials", "woven")), ["laminate.woven_material", "['ud']", "'woven'"]),
     ("no_bearings", _mut(("bearings",), {}), ["bearings", "at least one bearing", "got none"]),

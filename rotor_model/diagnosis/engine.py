@@ -52,7 +52,7 @@ from .data import reduce_set, split_held_out, split_lines
 from .extended import unbalance_values
 from .forward import Forward, FrfSpec, RunSpec
 from .selection import (RHO_FLOOR, SHARE_OF_EXCESS, SIGNIFICANCE, accepted, alike, calibrate_tolerance,  # noqa: F401
-                        cells, excess_over_noise, findings, held_out_drop, held_score, left_over, mean_size,
+                        cells, choose_place, excess_over_noise, findings, held_out_drop, held_score, left_over, mean_size,
                         significant, significant_in_every_fold)
 
 PENALTY_PER_PARAMETER = 2.0
@@ -630,11 +630,15 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
         alike_places = {}
         for eff in effects:
             fl = by_eff[eff]
-            best = min(fl, key=lambda f: f.total(S))
+            best = _chosen(fl, S, lambda c: c.rank)
             screening[eff] = (best, len(fl))
             alike_places[eff] = [{"label": k, "chi2_above_best": v}
                                  for k, v in alike({f.label: f.total(S) for f in fl})]
-            say(f"screen {eff}: best {best.label}, J screening records {_J(P, best, S):.4g} ({len(fl)} candidates)")
+            low = min(fl, key=lambda f: f.total(S))
+            pref = "" if low is best else (f"; named before {low.label} (chi^2 {best.total(S) - low.total(S):.3g} "
+                                           f"lower), which fits alike: a place of lower rank")
+            say(f"screen {eff}: best {best.label}, J screening records {_J(P, best, S):.4g} ({len(fl)} candidates)"
+                + pref)
         t2 = time.perf_counter()
         # every fold refits each model on its own training records, from starts no held-out record influenced
         # the baseline: the rig as given, or with its unbalances fitted, whichever scores better on the held-out
@@ -915,7 +919,15 @@ def _screen_second(P, pool, first, e2, solo, rig, S, *, fine=True, done=None):
             done[c.label] = f
     if not done:
         return None
-    return min(done.values(), key=lambda f: f.total(S)), len(done), done
+    return _chosen(list(done.values()), S, lambda c: c.partner.rank), len(done), done
+
+
+def _chosen(fl, S, rank):
+    """The fit of ``fl`` (one effect's candidates screened on ``S``) whose place the screening names
+    (:func:`selection.choose_place`: the lowest ``rank(candidate)`` among those that fit alike, else the best)."""
+    by_label = {f.label: f for f in fl}
+    return by_label[choose_place({k: f.total(S) for k, f in by_label.items()},
+                                 {k: rank(f.candidate) for k, f in by_label.items()})]
 
 
 def pair_excess(single_score: float, n_held: int) -> float:

@@ -109,6 +109,15 @@ def alike(chi2_by_label: dict, level: float = ALIKE_LEVEL) -> list:
     return [(k, float(v - lo)) for k, v in sorted(chi2_by_label.items(), key=lambda kv: kv[1]) if v - lo <= thr]
 
 
+def choose_place(chi2_by_label: dict, rank_by_label: dict, level: float = ALIKE_LEVEL) -> str:
+    """The candidate (of one effect, screened on the same records) a screening names: among those that fit
+    alike (:func:`alike`: within the ``level`` quantile of chi^2 with one degree of freedom of the best), the
+    lowest ``rank_by_label`` (``Candidate.rank``: where the effect is expected first), the lower chi^2 among equal
+    ranks. With every rank equal: the best chi^2."""
+    near = [k for k, _ in alike(chi2_by_label, level)]
+    return min(near, key=lambda k: (rank_by_label.get(k, 0), chi2_by_label[k]))
+
+
 def held_out_drop(P, ref, ext) -> tuple:
     """(passes, drop, threshold): the drop of the held-out records' chi^2 (each predicted by the fold that left it
     out) from ``ref`` to ``ext`` against :func:`lr_threshold` of the added parameters; (True, None, None) without

@@ -160,6 +160,10 @@ class Candidate:
     nonlinear_unbalance: bool = False        #: the unbalances are nonlinear parameters (a nonlinear model)
     #: a second effect fitted at once (its own Candidate, as screened; see ``diagnosis.candidates.pair``)
     partner: object = None
+    #: where the effect is expected first: among the places that fit alike on the screening records (the 95 %
+    #: likelihood-ratio set, ``diagnosis.selection.choose_place``) the lowest rank is named; 0 unless an effect
+    #: orders its places (a misalignment: the rig's couplings 0, its bearings 1)
+    rank: int = 0
 
     @property
     def label(self):

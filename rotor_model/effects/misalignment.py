@@ -149,20 +149,20 @@ def operator(model, e, rig, section):
     return MisalignmentOp(model, e)
 
 
-def _candidate(n, nb):
+def _candidate(n, nb, rank=0):
     return Candidate("misalignment", {"node": n, "node_b": nb},
                      {KEY: {"type": "misalignment", "node": n, "force_x": MISALIGNMENT_UNIT,
                             "force_z": MISALIGNMENT_UNIT, "node_b": nb, "ratio_b": 0.0}},
                      (Param(f"{KEY}.ratio_b", 0.0, *RATIO_B, log=False),),
-                     linear_effects=True, n_linear=4)
+                     linear_effects=True, n_linear=4, rank=rank)
 
 
-def _candidate_rigid(n, nb):
+def _candidate_rigid(n, nb, rank=0):
     return Candidate("misalignment", {"node": n, "node_b": nb, "form": "rigid"},
                      {KEY: {"type": "misalignment", "node": n, "force_1x": MISALIGNMENT_UNIT, "node_b": nb,
                             "ratio_b": 0.0}},
                      (Param(f"{KEY}.ratio_b", 0.0, *RATIO_B, log=False),),
-                     linear_effects=True, n_linear=2)
+                     linear_effects=True, n_linear=2, rank=rank)
 
 
 def places(rig) -> tuple:
@@ -173,6 +173,12 @@ def places(rig) -> tuple:
     return tuple(range(1, rig.n_nodes + 1))
 
 
+def place_rank(rig, node) -> int:
+    """0 at a coupling (or anywhere when the rig declares none), 1 elsewhere (a bearing): where records that
+    cannot tell the places apart name the misalignment (a coupling's fault first; ``Candidate.rank``)."""
+    return 0 if not rig.couplings or node in {c.node for c in rig.couplings} else 1
+
+
 def candidates(rig):
     nn = rig.n_nodes
     nodes = places(rig)
@@ -180,9 +186,9 @@ def candidates(rig):
     for step in (1, 2):
         for n in nodes:
             nb = n + step if n + step <= nn else n - step
-            out.append(_candidate(n, nb))
+            out.append(_candidate(n, nb, place_rank(rig, n)))
     for n in nodes:
-        out.append(_candidate_rigid(n, n + 1 if n < nn else n - 1))
+        out.append(_candidate_rigid(n, n + 1 if n < nn else n - 1, place_rank(rig, n)))
     return out
 
 
