@@ -635,8 +635,8 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
             alike_places[eff] = [{"label": k, "chi2_above_best": v}
                                  for k, v in alike({f.label: f.total(S) for f in fl})]
             low = min(fl, key=lambda f: f.total(S))
-            pref = "" if low is best else (f"; named before {low.label} (chi^2 {best.total(S) - low.total(S):.3g} "
-                                           f"lower), which fits alike: a place of lower rank")
+            pref = "" if low is best else (f"; preferred for its lower rank to {low.label}, which fits alike "
+                                           f"({best.total(S) - low.total(S):.3g} lower in chi^2)")
             say(f"screen {eff}: best {best.label}, J screening records {_J(P, best, S):.4g} ({len(fl)} candidates)"
                 + pref)
         t2 = time.perf_counter()
