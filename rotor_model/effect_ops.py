@@ -8,7 +8,9 @@ Operator protocol. An operator is built once from the assembled model (``EffectT
   terms to the load and iterates state terms with the onboard terms in its predictor-corrector;
 * ``basis_loads(model)`` -> load vectors whose static deflections a Ritz basis must contain;
 * a state effect that acts at rest: ``tangent_stiffness(q)`` and ``restoring_force(q)`` (frozen at rest:
-  :func:`rest_equilibrium`, :func:`frozen_stiffness`);
+  :func:`rest_equilibrium`, :func:`frozen_stiffness`); one that is linear in q says so (``linear_at_rest``
+  True), and a local one (below) also gives ``local_stiffness(u)``, the tangent on its ``local_dofs``: the rest
+  equilibrium is then solved on those few DOFs;
 * one harmonic-space form, for the periodic steady state of the diagnosis' forward model:
   ``harmonic_load(speed)`` -> (order, V), the load Re(V e^{i order speed t}) (forcing effects; one with
   components, each linear in its own amplitude and at its own order, also gives ``harmonic_loads(speed)`` ->
@@ -105,6 +107,8 @@ def _global_curvature(model, section, elements):
 class StiffnessVariationOp:
     """Delta K(t) = c0(phi) S + c_c(phi) A + c_s(phi) B on some elements (asymmetry and breathing crack)."""
 
+    linear_at_rest = True      #: frozen at the rest angle it is a constant stiffness (rest_equilibrium)
+
     def __init__(self, model, section, elements, coeffs, phase_deg, series=None):
         self.S, self.A, self.B = _global_curvature(model, section, elements)
         self.coeffs = coeffs       # phi -> (c0, cc, cs)
@@ -165,14 +169,23 @@ class StiffnessVariationOp:
 def rest_equilibrium(model) -> np.ndarray:
     """Static equilibrium at rest (speed 0, rotor angle 0) with the state-dependent effects: K0 q = W + g(q).
 
-    Newton with the effects' tangent stiffness; linear effects converge in one step. Physical DOFs [m, rad].
+    Effects linear in q (``linear_at_rest``) add their stiffness K_l; local nonlinear ones (``local_stiffness``:
+    a cubic bearing) are solved on their few DOFs b by static condensation, exactly: with X = K_l^-1 [W, E_b]
+    (one factorization), q = q_W + G f(u_b), where u_b solves u_b = q_W,b + G_b f(u_b) (Newton with the local
+    tangent); the same equations as a Newton on every DOF, at a fraction of its cost (a 2 x 2 Newton instead of
+    one n x n solve per iteration; the two agree to ~1e-11 of the sag). Any other effect: Newton on every DOF
+    with the effects' tangent stiffness. Physical DOFs [m, rad].
     """
     K = model.K0(0.0)
     W = model.gravity_force()
-    q = np.linalg.solve(K, W)
     ops = [op for op in model.extra.get("effects", ()) if hasattr(op, "tangent_stiffness")]
     if not ops:
-        return q
+        return np.linalg.solve(K, W)
+    linear = [op for op in ops if getattr(op, "linear_at_rest", False)]
+    local = [op for op in ops if hasattr(op, "local_stiffness") and hasattr(op, "local_dofs")]
+    if len(linear) + len(local) == len(ops):
+        return _rest_condensed(K + sum(op.tangent_stiffness(None) for op in linear), W, local)
+    q = np.linalg.solve(K, W)
     scale = max(np.max(np.abs(W)), 1e-30)
     for _ in range(50):
         Kt = K + sum(op.tangent_stiffness(q) for op in ops)
@@ -181,6 +194,40 @@ def rest_equilibrium(model) -> np.ndarray:
             break
         q = q - np.linalg.solve(Kt, r)
     return q
+
+
+def _rest_condensed(Kl, W, local, tol: float = 1e-13, max_iter: int = 100) -> np.ndarray:
+    """K_l q = W + f(q_b) with f the local forces on the DOFs b (see :func:`rest_equilibrium`)."""
+    if not local:
+        return np.linalg.solve(Kl, W)
+    idx = [i for op in local for i in op.local_dofs]
+    parts, o = [], 0
+    for op in local:
+        parts.append((op, slice(o, o + len(op.local_dofs))))
+        o += len(op.local_dofs)
+    E = np.zeros((Kl.shape[0], len(idx)))
+    E[idx, np.arange(len(idx))] = 1.0
+    X = np.linalg.solve(Kl, np.column_stack([W, E]))
+    qW, G = X[:, 0], X[:, 1:]
+    qWb, Gb = qW[idx], G[idx]
+
+    def force(ub):
+        f = np.empty(len(idx))
+        for op, sl in parts:
+            f[sl] = op.local_force(ub[sl, None])[:, 0]
+        return f
+
+    ub = qWb.copy()
+    scale = max(np.max(np.abs(qWb)), 1e-30)
+    for _ in range(max_iter):
+        R = ub - qWb - Gb @ force(ub)
+        if np.max(np.abs(R)) <= tol * scale:
+            break
+        Kt = np.zeros((len(idx), len(idx)))
+        for op, sl in parts:
+            Kt[sl, sl] = op.local_stiffness(ub[sl])
+        ub = ub - np.linalg.solve(np.eye(len(idx)) + Gb @ Kt, R)
+    return qW + G @ force(ub)
 
 
 def frozen_stiffness(model):

@@ -106,6 +106,59 @@ def test_harmonic_solver_equals_the_dense_two_sided_solve(orders):
         assert np.max(np.abs(solver(G) - X)) <= 1e-11 * np.max(np.abs(X))
 
 
+def test_harmonic_solver_factorizes_only_the_parts_a_load_reaches():
+    """HarmonicSolver factorizes a part the first time a load reaches it: for a block-diagonal operator loaded at
+    0X and 1X only (gravity and unbalance on a time-invariant rig) two of its Ns + 1 parts are factorized, the
+    response equals the dense complex solve on all harmonics (independent: np.linalg.solve, 1e-11 as above) and
+    the harmonics no load reaches are exactly zero, as the dense solve gives them to round-off."""
+    from rotor_model.diagnosis.forward import HarmonicSolver
+    rng = np.random.default_rng(3)
+    r, Ns, W = 5, 4, 0.9
+    nh = 2 * Ns + 1
+    A = rng.normal(size=(r, r))
+    K, C = A @ A.T + 10 * np.eye(r), 0.05 * np.eye(r)
+    Z = [K - (n * W) ** 2 * np.eye(r) + 1j * n * W * C for n in range(Ns + 1)]
+    solver = HarmonicSolver(Z, {})
+    F = np.zeros((nh, r), complex)
+    F[Ns] = rng.normal(size=r)                                   # 0X, real
+    F[Ns + 1] = rng.normal(size=r) + 1j * rng.normal(size=r)     # 1X and its conjugate at -1X
+    F[Ns - 1] = np.conj(F[Ns + 1])
+    X = solver(F.ravel()).reshape(nh, r)
+    assert sum(p[2] is not None for p in solver.parts) == 2
+    dense = np.array([np.linalg.solve(Z[abs(n)] if n >= 0 else np.conj(Z[-n]), F[Ns + n])
+                      for n in range(-Ns, Ns + 1)])
+    assert np.max(np.abs(X - dense)) <= 1e-11 * np.max(np.abs(dense))
+    assert not np.any(X[Ns + 2:]) and not np.any(X[:Ns - 1])
+
+
+def test_forward_cubic_balance_analytical_jacobian_equals_finite_differences(rig):
+    """The condensed harmonic balance of a cubic bearing (forward._local_balance) with the analytical Jacobian
+    (AFT of the local tangent, local_stiffness) against the same balance with the central-difference Jacobian
+    (the operator seen without local_stiffness): the same equations and Newton tolerance (1e-10 of the state), so
+    the 1X..3X agree to 1e-8 of the 1X, at the stiffest axis-wise cubic the diagnosis meets (k3z 1e17 N/m^3 at B1,
+    the realistic family's range), where the 2X is a real part of the response (> 1e-3 of the 1X)."""
+    r = with_effect(rig, {"type": "bearing_nonlinearity", "bearing": "bearing1", "k3x": 1e16, "k3z": 1e17})
+    m = build_model(r, with_split=False)
+    outs = tuple(i for _, i in m.sensors)
+    fw = Forward([], [RunSpec("run", W992, outs)])
+    Y = fw.evaluate(r, linear_unbalance=False, model=m).runs["run"].fixed
+
+    class NoTangent:
+        def __init__(self, op):
+            self._op = op
+
+        def __getattr__(self, name):
+            if name == "local_stiffness":
+                raise AttributeError(name)
+            return getattr(self._op, name)
+    m2 = build_model(r, with_split=False)
+    m2.extra["effects"] = [NoTangent(op) for op in m2.extra["effects"]]
+    Y2 = fw.evaluate(r, linear_unbalance=False, model=m2).runs["run"].fixed
+    scale = np.max(np.abs(Y[:, 0]))
+    assert np.max(np.abs(Y - Y2)) <= 1e-8 * scale
+    assert np.max(np.abs(Y[:, 1])) > 1e-3 * scale
+
+
 def test_forward_lti_runs_and_frfs_match_full_order_direct_solves(rig):
     """No effect: the 1X equals unbalance_response (full-order complex solve) and the FRFs at rest equal frf()
     (full-order direct solve per line) to 1e-6 of their peaks (Ritz basis with static corrections: measured 3e-8);

@@ -474,6 +474,50 @@ def test_cubic_bearing_frozen_at_rest_equals_the_tangent_linear_bearing(rig):
     assert 3 * k3 * ws ** 2 > 0.05 * r.get("bearing2.kzz")
 
 
+class _NoLocalTangent:
+    """An operator seen without its ``local_stiffness`` (the paths that do not use it: the Newton on every DOF of
+    rest_equilibrium, the finite-difference Jacobian of the condensed harmonic balance)."""
+
+    def __init__(self, op):
+        self._op = op
+
+    def __getattr__(self, name):
+        if name == "local_stiffness":
+            raise AttributeError(name)
+        return getattr(self._op, name)
+
+
+@pytest.mark.parametrize("k3z", [1e12, 1e17])
+def test_rest_equilibrium_condensed_equals_the_newton_on_every_dof(rig, k3z):
+    """effect_ops.rest_equilibrium solves a local nonlinearity (a cubic bearing, axis-wise, up to the 1e17 N/m^3 the
+    diagnosis fits) beside a linear one (a crack frozen at rest) by static condensation on the bearing's two DOFs.
+    Two references of different kinds: the Newton on every DOF with the full tangent stiffness (the same equations,
+    another algorithm: agreement to 1e-10 of the sag, round-off of two factorizations of a matrix of condition
+    ~1e8), and the equilibrium equation itself, K0 q + g(q) = W, whose residual must be round-off (1e-10 of the
+    weight)."""
+    from rotor_model.effect_ops import rest_equilibrium
+    r = with_effects(rig, e={"type": "bearing_nonlinearity", "bearing": "bearing1", "k3x": 1e15, "k3z": k3z},
+                     c={"type": "breathing_crack", "element": 12, "depth": 0.3, "phase_deg": 40.0})
+    m = build_model(r)
+    q = rest_equilibrium(m)
+    ops = m.extra["effects"]
+    assert any(hasattr(op, "local_stiffness") for op in ops) and any(getattr(op, "linear_at_rest", False)
+                                                                     for op in ops)
+    m.extra["effects"] = [_NoLocalTangent(op) if hasattr(op, "local_stiffness") else op for op in ops]
+    q_full = rest_equilibrium(m)
+    m.extra["effects"] = ops
+    assert np.max(np.abs(q - q_full)) <= 1e-10 * np.max(np.abs(q))
+    W = m.gravity_force()
+    res = m.K0(0.0) @ q + sum(op.restoring_force(q) for op in ops if hasattr(op, "restoring_force")) - W
+    assert np.max(np.abs(res)) <= 1e-10 * np.max(np.abs(W))
+    # the cubic matters at this size: the sag at the bearing differs from the linear rig's
+    node = dict((b.key, b.node) for b in r.bearings)["bearing1"]
+    q_lin = rest_equilibrium(build_model(with_effects(rig, c={"type": "breathing_crack", "element": 12,
+                                                                 "depth": 0.3, "phase_deg": 40.0})))
+    if k3z >= 1e17:
+        assert abs(q[m.dof(node, "w")]) < 0.9 * abs(q_lin[m.dof(node, "w")])
+
+
 def test_frf_at_speed_with_a_time_varying_effect_is_an_error(rig):
     from rotor_model.errors import AnalysisError
     from rotor_model.solvers.frequency import frf

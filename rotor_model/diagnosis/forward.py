@@ -88,6 +88,13 @@ def ritz_basis(model, dofs, extra_loads=(), f_max_hz: float = 1000.0) -> np.ndar
     return reduction.ritz_basis(model.M, K, loads, f_max_hz)
 
 
+def _project_sparse(T, mats):
+    """T^T X T for each X of ``mats`` (n x n, zero outside a common set of rows and columns), on those rows only."""
+    rows = np.flatnonzero(sum(np.abs(X).sum(axis=1) + np.abs(X).sum(axis=0) for X in mats))
+    Tr = T[rows]
+    return [Tr.T @ X[np.ix_(rows, rows)] @ Tr for X in mats]
+
+
 class HarmonicSolver:
     """Solves the harmonic-space system of a real periodic operator: for two-sided harmonics Q_n, n = -Ns..Ns,
 
@@ -122,51 +129,67 @@ class HarmonicSolver:
         groups = {}
         for n in range(Ns + 1):
             groups.setdefault(root(n), []).append(n)
+        # each part is factorized the first time a load reaches it: a time-invariant model loaded at 0X and 1X
+        # (gravity, unbalance) needs two of its Ns + 1 factorizations; a part no load reaches has Q = 0
+        self.Z, self.D = Z, D
         self.parts = []
         for g in groups.values():
             if len(g) == 1 and (g[0] == 0 or 2 * g[0] not in D):
-                n = g[0]
-                A = Z[n] + self.D0
-                self.parts.append(("one", n, sla.lu_factor(A.real if n == 0 else A)))
+                self.parts.append(["one", g[0], None])
             else:
-                self.parts.append(("real", g, sla.lu_factor(self._real_form(Z, D, g))))
+                self.parts.append(["real", g, None])
+
+    def _lu(self, part):
+        if part[2] is None:
+            kind, g = part[0], part[1]
+            if kind == "one":
+                A = self.Z[g] + self.D0
+                part[2] = sla.lu_factor(A.real if g == 0 else A)
+            else:
+                part[2] = sla.lu_factor(self._real_form(self.Z, self.D, g))
+        return part[2]
 
     def _real_form(self, Z, D, g):
-        """The rows n of ``g`` (real parts; imaginary parts for n > 0) in the unknowns Re Q_m, Im Q_m (m in g)."""
-        r = self.r
-        zero = np.zeros((r, r))
-
-        def blk(n, m):                                                      # L[n, m]
-            return (Z[n] if n == m else zero) + D.get(n - m, zero)
-        sizes = [r if n == 0 else 2 * r for n in g]
-        off = np.concatenate([[0], np.cumsum(sizes)])
-        R = np.zeros((off[-1], off[-1]))
+        """The rows n of ``g`` (real parts; imaginary parts for n > 0) in the unknowns Re Q_m, Im Q_m (m in g):
+        with L[n, m] = delta_nm Z_n + D_{n-m}, the unknown Q_m (m > 0) enters row n as
+        (L[n, m] + L[n, -m]) Re Q_m + i (L[n, m] - L[n, -m]) Im Q_m (Q_{-m} = conj(Q_m)); Q_0 is real."""
+        zero = np.zeros((self.r, self.r))
+        Lp = [[(Z[n] if n == m else zero) + D.get(n - m, zero) for m in g] for n in g]     # L[n, m]
+        blocks = []
         for i, n in enumerate(g):
+            row = []
             for j, m in enumerate(g):
                 if m == 0:
-                    cols = [blk(n, 0)]
+                    row.append(Lp[i][j])
                 else:
-                    cols = [blk(n, m) + blk(n, -m), 1j * (blk(n, m) - blk(n, -m))]
-                X = np.hstack(cols)
-                R[off[i]:off[i] + r, off[j]:off[j + 1]] = X.real
-                if n:
-                    R[off[i] + r:off[i + 1], off[j]:off[j + 1]] = X.imag
-        return R
+                    Lm = D.get(n + m, zero)                                   # L[n, -m] (n = -m only at 0)
+                    row += [Lp[i][j] + Lm, 1j * (Lp[i][j] - Lm)]
+            X = np.hstack(row)
+            blocks.append(X.real)
+            if n:
+                blocks.append(X.imag)
+        return np.vstack(blocks)
 
     def _solve_real(self, S):
         """Q (nh, r, m) for a real load S (nh, r, m): S_{-n} = conj(S_n)."""
         Ns, r = self.Ns, self.r
         Q = np.zeros_like(S)
-        for kind, g, lu in self.parts:
+        for part in self.parts:
+            kind, g = part[0], part[1]
             if kind == "one":
-                Q[Ns + g] = sla.lu_solve(lu, S[Ns].real) if g == 0 else sla.lu_solve(lu, S[Ns + g])
+                b = S[Ns].real if g == 0 else S[Ns + g]
+                if np.any(b):
+                    Q[Ns + g] = sla.lu_solve(self._lu(part), b)
                 continue
             rows = []
             for n in g:
                 rows.append(S[Ns + n].real)
                 if n:
                     rows.append(S[Ns + n].imag)
-            y = sla.lu_solve(lu, np.concatenate(rows, axis=0))
+            b = np.concatenate(rows, axis=0)
+            if not np.any(b):
+                continue
+            y = sla.lu_solve(self._lu(part), b)
             o = 0
             for n in g:
                 if n == 0:
@@ -230,7 +253,8 @@ class Forward:
         ops = m.extra.get("effects", ())
         # harmonic-space forms of the operators (protocol: rotor_model.effect_ops)
         local = [op for op in ops if hasattr(op, "local_force")]
-        var = [op for op in ops if hasattr(op, "fourier")]
+        # the variations projected once per evaluation (not per run), on the DOFs they touch (a crack: one element)
+        var = [(op, *_project_sparse(T, (op.S, op.A, op.B))) for op in ops if hasattr(op, "fourier")]
         forcing = [op for op in ops if hasattr(op, "harmonic_load")]
         Mr = T.T @ m.M @ T
         dK = frozen_stiffness(m)
@@ -300,8 +324,7 @@ class Forward:
         # operator in harmonic space: Z_n on the diagonal, the variation's Fourier terms D_k off it
         Z = [Kr - (n * W) ** 2 * Mr + 1j * n * W * Cr for n in range(Ns + 1)]
         D = {}
-        for op in var:
-            Sr, Ar, Br = (T.T @ X @ T for X in (op.S, op.A, op.B))
+        for op, Sr, Ar, Br in var:
             for k, (a, b, c) in op.fourier(2 * Ns).items():
                 if abs(a) + abs(b) + abs(c) < 1e-15:
                     continue
@@ -364,6 +387,7 @@ class Forward:
             return np.einsum("br,hr->bh", rows, x.reshape(nh, r))
         Ub_lin = at(x_lin, Tb)                                             # (nb, nh)
         Hb = np.array([[at(H[:, j * nh + n], Tb) for n in range(nh)] for j in range(nb)])  # (nb_in, nh_in, nb, nh)
+        Hb2 = Hb.reshape(nb * nh, nb * nh)                     # the same, as one matrix: a product, not an einsum
         ns = 8 * Ns + 8
         tt = np.arange(ns) / ns * 2 * np.pi
         E = np.exp(1j * np.outer(np.arange(-Ns, Ns + 1), tt))              # (nh, ns)
@@ -397,19 +421,37 @@ class Forward:
         def resid(v):                                                      # v (batch, n_v)
             Ub = from_real(v)
             G = nl_force(Ub)
-            return to_real(Ub - Ub_lin - np.einsum("ajn,jnbh->abh", G, Hb))
+            return to_real(Ub - Ub_lin - (G.reshape(G.shape[0], -1) @ Hb2).reshape(G.shape))
 
         v = to_real(Ub_lin[None])[0]
         scale = max(np.max(np.abs(v)), 1e-12)
+        # the Jacobian: analytical where every nonlinearity gives its tangent (local_stiffness, -df/du per sample):
+        # dG/dv_k = AFT of -K_t(t) du_k(t), du_k the (state-independent) samples of the unit direction k; else
+        # central differences
+        exact = all(hasattr(op, "local_stiffness") for op in local)
+        if exact:
+            dU = from_real(np.eye(v.size))                                 # (n_v, nb, nh)
+            du = np.real(dU @ E)                                           # (n_v, nb, ns)
+
+        def jacobian(v):
+            if not exact:
+                h = 1e-6 * scale
+                E_h = h * np.eye(v.size)
+                Rp = resid(np.vstack([v + E_h, v - E_h]))                  # (2 n_v, n_v)
+                return (Rp[:v.size] - Rp[v.size:]).T / (2 * h)
+            u = np.real(from_real(v[None])[0] @ E)                         # (nb, ns)
+            Kt = np.zeros((nb, nb, ns))
+            for op, rw in zip(local, rows):
+                Kt[rw, rw] = op.local_stiffness(u[rw])
+            df = -np.einsum("bct,kct->kbt", Kt, du)                        # (n_v, nb, ns)
+            dG = (df @ np.conj(E).T) / ns                                  # (n_v, nb, nh)
+            return to_real(dU - (dG.reshape(v.size, -1) @ Hb2).reshape(dG.shape)).T
+
         for _ in range(40):
             R0 = resid(v[None])[0]
             if np.max(np.abs(R0)) <= 1e-10 * scale:
                 break
-            h = 1e-6 * scale
-            E_h = h * np.eye(v.size)
-            Rp = resid(np.vstack([v + E_h, v - E_h]))                     # (2 n_v, n_v)
-            J = (Rp[:v.size] - Rp[v.size:]).T / (2 * h)
-            v = v - np.linalg.solve(J, R0)
+            v = v - np.linalg.solve(jacobian(v), R0)
         else:
             raise AnalysisError(f"local nonlinearity harmonic balance at {W:.4g} rad/s: Newton did not converge "
                                 f"(residual {np.max(np.abs(R0)) / scale:.2e})")

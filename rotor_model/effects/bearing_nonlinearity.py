@@ -74,14 +74,19 @@ class CubicBearingOp:
         r2 = uu * uu + ww * ww
         return np.array([-(self.k3 * r2 + self.k3x * uu * uu) * uu, -(self.k3 * r2 + self.k3z * ww * ww) * ww])
 
+    def local_stiffness(self, u):
+        """-d(local_force)/du at the displacements ``u`` = (u, w) of ``local_dofs``:
+        k3 [[3u^2 + w^2, 2uw], [2uw, u^2 + 3w^2]] + diag(3 k3x u^2, 3 k3z w^2)."""
+        uu, ww = u
+        c = 2 * self.k3 * uu * ww
+        return np.array([[self.k3 * (3 * uu * uu + ww * ww) + 3 * self.k3x * uu * uu, c],
+                         [c, self.k3 * (uu * uu + 3 * ww * ww) + 3 * self.k3z * ww * ww]])
+
     def tangent_stiffness(self, q):
-        """d(restoring force)/dq: k3 [[3u^2 + w^2, 2uw], [2uw, u^2 + 3w^2]] + diag(3 k3x u^2, 3 k3z w^2)."""
+        """d(restoring force)/dq: :meth:`local_stiffness` on the bearing DOFs."""
         Kt = np.zeros((self.n, self.n))
-        u, w = q[self.iu], q[self.iw]
-        iu, iw = self.iu, self.iw
-        Kt[iu, iu] = self.k3 * (3 * u * u + w * w) + 3 * self.k3x * u * u
-        Kt[iw, iw] = self.k3 * (u * u + 3 * w * w) + 3 * self.k3z * w * w
-        Kt[iu, iw] = Kt[iw, iu] = 2 * self.k3 * u * w
+        d = [self.iu, self.iw]
+        Kt[np.ix_(d, d)] = self.local_stiffness(q[d])
         return Kt
 
     def prepare(self, T, speed):
