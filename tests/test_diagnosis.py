@@ -30,6 +30,9 @@ from rotor_model.solvers.frequency import frf, unbalance_response
 from rotor_model.solvers.harmonic import periodic_response
 from rotor_model.units import rpm_to_rad_s
 
+sys.path.insert(0, str(Path(__file__).parent))
+from op_views import NoLocalTangent  # noqa: E402
+
 W992 = rpm_to_rad_s(992)
 
 
@@ -142,17 +145,8 @@ def test_forward_cubic_balance_analytical_jacobian_equals_finite_differences(rig
     outs = tuple(i for _, i in m.sensors)
     fw = Forward([], [RunSpec("run", W992, outs)])
     Y = fw.evaluate(r, linear_unbalance=False, model=m).runs["run"].fixed
-
-    class NoTangent:
-        def __init__(self, op):
-            self._op = op
-
-        def __getattr__(self, name):
-            if name == "local_stiffness":
-                raise AttributeError(name)
-            return getattr(self._op, name)
     m2 = build_model(r, with_split=False)
-    m2.extra["effects"] = [NoTangent(op) for op in m2.extra["effects"]]
+    m2.extra["effects"] = [NoLocalTangent(op) for op in m2.extra["effects"]]
     Y2 = fw.evaluate(r, linear_unbalance=False, model=m2).runs["run"].fixed
     scale = np.max(np.abs(Y[:, 0]))
     assert np.max(np.abs(Y - Y2)) <= 1e-8 * scale

@@ -2,6 +2,8 @@
 """
 import dataclasses
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +22,9 @@ from rotor_model.rig import rig_from_dict, rig_to_dict
 from rotor_model.sections import BeamSection
 from rotor_model.solvers.stepper import Stepper
 from rotor_model.solvers.time_response import simulate
+
+sys.path.insert(0, str(Path(__file__).parent))
+from op_views import NoLocalTangent  # noqa: E402
 
 W = 2 * math.pi * 992 / 60
 
@@ -474,19 +479,6 @@ def test_cubic_bearing_frozen_at_rest_equals_the_tangent_linear_bearing(rig):
     assert 3 * k3 * ws ** 2 > 0.05 * r.get("bearing2.kzz")
 
 
-class _NoLocalTangent:
-    """An operator seen without its ``local_stiffness`` (the paths that do not use it: the Newton on every DOF of
-    rest_equilibrium, the finite-difference Jacobian of the condensed harmonic balance)."""
-
-    def __init__(self, op):
-        self._op = op
-
-    def __getattr__(self, name):
-        if name == "local_stiffness":
-            raise AttributeError(name)
-        return getattr(self._op, name)
-
-
 @pytest.mark.parametrize("k3z", [1e12, 1e17])
 def test_rest_equilibrium_condensed_equals_the_newton_on_every_dof(rig, k3z):
     """effect_ops.rest_equilibrium solves a local nonlinearity (a cubic bearing, axis-wise, up to the 1e17 N/m^3 the
@@ -503,7 +495,7 @@ def test_rest_equilibrium_condensed_equals_the_newton_on_every_dof(rig, k3z):
     ops = m.extra["effects"]
     assert any(hasattr(op, "local_stiffness") for op in ops) and any(getattr(op, "linear_at_rest", False)
                                                                      for op in ops)
-    m.extra["effects"] = [_NoLocalTangent(op) if hasattr(op, "local_stiffness") else op for op in ops]
+    m.extra["effects"] = [NoLocalTangent(op) if hasattr(op, "local_stiffness") else op for op in ops]
     q_full = rest_equilibrium(m)
     m.extra["effects"] = ops
     assert np.max(np.abs(q - q_full)) <= 1e-10 * np.max(np.abs(q))
