@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -78,7 +79,7 @@ def main(argv=None):
         here.append(time_cases(a.set, a.repeat))
         if a.ref:
             cmd = [sys.executable, str(Path(__file__).resolve()), "--json", "--set", a.set, "--repeat", str(a.repeat)]
-            res = subprocess.run(cmd, cwd=a.ref, env={**__import__("os").environ, "PYTHONPATH": str(a.ref)},
+            res = subprocess.run(cmd, cwd=a.ref, env={**os.environ, "PYTHONPATH": str(a.ref)},
                                  capture_output=True, text=True, check=True)
             ref.append(json.loads(res.stdout.strip().splitlines()[-1]))
     print(f"# forward evaluations of {a.set}: ms per evaluation (best of 3 x {a.repeat}), median over "

@@ -196,15 +196,22 @@ def rest_equilibrium(model) -> np.ndarray:
     return q
 
 
+def local_layout(local) -> tuple:
+    """(idx, slices): the ``local_dofs`` of the local nonlinearities ``local`` one after the other, and each one's
+    slice of them (the condensed rest equilibrium and the diagnosis' condensed harmonic balance)."""
+    idx, slices = [], []
+    for op in local:
+        slices.append(slice(len(idx), len(idx) + len(op.local_dofs)))
+        idx += list(op.local_dofs)
+    return idx, slices
+
+
 def _rest_condensed(Kl, W, local, tol: float = 1e-13, max_iter: int = 100) -> np.ndarray:
     """K_l q = W + f(q_b) with f the local forces on the DOFs b (see :func:`rest_equilibrium`)."""
     if not local:
         return np.linalg.solve(Kl, W)
-    idx = [i for op in local for i in op.local_dofs]
-    parts, o = [], 0
-    for op in local:
-        parts.append((op, slice(o, o + len(op.local_dofs))))
-        o += len(op.local_dofs)
+    idx, slices = local_layout(local)
+    parts = list(zip(local, slices))
     E = np.zeros((Kl.shape[0], len(idx)))
     E[idx, np.arange(len(idx))] = 1.0
     X = np.linalg.solve(Kl, np.column_stack([W, E]))

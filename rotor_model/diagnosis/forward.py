@@ -38,7 +38,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..assembly import build_model
-from ..effect_ops import effect_basis_loads, frozen_stiffness
+from ..effect_ops import effect_basis_loads, frozen_stiffness, local_layout
 from ..errors import AnalysisError
 from ..solvers import reduction
 from ..solvers.reduction import unit_loads
@@ -368,10 +368,7 @@ class Forward:
         N, W = self.N, spec.speed
         r = T.shape[1]
         nh = 2 * Ns + 1
-        idx, rows = [], []
-        for op in local:
-            rows.append(slice(len(idx), len(idx) + len(op.local_dofs)))
-            idx += list(op.local_dofs)
+        idx, rows = local_layout(local)
         nb = len(idx)
         # receptances from unit harmonic loads at the nonlinear DOFs (two-sided columns)
         cols = []
