@@ -40,7 +40,8 @@ def check_material(m: PlyMaterial, poisson_form: str | None = None):
     if poisson_form is None:
         return  # the switch is not parsed yet; validate_rig checks again with it
     E_x = m.E_t if poisson_form == "seed" else m.E_l
-    nu_max = 0.5 * E_x * (1.0 / m.G_lt + 2.0 / math.sqrt(m.E_l * m.E_t))
+    # sqrt(E_l) sqrt(E_t), not sqrt(E_l E_t): the product of two tiny moduli underflows to 0
+    nu_max = 0.5 * E_x * (1.0 / m.G_lt + 2.0 / (math.sqrt(m.E_l) * math.sqrt(m.E_t)))
     if not m.nu_lt < nu_max * (1.0 - 1e-9):
         raise RigError(f"{p}.nu_lt: expected a finite number in [0, {min(nu_max, 1.0):.6g}) (positive-definite ply "
                        f"compliance for E_l = {m.E_l:g} Pa, E_t = {m.E_t:g} Pa, G_lt = {m.G_lt:g} Pa and "

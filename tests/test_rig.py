@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 from rotor_model.assembly import SPLIT_KEYS, build_model
@@ -606,6 +606,7 @@ def test_fuzz_mutated_document(case):
 
 @HYP
 @given(st.sampled_from([p for p in _paths(DEFAULT_DOC)]), values)
+@example(path=(("materials", "woven"), "E"), value=1e-300)   # found by this test: sqrt(E_l E_t) underflowed to 0
 def test_fuzz_single_leaf(path, value):
     """One leaf (or table, or list element) of the default document replaced by a random value of a random type:
     a targeted complement of the mutation test that reaches every field with every kind of value."""
