@@ -180,6 +180,41 @@ def test_the_second_effect_location_sees_no_held_out_record(synth_set):
     assert f2.candidate.label != f0.candidate.label or moved > 1e-6
 
 
+def _pair_screened(rig, mset):
+    """Step 8's pair screening (engine._pair_screen): bearing2's cross coupling and an added mass at node 17
+    fitted at once on the screening records from both start grids, the drift subset at the rig's values."""
+    from rotor_model.diagnosis.candidates import candidates
+    from rotor_model.diagnosis.engine import _fit_one, _pair_screen, _screen_one
+    import rotor_model.diagnosis.engine as E
+    P = Problem(rig, mset)
+    S = P.screen
+    dp = drift_params(rig)
+    c1 = next(c for c in candidates(rig, "bearing_cross_coupling") if "bearing2" in c.label)
+    c2 = next(c for c in candidates(rig, "added_mass") if c.location == {"node": 17})
+    E._PROBLEM = P
+    try:
+        first = _screen_one(("bearing_cross_coupling", c1, {p.name: p.start for p in dp}, {}, S))
+        return _fit_one(_pair_screen(P, "bearing_cross_coupling", c1, c2, dp, first, rig, S))
+    finally:
+        E._PROBLEM = None
+
+
+@pytest.mark.slow
+def test_the_pair_screening_sees_no_held_out_record(synth_set):
+    """The pair screening of step 8 (both effects' grids at once) fits on the screening records only: perturbing
+    either held-out record by 5 % leaves its values the same to 1e-9 (as above), perturbing a screening record
+    (the first FRF) moves them, so the test can fail."""
+    rig, _, mset = synth_set
+    f0 = _pair_screened(rig, mset)
+    assert any(k.startswith("second.") for k in f0.values)
+    for rid in ("frf_d2z", "run_700"):
+        f1 = _pair_screened(rig, _perturbed(mset, rid, 1.05))
+        for k, v in f0.values.items():
+            assert np.isclose(f1.values[k], v, rtol=1e-9, atol=0), (rid, k)
+    f2 = _pair_screened(rig, _perturbed(mset, "frf_d2x", 1.05))
+    assert max(abs(f2.values[k] / v - 1) for k, v in f0.values.items() if v) > 1e-6
+
+
 def test_a_pair_started_at_the_second_effects_null_ends_no_worse_than_the_first_alone(synth_set):
     """The pair step's nested start (engine._second_effect, ``Param.null``): a pair contains its first effect (the
     second at its null), so a pair fit given that start ends no worse than the first effect's own fit, up to the

@@ -169,3 +169,19 @@ def test_a_rig_with_a_cubic_bearing_is_diagnosed_without_the_linear_load_effects
     assert set(d.stats["skipped_effects"]) == {"misalignment"}
     assert "misalignment" not in d.screening and "added_mass" in d.screening
     assert d.cause in ("none", "parameter_drift", "added_mass")
+
+
+def test_the_first_effect_elsewhere_is_its_best_screened_place_beyond_the_fine_pass(rig):
+    """engine._elsewhere: the pair screening also tries the first effect at its best screened place that the
+    chosen place's fine pass (+-2 nodes or elements) does not reach, or at another bearing or disk; a
+    cubic's form at the same bearing is the same place. Reference: the definition, on the rig's candidates."""
+    from rotor_model.diagnosis.engine import _elsewhere
+    masses = {c.location["node"]: c for c in candidates(rig, "added_mass")}
+    ranked = [masses[n] for n in (12, 14, 10, 9, 20)]
+    assert _elsewhere(masses[12], ranked) is masses[9]
+    assert _elsewhere(masses[12], ranked[:3]) is None
+    cubic = candidates(rig, "bearing_nonlinearity")
+    b1 = [c for c in cubic if c.location["bearing"] == "bearing1"]
+    b2 = [c for c in cubic if c.location["bearing"] == "bearing2"]
+    assert _elsewhere(b1[0], b1 + b2) is b2[0]
+    assert _elsewhere(b1[0], b1) is None

@@ -11,7 +11,8 @@ The slice holds what the diagnosis gets right today, so that CI catches a regres
 explained), a ROSS rub (outside the effect list: not explained), the realistic family's collar (added mass
 with rotary inertia: cause, location and size) and a clean realistic set with probe runout and a drifting speed
 (none, explained: it was named misalignment before the run nuisances, docs/diagnosis_data.md) and its stiffest cubic
-bearing (cause, location, size, explained). bench/bench_foreign.py scores whole batteries (results and what fails
+bearing (cause, location, size, explained), and a two-effect set (both named, explained).
+bench/bench_foreign.py scores whole batteries (results and what fails
 in docs/diagnosis.md and bench/results/)."""
 import json
 import os
@@ -34,6 +35,9 @@ SLICE = [
     # a very stiff vertical cubic at B1 (k3z 2.3e17 N/m^3, one channel missing): named parameter drift before the
     # cubic's start grid and the 1e18 bound (with the bound but no grid: still drift)
     ("realistic_family", "rf_006", {"cause_hit": True, "location_hit": True, "size_hit": True, "explained": True}),
+    # two effects: a 2X couple across the coupling and a pedestal at B2; the pedestal was found only on top of the
+    # misalignment's screening fit (on top of its joint fit, whose drift subset takes part of it, it was not)
+    ("realistic_family", "rf_005", {"cause_hit": True, "both_named": True, "explained": True}),
 ]
 
 

@@ -67,8 +67,11 @@ PAIR_J = 2.0
 #: share the admission asks of a first extension whose reference is already within the clean band (selection)
 PAIR_SHARE = SHARE_OF_EXCESS
 #: when the chosen effect leaves the records unexplained, every other effect is screened on top of it and this
-#: many of the best there are fitted with it as pairs (beside the leading effects admitted on their own)
-N_PARTNERS = 2
+#: many of the best there are fitted with it as pairs (beside the leading effects admitted on their own). Three: on
+#: top of rf_016's collar its cubic bearing ranks third (J 2.43 on the screening records, after a misalignment,
+#: 1.67, and a crack, 2.24, whose 2X lines take the cubic's 2X there and fail on the held-out records); with two,
+#: the pair was never tried, with three it is named (held-out J 7.2 -> 3.6)
+N_PARTNERS = 3
 
 
 def __getattr__(name):
@@ -627,11 +630,12 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
         results = pool.map(_screen_one, [(eff, c, fixed, fixed_unb, S) for eff, c in jobs])
         for (eff, c), f in zip(jobs, results):
             by_eff[eff].append(f)
-        alike_places = {}
+        alike_places, ranked = {}, {}
         for eff in effects:
             fl = by_eff[eff]
             best = _chosen(fl, S, lambda c: c.rank)
             screening[eff] = (best, len(fl))
+            ranked[eff] = [f.candidate for f in sorted(fl, key=lambda f: f.total(S))]
             alike_places[eff] = [{"label": k, "chi2_above_best": v}
                                  for k, v in alike({f.label: f.total(S) for f in fl})]
             low = min(fl, key=lambda f: f.total(S))
@@ -723,7 +727,8 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
         partners = [e for e in screening if e != best] if short else admitted
     if partners:
         pair_fit, two = _second_effect(P, best, fits, screening, partners, dparams, rig, workers, score[best], nbar,
-                                       joint_s[best], S, keep=admitted if short else None)
+                                       S, keep=admitted if short else None,
+                                       elsewhere=_elsewhere(screening[best][0].candidate, ranked[best]))
         say(f"two effects: {two['decision']}")
         if pair_fit is not None:
             chosen = pair_fit
@@ -754,19 +759,32 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
                      P.skipped, stats, P, pair_fit)
 
 
-def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, single_score, nbar, first_s, S,
-                   keep=None):
+def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, single_score, nbar, S,
+                   keep=None, elsewhere=None):
     """Step 8: the chosen effect ``best`` fitted together with each of ``partners``, in every fold on that fold's
     training records, at up to two locations of the second: where it is screened on top of the first
-    (:func:`_screen_second`, on the screening records ``S`` from ``first_s``, the chosen effect's joint fit there)
-    and, when that is elsewhere, where it was screened alone (step 4). Starts: the single fit of that fold with the
-    second effect at the values of its screening there, or at its null (``Param.null``: the pair then ends no
-    worse than the single effect, which it contains); at the location screened alone, also at its own joint fit
-    of that fold (and at the alone screening's values when the two screenings agree on the place). The held-out
-    score chooses among the pairs named. ``keep`` (a list): ``partners`` are all screened on top of the first, and
-    only ``keep`` and the ``N_PARTNERS`` best there (chi^2 on ``S`` + the penalty per parameter) are fitted as
-    pairs. Returns (the pair fit named, or None; what was tried and why)."""
+    (:func:`_screen_second`, on the screening records ``S``, on top of the chosen effect's screening fit there:
+    its effect values with the drift subset at the rig's values, so that a drift fitted beside the first cannot
+    have absorbed the second's signature; rf_005's pedestal on top of a misalignment: J 4.0 on top of the joint
+    fit, 1.1 on top of the screening fit) and, when that is elsewhere, where it was screened alone (step 4).
+
+    The pair screening: at the second's on-top place (else its alone place), the pair is fitted on ``S`` from
+    both effects' start grids at once (:func:`_pair_screen`), with the first at its chosen place and at
+    ``elsewhere`` (the first's best screened candidate at another place, :func:`_elsewhere`): a stepwise search
+    places the first effect alone and the second on top of it with the first frozen, and two effects that
+    interact defeat it (rf_019: a pedestal at bearing 2 and a collar mid-span screen alone as a pedestal at
+    bearing 1, J 117 with any collar on top; both grids at once with the pedestal at bearing 2 reach J 0.98).
+
+    Starts of the fold fits: the single fit of that fold with the second effect at the values of its screening
+    there, or at its null (``Param.null``: the pair then ends no worse than the single effect, which it
+    contains), and the pair screening's point; at the location screened alone, also its own joint fit of that
+    fold (and the alone screening's values when the two screenings agree on the place). With the first
+    elsewhere, the pair screening's point only. The held-out score chooses among the pairs named. ``keep`` (a
+    list): ``partners`` are all screened on top of the first, and only ``keep`` and the ``N_PARTNERS`` best there
+    (chi^2 on ``S`` + the penalty per parameter) are fitted as pairs. Returns (the pair fit named, or None; what
+    was tried and why)."""
     single = fits[best]
+    first_s = screening[best][0]
     jobs, tried = [], []
     with _Pool(P, workers) as pool:
         if keep is None:
@@ -792,6 +810,16 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
     if keep is not None:
         on_top.update({e2: {"J_screening": _J(P, v[0], S), "candidates": v[1], "coarse_pass_only": True}
                        for e2, v in coarse.items() if v is not None and e2 not in on_top})
+    # the pair screening: both grids at once on S, the second at its on-top place (else alone), the first at its
+    # chosen place and elsewhere
+    firsts = [single.candidate] + ([elsewhere] if elsewhere is not None else [])
+    places2 = {e2: (located[e2][0].candidate.partner if located[e2] is not None else screening[e2][0].candidate)
+               for e2 in partners}
+    keys = [(e2, c1) for e2 in partners for c1 in firsts if pair(c1, places2[e2]) is not None]
+    with _Pool(P, workers) as pool:
+        paired = dict(zip([(e2, c1.label) for e2, c1 in keys],
+                          pool.map(_fit_light, [_pair_screen(P, best, c1, places2[e2], dparams, first_s, rig, S)
+                                                for e2, c1 in keys])))
     for e2 in partners:
         solo = screening[e2][0]
         solo_values = {pair_name(n): v for n, v in solo.values.items()}
@@ -807,31 +835,48 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         if not places or places[0][0].label != solo.candidate.label:
             places.append((solo.candidate, solo_values, {"by": "alone", "label": solo.candidate.label}))
         for c2, values2, where in places:
-            pc = pair(single.candidate, c2)
-            if pc is None:
-                continue
             own2 = {pair_name(p.name) for p in c2.params}
             at_solo = c2.label == solo.candidate.label
-            for k, (tr, _) in enumerate(P.folds):
-                f1 = single.folds[k] if single.folds else single
-                start = {**{n: v for n, v in values2.items() if n in own2}, **f1.values}
-                params = [_restart(p, start.get(p.name, p.start)) for p in pc.params]
-                params += [_restart(p, f1.values.get(p.name, p.start)) for p in dparams]
-                fixed = {}
-                if pc.nonlinear_unbalance:
-                    fixed = ({n: v for n, v in f1.values.items() if ".unbalance" in n}
-                             if single.candidate.nonlinear_unbalance else unbalance_values(f1.coefficients, rig))
-                # the nested point: the second effect at its null (the fit then ends no worse than the single one)
-                nested = {p.name: p.null for p in pc.params if p.name in own2 and p.null is not None}
-                starts = [nested] if nested else []
-                if at_solo:
-                    if where["by"] != "alone":         # both screenings put it here: the alone values too
-                        starts.append({n: v for n, v in solo_values.items() if n in own2})
-                    if own_fit is not None:
-                        g = own_fit.folds[k] if own_fit.folds else own_fit
-                        starts.append({pair_name(n): v for n, v in g.values.items() if pair_name(n) in own2})
-                jobs.append((pc.label, best, pc, params, fixed, {"train": tr, "starts": starts}))
-            tried.append((e2, pc, where))
+            for c1 in firsts:
+                pc = pair(c1, c2)
+                g = paired.get((e2, c1.label)) if c2.label == places2[e2].label else None
+                if pc is None or (c1 is not single.candidate and g is None):
+                    continue
+                at = dict(where)
+                if g is not None:
+                    at["pair_screening_J"] = _J(P, g, S)
+                if c1 is not single.candidate:
+                    at["first_moved_to"] = c1.label
+                for k, (tr, _) in enumerate(P.folds):
+                    if c1 is not single.candidate:
+                        # the first elsewhere: from the pair screening's point (the drift subset at the rig's values)
+                        params = [_restart(p, g.values[p.name]) for p in pc.params] + list(dparams)
+                        fixed = {n: v for n, v in g.values.items() if ".unbalance" in n} \
+                            if pc.nonlinear_unbalance else {}
+                        jobs.append((pc.label, best, pc, params, fixed, {"train": tr}))
+                        continue
+                    f1 = single.folds[k] if single.folds else single
+                    start = {**{n: v for n, v in values2.items() if n in own2}, **f1.values}
+                    params = [_restart(p, start.get(p.name, p.start)) for p in pc.params]
+                    params += [_restart(p, f1.values.get(p.name, p.start)) for p in dparams]
+                    fixed = {}
+                    if pc.nonlinear_unbalance:
+                        fixed = ({n: v for n, v in f1.values.items() if ".unbalance" in n}
+                                 if single.candidate.nonlinear_unbalance else unbalance_values(f1.coefficients, rig))
+                    # the nested point: the second effect at its null (the fit then ends no worse than the single
+                    # one)
+                    nested = {p.name: p.null for p in pc.params if p.name in own2 and p.null is not None}
+                    starts = [nested] if nested else []
+                    if g is not None:
+                        starts.append(dict(g.values))
+                    if at_solo:
+                        if where["by"] != "alone":         # both screenings put it here: the alone values too
+                            starts.append({n: v for n, v in solo_values.items() if n in own2})
+                        if own_fit is not None:
+                            gf = own_fit.folds[k] if own_fit.folds else own_fit
+                            starts.append({pair_name(n): v for n, v in gf.values.items() if pair_name(n) in own2})
+                    jobs.append((pc.label, best, pc, params, fixed, {"train": tr, "starts": starts}))
+                tried.append((e2, pc, at))
     if not tried:
         return None, {"tried": [], "decision": "no other effect can be fitted with it",
                       "screened_on_top": on_top}
@@ -920,6 +965,37 @@ def _screen_second(P, pool, first, e2, solo, rig, S, *, fine=True, done=None):
     if not done:
         return None
     return _chosen(list(done.values()), S, lambda c: c.partner.rank), len(done), done
+
+
+def _pair_screen(P, effect, c1, c2, dparams, first_s, rig, S):
+    """The :func:`_fit_one` job of a pair screening: ``c1`` and ``c2`` fitted at once on the screening records
+    ``S`` from both candidates' start grids (their product: at most 36 x 24 points, a pedestal beside a crack),
+    the drift subset at the rig's values, the unbalances free (linear, or nonlinear parameters from the first's
+    screening fit ``first_s`` when the pair has a local nonlinearity), ``SCREEN_ITERATIONS`` local steps."""
+    pc = pair(c1, c2)
+    fixed = {p.name: p.start for p in dparams}
+    if pc.nonlinear_unbalance:
+        fixed.update({n: v for n, v in first_s.values.items() if ".unbalance" in n}
+                     if first_s.candidate.nonlinear_unbalance else unbalance_values(first_s.coefficients, rig))
+    return (pc.label, effect, pc, list(pc.params), fixed, {"max_nfev": SCREEN_ITERATIONS, "train": list(S)})
+
+
+def _elsewhere(chosen, ranked):
+    """The best of ``ranked`` (one effect's screened candidates, best first) at another place than ``chosen``: a
+    node or element more than 2 away (the fine pass's reach), or another bearing or disk; None if there is none."""
+    g0 = _grid(chosen)
+
+    def place(c):
+        return {k: v for k, v in c.location.items() if k != "form"}
+
+    for c in ranked:
+        g = _grid(c)
+        if g0 is not None and g is not None:
+            if abs(g - g0) > 2:
+                return c
+        elif place(c) != place(chosen):
+            return c
+    return None
 
 
 def _chosen(fl, S, rank):
