@@ -9,7 +9,7 @@ Operator protocol. An operator is built once from the assembled model (``EffectT
 * ``basis_loads(model)`` -> load vectors whose static deflections a Ritz basis must contain;
 * a state effect that acts at rest: ``tangent_stiffness(q)`` and ``restoring_force(q)`` (frozen at rest:
   :func:`rest_equilibrium`, :func:`frozen_stiffness`); one that is linear in q says so (``linear_at_rest``
-  True), and a local one (below) also gives ``local_stiffness(u)``, the tangent on its ``local_dofs``: the rest
+  True: its ``tangent_stiffness`` does not read q), and a local one (below) also gives ``local_stiffness(u)``, the tangent on its ``local_dofs``: the rest
   equilibrium is then solved on those few DOFs;
 * one harmonic-space form, for the periodic steady state of the diagnosis' forward model:
   ``harmonic_load(speed)`` -> (order, V), the load Re(V e^{i order speed t}) (forcing effects; one with
@@ -107,7 +107,9 @@ def _global_curvature(model, section, elements):
 class StiffnessVariationOp:
     """Delta K(t) = c0(phi) S + c_c(phi) A + c_s(phi) B on some elements (asymmetry and breathing crack)."""
 
-    linear_at_rest = True      #: frozen at the rest angle it is a constant stiffness (rest_equilibrium)
+    #: frozen at the rest angle it is a constant stiffness: ``tangent_stiffness`` does not read q, and
+    #: :func:`rest_equilibrium` calls it with None
+    linear_at_rest = True
 
     def __init__(self, model, section, elements, coeffs, phase_deg, series=None):
         self.S, self.A, self.B = _global_curvature(model, section, elements)

@@ -9,7 +9,7 @@ import json
 import pytest
 
 from rotor_model.diagnosis.scoring import (confusion_table, load_truth, location_hit, parse_row_text, rate_text,
-                                           row_text, score, size_hit, summarise, wilson)
+                                           row_text, score, size_hit, summarise, summary_text, wilson)
 from rotor_model.errors import AnalysisError
 
 
@@ -114,6 +114,23 @@ def test_two_effects_both_named_or_not():
     assert s["cause_hit"] and s["both_named"]
     s = score(report("breathing_crack", {"location": {"element": 10}, "depth": 0.6}), TWO)
     assert s["cause_hit"] and s["both_named"] is False and s["location_hit"]
+
+
+def test_a_second_effect_the_truth_does_not_hold_is_counted():
+    """summarise counts the sets named with two effects and those whose second one is not in the truth (a pair
+    named on a one-effect set, or the wrong partner on a two-effect set); the first cause is scored as before."""
+    rows = [score(report("added_mass", {"location": {"node": 15}, "mass_kg": 0.2},
+                         causes=["added_mass", "breathing_crack"]), TWO),
+            score(report("added_mass", {"location": {"node": 15}, "mass_kg": 0.2},
+                         causes=["added_mass", "base_flexibility"]), TWO),
+            score(report("added_mass", {"location": {"node": 15}, "mass_kg": 0.2},
+                         causes=["added_mass", "misalignment"]), FAMILY_MASS),
+            score(report("added_mass", {"location": {"node": 15}, "mass_kg": 0.2}), FAMILY_MASS)]
+    assert [r["cause_hit"] for r in rows] == [True] * 4
+    sm = summarise(rows)
+    assert (sm["named_two"], sm["false_second"]) == (3, 2)
+    assert "named with two effects: 3 sets, 2 of them" in "\n".join(summary_text(
+        [dict(r, seconds=1.0) for r in rows], "test"))
 
 
 RUB = {"cause": "rubbing", "location": {"node": 16}, "size": {"clearance": 1.8e-3}}

@@ -253,11 +253,14 @@ def summarise(rows) -> dict:
         conf[r["truth"]][r["cause"]] += 1
     clean = [r for r in rows if r["truth"] == "none"]
     inside = [r for r in rows if not r.get("outside_list")]
+    # sets named with two effects, and those whose second one the truth does not hold
+    pairs = [r for r in rows if len(str(r.get("named") or "").split("+")) > 1]
+    false2 = [r for r in pairs if str(r["named"]).split("+")[1] not in str(r["truth"]).split("+")]
     return {"n_sets": len(rows), "cause": _rate(rows, "cause_hit"), "cause_in_list": _rate(inside, "cause_hit"),
             "outside_list_unexplained": _rate(rows, "outside_handled"), "location": _rate(rows, "location_hit"),
             "size": _rate(rows, "size_hit"), "both_named": _rate(rows, "both_named"),
             "false_cause_on_clean": sum(r["cause"] != "none" for r in clean), "clean_sets": len(clean),
-            "confusion": conf}
+            "named_two": len(pairs), "false_second": len(false2), "confusion": conf}
 
 
 def confusion_table(conf: dict) -> str:
@@ -327,6 +330,8 @@ def summary_text(rows, timing: str) -> list:
     out += [rate_text(k, sm[k]) for k in ("cause", "cause_in_list", "outside_list_unexplained", "location", "size",
                                           "both_named")]
     out.append(f"false cause on clean sets: {sm['false_cause_on_clean']} of {sm['clean_sets']}")
+    out.append(f"named with two effects: {sm['named_two']} sets, {sm['false_second']} of them with a second effect "
+               f"the truth does not hold")
     eff = [r for r in rows if r["truth"] != "none" and r.get("J_held_out") is not None]
     out.append(f"extended model's held-out J <= 2: {sum(r['J_held_out'] <= 2.0 for r in eff)}/{len(eff)} effect sets")
     ts = sorted(r["seconds"] for r in rows)
