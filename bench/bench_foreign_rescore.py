@@ -16,7 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from rotor_model.diagnosis.engine import pair_named  # noqa: E402
+from rotor_model.diagnosis.engine import noise_spread, pair_named  # noqa: E402
 from rotor_model.diagnosis.scoring import parse_row_text, row_text, score, summary_text  # noqa: E402
 
 BATTERIES = (("realistic_family", "rf"), ("ross_battery", "ross"))
@@ -25,10 +25,12 @@ BATTERIES = (("realistic_family", "rf"), ("ross_battery", "ross"))
 def now_pair(r):
     rows = (r.get('two_effects') or {}).get('tried') or []
     best = None
-    n_held = len(r["gain"]["held_out_records"]) or sum(v["use"] == "training" for v in r["records"].values())
+    held = r["gain"]["held_out_records"] or [k for k, v in r["records"].items() if v["use"] == "training"]
+    n_held = len(held)
+    spread = noise_spread([r["records"][k]["n_numbers"] for k in held])
     for t in rows:
         _, ok = pair_named(t["single_score"], t["score"], n_held, t["lr_vs_first"]["significant"],
-                           t["lr_vs_second"]["significant"])
+                           t["lr_vs_second"]["significant"], spread)
         if ok and (best is None or t['score'] < best['score']):
             best = t
     return best

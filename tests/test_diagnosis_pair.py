@@ -185,3 +185,31 @@ def test_the_first_effect_elsewhere_is_its_best_screened_place_beyond_the_fine_p
     b2 = [c for c in cubic if c.location["bearing"] == "bearing2"]
     assert _elsewhere(b1[0], b1 + b2) is b2[0]
     assert _elsewhere(b1[0], b1) is None
+
+
+def test_noise_spread_is_the_standard_deviation_of_a_held_out_J_sum_at_the_noise():
+    """engine.noise_spread against a Monte Carlo of the noise itself: J of a record of N numbers, each a unit
+    normal residual, summed over an FRF (3200 numbers) and a run (24). Closed form: chi-square variance 2N, so
+    Var(J) = 2 / N. 20000 draws give the standard deviation to about 0.5 % (1 / sqrt(2 x 20000)); 3 % is six of
+    those."""
+    from rotor_model.diagnosis.engine import noise_spread
+    rng = np.random.default_rng(7)
+    sizes = (3200, 24)
+    sums = sum((rng.standard_normal((20000, n)) ** 2).mean(axis=1) for n in sizes)
+    assert np.std(sums) == pytest.approx(noise_spread(sizes), rel=0.03)
+    assert noise_spread(sizes) == pytest.approx(np.sqrt(2 / 3200 + 2 / 24), rel=1e-12)
+
+
+def test_a_pair_is_not_named_beside_a_single_effect_already_at_the_noise():
+    """engine.pair_named: the share of the excess counts only when the excess is more than PAIR_NOISE_SIGMAS
+    noise spreads (ross_012's numbers: single score 2.029 on 2 held-out records, the pair 1.975, spread 0.29:
+    refused; the same gain on a single effect far above the noise: named). Reference: the rule's definition."""
+    from rotor_model.diagnosis.engine import PAIR_NOISE_SIGMAS, pair_named
+    spread = 0.29
+    assert pair_named(2.029, 1.975, 2, True, True, spread) == (False, False)
+    assert pair_named(2.029, 1.975, 2, True, True, 0.0) == (True, True)        # the rule before: named
+    assert pair_named(9.8, 2.1, 2, True, True, spread) == (True, True)          # rf_005-like: named
+    assert pair_named(9.8, 2.1, 2, True, False, spread) == (True, False)        # not significant against one
+    edge = 2 + PAIR_NOISE_SIGMAS * spread
+    assert pair_named(edge - 1e-9, 2.0, 2, True, True, spread)[0] is False
+    assert pair_named(edge + 1e-9, 2.0, 2, True, True, spread)[0] is True

@@ -66,6 +66,9 @@ PAIR_J = 2.0
 #: held-out records (its selection score minus one per held-out record, the score at the noise level); the same
 #: share the admission asks of a first extension whose reference is already within the clean band (selection)
 PAIR_SHARE = SHARE_OF_EXCESS
+#: ... and that excess must be more than this many standard deviations of the held-out J sum at the noise level
+#: (engine.noise_spread): below it, the single effect is at the noise and there is nothing left to explain
+PAIR_NOISE_SIGMAS = 2.0
 #: when the chosen effect leaves the records unexplained, every other effect is screened on top of it and this
 #: many of the best there are fitted with it as pairs (beside the leading effects admitted on their own). Three: on
 #: top of rf_016's collar its cubic bearing ranks third (J 2.43 on the screening records, after a misalignment,
@@ -899,7 +902,8 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         # the chosen cause for 1-16 % of what that cause left above the noise; the true pairs of the realistic
         # family removed 67-73 %)
         n_held = len(P.held or P.train)
-        ok4, ok = pair_named(single_score, s, n_held, ok1, ok2)
+        spread = noise_spread([P.n_data[i] for i in (P.held or P.train)])
+        ok4, ok = pair_named(single_score, s, n_held, ok1, ok2, spread)
         excess = pair_excess(single_score, n_held)
         rows.append({"effects": [best, e2], "label": pc.label, "second_screened": located_at,
                      "score": s, "single_score": single_score,
@@ -909,7 +913,8 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
                      "held_out_drop": {"significant": bool(ok3), "chi2_drop": d3, "threshold": t3,
                                        "gate": False},
                      "share_of_excess": {"enough": ok4, "score_gain": single_score - s, "excess": excess,
-                                         "required_share": PAIR_SHARE},
+                                         "required_share": PAIR_SHARE, "noise_spread": spread,
+                                         "required_excess": PAIR_NOISE_SIGMAS * spread},
                      "named": ok, "fit": pf})
         if ok and (named is None or s < named[1]):
             named = (pf, s, e2)
@@ -1012,12 +1017,23 @@ def pair_excess(single_score: float, n_held: int) -> float:
     return excess_over_noise(single_score, n_held)
 
 
+def noise_spread(n_numbers) -> float:
+    """The standard deviation, at the noise level, of a sum of J over records of ``n_numbers`` numbers each: J is
+    the mean of N squared unit normal numbers, whose variance is 2 / N (chi-square with N degrees of freedom,
+    divided by N). An FRF (3200 numbers) 0.025, a run's harmonics (24) 0.29."""
+    return math.sqrt(sum(2.0 / n for n in n_numbers))
+
+
 def pair_named(single_score: float, score: float, n_held: int, significant_first: bool,
-               significant_second: bool) -> tuple:
+               significant_second: bool, spread: float = 0.0) -> tuple:
     """Step 8's rule, a function of the numbers the report keeps for each pair: (share_enough, named). Named when
     the pair is significant against each of its effects alone and removes at least ``PAIR_SHARE`` of what the single
-    effect leaves above the noise on the ``n_held`` held-out records (its selection score minus one per record)."""
-    enough = single_score - score >= PAIR_SHARE * pair_excess(single_score, n_held)
+    effect leaves above the noise on the ``n_held`` held-out records (its selection score minus one per record),
+    and when that excess is itself more than ``PAIR_NOISE_SIGMAS`` times ``spread`` (:func:`noise_spread` of the
+    held-out records): an excess the noise alone makes leaves nothing for a second effect to explain (ross_012, a
+    pedestal alone at held-out J 1.01, got an added mass beside it for a gain of 0.05 on an excess of 0.03)."""
+    excess = pair_excess(single_score, n_held)
+    enough = excess > PAIR_NOISE_SIGMAS * spread and single_score - score >= PAIR_SHARE * excess
     return bool(enough), bool(significant_first and significant_second and enough and score < single_score)
 
 
