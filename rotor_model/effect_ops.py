@@ -9,8 +9,8 @@ Operator protocol. An operator is built once from the assembled model (``EffectT
 * ``basis_loads(model)`` -> load vectors whose static deflections a Ritz basis must contain;
 * a state effect that acts at rest: ``tangent_stiffness(q)`` and ``restoring_force(q)`` (frozen at rest:
   :func:`rest_equilibrium`, :func:`frozen_stiffness`); one that is linear in q says so (``linear_at_rest``
-  True: its ``tangent_stiffness`` does not read q), and a local one (below) also gives ``local_stiffness(u)``, the tangent on its ``local_dofs``: the rest
-  equilibrium is then solved on those few DOFs;
+  True: its ``tangent_stiffness`` does not read q), and a local one (below) also gives ``local_stiffness(u)``,
+  the tangent on its ``local_dofs``: the rest equilibrium is then solved on those few DOFs;
 * one harmonic-space form, for the periodic steady state of the diagnosis' forward model:
   ``harmonic_load(speed)`` -> (order, V), the load Re(V e^{i order speed t}) (forcing effects; one with
   components, each linear in its own amplitude and at its own order, also gives ``harmonic_loads(speed)`` ->

@@ -862,10 +862,7 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
                     start = {**{n: v for n, v in values2.items() if n in own2}, **f1.values}
                     params = [_restart(p, start.get(p.name, p.start)) for p in pc.params]
                     params += [_restart(p, f1.values.get(p.name, p.start)) for p in dparams]
-                    fixed = {}
-                    if pc.nonlinear_unbalance:
-                        fixed = ({n: v for n, v in f1.values.items() if ".unbalance" in n}
-                                 if single.candidate.nonlinear_unbalance else unbalance_values(f1.coefficients, rig))
+                    fixed = _unbalances(f1, rig) if pc.nonlinear_unbalance else {}
                     # the nested point: the second effect at its null (the fit then ends no worse than the single
                     # one)
                     nested = {p.name: p.null for p in pc.params if p.name in own2 and p.null is not None}
@@ -887,6 +884,9 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
     with _Pool(P, workers) as pool:
         out = pool.map(_fit_one, jobs)
     named, rows = None, []
+    n_held = len(P.held or P.train)
+    spread = noise_spread([P.n_data[i] for i in (P.held or P.train)])
+    excess = pair_excess(single_score, n_held)
     for i, (e2, pc, located_at) in enumerate(tried):
         pf = P.folded(out[i * nf:(i + 1) * nf])
         s = held_score(P, pf) + PENALTY_PER_PARAMETER * pf.n_params / nbar
@@ -901,10 +901,7 @@ def _second_effect(P, best, fits, screening, partners, dparams, rig, workers, si
         # something for it to absorb (ROSS sets with one effect got a stiffness asymmetry or a misalignment beside
         # the chosen cause for 1-16 % of what that cause left above the noise; the true pairs of the realistic
         # family removed 67-73 %)
-        n_held = len(P.held or P.train)
-        spread = noise_spread([P.n_data[i] for i in (P.held or P.train)])
         ok4, ok = pair_named(single_score, s, n_held, ok1, ok2, spread)
-        excess = pair_excess(single_score, n_held)
         rows.append({"effects": [best, e2], "label": pc.label, "second_screened": located_at,
                      "score": s, "single_score": single_score,
                      "J_held_out": held_score(P, pf) / n_held, "n_held_out": n_held, "n_params": pf.n_params,
@@ -980,9 +977,16 @@ def _pair_screen(P, effect, c1, c2, dparams, first_s, rig, S):
     pc = pair(c1, c2)
     fixed = {p.name: p.start for p in dparams}
     if pc.nonlinear_unbalance:
-        fixed.update({n: v for n, v in first_s.values.items() if ".unbalance" in n}
-                     if first_s.candidate.nonlinear_unbalance else unbalance_values(first_s.coefficients, rig))
+        fixed.update(_unbalances(first_s, rig))
     return (pc.label, effect, pc, list(pc.params), fixed, {"max_nfev": SCREEN_ITERATIONS, "train": list(S)})
+
+
+def _unbalances(fit, rig) -> dict:
+    """A fit's unbalances as rig values: its fitted parameters when they are nonlinear ones (a cubic bearing),
+    else from its linear coefficients (:func:`unbalance_values`); a pair with a cubic starts from them."""
+    if fit.candidate is not None and fit.candidate.nonlinear_unbalance:
+        return {n: v for n, v in fit.values.items() if ".unbalance" in n}
+    return unbalance_values(fit.coefficients, rig)
 
 
 def _elsewhere(chosen, ranked):
