@@ -171,20 +171,30 @@ def test_a_rig_with_a_cubic_bearing_is_diagnosed_without_the_linear_load_effects
     assert d.cause in ("none", "parameter_drift", "added_mass")
 
 
-def test_the_first_effect_elsewhere_is_its_best_screened_place_beyond_the_fine_pass(rig):
-    """engine._elsewhere: the pair screening also tries the first effect at its best screened place that the
-    chosen place's fine pass (+-2 nodes or elements) does not reach, or at another bearing or disk; a
-    cubic's form at the same bearing is the same place. Reference: the definition, on the rig's candidates."""
-    from rotor_model.diagnosis.engine import _elsewhere
-    masses = {c.location["node"]: c for c in candidates(rig, "added_mass")}
-    ranked = [masses[n] for n in (12, 14, 10, 9, 20)]
-    assert _elsewhere(masses[12], ranked) is masses[9]
-    assert _elsewhere(masses[12], ranked[:3]) is None
+def test_the_first_effect_elsewhere_is_its_best_screened_place_at_another_listed_site(rig):
+    """engine._elsewhere: the pair screening also tries the first effect at its best screened place beyond the
+    chosen place's fine pass (+-2 nodes, the couplings of a misalignment) or at another bearing or disk; a
+    cubic's form at the same bearing is the same place; never for an effect searched along the shaft (an added
+    mass, a crack: there the fine pass refines the screening's two best places). Reference: the definition, on
+    the rig's candidates."""
+    from rotor_model.diagnosis.engine import _along_shaft, _elsewhere
+    allm = candidates(rig, "added_mass")
+    masses = {c.location["node"]: c for c in allm}
+    assert _along_shaft(allm) and _along_shaft(candidates(rig, "breathing_crack"))
+    assert _elsewhere(masses[12], [masses[n] for n in (12, 14, 10, 9, 20)], allm) is None
+    mis = candidates(rig, "misalignment")
+    assert not _along_shaft(mis)
+    by_node = sorted(mis, key=lambda c: c.location["node"])
+    far = [c for c in by_node if abs(c.location["node"] - by_node[0].location["node"]) > 2]
+    near = [c for c in by_node if c is not by_node[0] and c not in far]
+    assert far
+    assert _elsewhere(by_node[0], [by_node[0], *near, far[0]], mis) is far[0]
+    assert _elsewhere(by_node[0], [by_node[0], *near], mis) is None
     cubic = candidates(rig, "bearing_nonlinearity")
     b1 = [c for c in cubic if c.location["bearing"] == "bearing1"]
     b2 = [c for c in cubic if c.location["bearing"] == "bearing2"]
-    assert _elsewhere(b1[0], b1 + b2) is b2[0]
-    assert _elsewhere(b1[0], b1) is None
+    assert _elsewhere(b1[0], b1 + b2, cubic) is b2[0]
+    assert _elsewhere(b1[0], b1, cubic) is None
 
 
 def test_noise_spread_is_the_standard_deviation_of_a_held_out_J_sum_at_the_noise():

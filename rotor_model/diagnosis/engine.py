@@ -731,7 +731,8 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
     if partners:
         pair_fit, two = _second_effect(P, best, fits, screening, partners, dparams, rig, workers, score[best], nbar,
                                        S, keep=admitted if short else None,
-                                       elsewhere=_elsewhere(screening[best][0].candidate, ranked[best]))
+                                       elsewhere=_elsewhere(screening[best][0].candidate, ranked[best],
+                                                           pending[best][0]))
         say(f"two effects: {two['decision']}")
         if pair_fit is not None:
             chosen = pair_fit
@@ -971,14 +972,20 @@ def _screen_second(P, pool, first, e2, solo, rig, S, *, fine=True, done=None):
 
 def _pair_screen(P, effect, c1, c2, dparams, first_s, rig, S):
     """The :func:`_fit_one` job of a pair screening: ``c1`` and ``c2`` fitted at once on the screening records
-    ``S`` from both candidates' start grids (their product: at most 36 x 24 points, a pedestal beside a crack),
-    the drift subset at the rig's values, the unbalances free (linear, or nonlinear parameters from the first's
-    screening fit ``first_s`` when the pair has a local nonlinearity), ``SCREEN_ITERATIONS`` local steps."""
+    ``S``, the drift subset at the rig's values, the unbalances free (linear, or nonlinear parameters from the
+    first's screening fit ``first_s`` when the pair has a local nonlinearity), ``SCREEN_ITERATIONS`` local steps.
+    Starts: with ``c1`` at the first's screened place (``first_s``'s candidate), the first's screening values and
+    the second's start grid; with ``c1`` elsewhere, both candidates' grids (their product: at most 36 x 24 points,
+    a pedestal beside a crack), since the first's values there were screened without the second."""
     pc = pair(c1, c2)
     fixed = {p.name: p.start for p in dparams}
     if pc.nonlinear_unbalance:
         fixed.update(_unbalances(first_s, rig))
-    return (pc.label, effect, pc, list(pc.params), fixed, {"max_nfev": SCREEN_ITERATIONS, "train": list(S)})
+    params = list(pc.params)
+    if c1.label == first_s.candidate.label:
+        own1 = {p.name for p in c1.params}
+        params = [_restart(p, first_s.values[p.name]) if p.name in own1 else p for p in params]
+    return (pc.label, effect, pc, params, fixed, {"max_nfev": SCREEN_ITERATIONS, "train": list(S)})
 
 
 def _unbalances(fit, rig) -> dict:
@@ -989,9 +996,18 @@ def _unbalances(fit, rig) -> dict:
     return unbalance_values(fit.coefficients, rig)
 
 
-def _elsewhere(chosen, ranked):
+def _elsewhere(chosen, ranked, allc):
     """The best of ``ranked`` (one effect's screened candidates, best first) at another place than ``chosen``: a
-    node or element more than 2 away (the fine pass's reach), or another bearing or disk; None if there is none."""
+    node or element more than 2 away (the fine pass's reach), or another bearing or disk; None if there is none,
+    and None when the effect's candidates ``allc`` run along the shaft (:func:`_along_shaft`: a crack, an added
+    mass). There the location screening already ranks every third place and refines around the two best, and the
+    pair stage's 40 tries with such a first effect moved (19 sets of the realistic and ROSS families, 25 Dec 2026)
+    never named a true pair and once a false one (rf_032: the crack moved to element 18, a pedestal beside it),
+    while they cost a third of the pair stage beside a crack (two grids at once, then the fold fits from there).
+    The listed places (the two bearings, the two disks, the couplings) keep it: a second effect can make the first
+    one's two sites swap (rf_019: a pedestal at bearing 2 beside a collar screens alone at bearing 1)."""
+    if _along_shaft(allc):
+        return None
     g0 = _grid(chosen)
 
     def place(c):
@@ -1070,12 +1086,17 @@ def _near_best(ranked) -> set:
     return near
 
 
-def _coarse_pass(allc) -> list:
-    """The coarse pass of a location screening: every 3rd node or element when the candidates run over
-    consecutive ones (a search along the shaft), else every candidate (a few listed places: the couplings and
-    bearings of a misalignment)."""
+def _along_shaft(allc) -> bool:
+    """Whether an effect's candidates ``allc`` run over consecutive nodes or elements (a search along the shaft),
+    not over a few listed places (the couplings and bearings of a misalignment, the bearings, the disks)."""
     g = sorted({_grid(c) for c in allc if _grid(c) is not None})
-    if not g or g != list(range(g[0], g[-1] + 1)):
+    return bool(g) and g == list(range(g[0], g[-1] + 1))
+
+
+def _coarse_pass(allc) -> list:
+    """The coarse pass of a location screening: every 3rd node or element when the candidates run along the
+    shaft (:func:`_along_shaft`), else every candidate."""
+    if not _along_shaft(allc):
         return list(allc)
     return [c for c in allc if _grid(c) is None or (_grid(c) - 1) % 3 == 0]
 
