@@ -541,31 +541,39 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
         if not effects:
             raise AnalysisError(f"effects: none can be searched beside the rig's local nonlinearity: {skipped}")
     # probe runout, a nuisance of the data: tested on the baseline (screening records). An effect's nX can also
-    # pass that test (a misalignment's 2X below the criticals changes little with speed), so the diagnosis runs
-    # first without it; only when that leaves the records unexplained does it run again with it, and the better
-    # of the two on the held-out records, at one common scale, is kept
+    # pass that test (a misalignment's 2X below the criticals changes little with speed), so the one-effect stage
+    # runs first without it; only when that leaves the records unexplained does it run again with it, the better
+    # of the two one-effect models on the held-out records, at one common scale, is kept, and the two-effect stage
+    # runs for that variant only
     runout = P.decide_runout(P.screen)
     say(f"probe runout test on the baseline: {runout}")
     if not runout["on"]:
-        d = _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0)
+        d = _two_effect_stage(_one_effect_stage(P, rig, effects, n_joint, model_tolerance, workers, t0))
     else:
         P.runout = False
-        d_off = _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0)
-        if d_off.stats["explained"]:
+        st_off = _one_effect_stage(P, rig, effects, n_joint, model_tolerance, workers, t0)
+        if st_off["explained"]:
             runout.update(on=False, decision="the records are explained without it")
-            d = d_off
+            st = st_off
         else:
             P_on = copy.copy(P)              # the same reduced records and forward model, its own scales
             P_on.runout, P_on.nfev = True, 0
             P_on.set_tolerance({"frf": float(rho0), "run": float(rho0)})
-            d_on = _diagnose(P_on, rig, effects, n_joint, model_tolerance, workers, t0)
-            s_off, s_on = _common_score(d_off), _common_score(d_on)
-            runout["variants"] = {"off": {"cause": d_off.cause, "score": s_off},
-                                  "on": {"cause": d_on.cause, "score": s_on}}
+            st_on = _one_effect_stage(P_on, rig, effects, n_joint, model_tolerance, workers, t0)
+            # compared on the one-effect models: the runout is a nuisance of the records, not of the number of
+            # effects, and the two-effect stage (most of the cost beside a crack) then runs for the variant kept
+            s_off = _common_score(P, st_off["models"][st_off["best"]])
+            s_on = _common_score(P_on, st_on["models"][st_on["best"]])
+            runout["variants"] = {"off": {"cause": st_off["best"], "score": s_off},
+                                  "on": {"cause": st_on["best"], "score": s_on}}
+            runout["compared"] = "the one-effect models (the two-effect stage runs for the variant kept)"
             runout["on"] = bool(s_on < s_off)
             runout["decision"] = ("better on the held-out records with it" if runout["on"] else
                                   "not better on the held-out records with it")
-            d = d_on if runout["on"] else d_off
+            st = st_on if runout["on"] else st_off
+        d = _two_effect_stage(st)
+        if "variants" in runout:
+            d.stats["evaluations"] = P.nfev + P_on.nfev        # both variants' (they count apart)
     say(f"probe runout nuisance: {'on' if runout['on'] else 'off'} ({runout.get('decision', 'test')})")
     d.stats["runout_test"] = runout
     d.stats["skipped_effects"] = skipped
@@ -573,12 +581,11 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     return d
 
 
-def _common_score(d) -> float:
-    """Held-out score of a diagnosis' chosen model at a scale that does not depend on its calibration: sum over
-    the held-out records of the mean square of (prediction of the fold that left it out - measured) over the noise
-    alone (FRFs: sigma; runs: the compared std) with the tolerance at its floor, plus Akaike's 2 per fitted real
-    number over the mean held-out record size (as the selection's score)."""
-    P, f = d.problem, d.extended
+def _common_score(P, f) -> float:
+    """Held-out score of the model ``f`` (a fit of Problem ``P`` with its fold fits) at a scale that does not
+    depend on its calibration: sum over the held-out records of the mean square of (prediction of the fold that
+    left it out - measured) over the noise alone (FRFs: sigma; runs: the compared std) with the tolerance at its
+    floor, plus Akaike's 2 per fitted real number over the mean held-out record size (as the selection's score)."""
     scale = P.scales({"frf": RHO_FLOOR, "run": RHO_FLOOR})
     total = 0.0
     for k, (train, held) in enumerate(P.folds):
@@ -589,8 +596,11 @@ def _common_score(d) -> float:
     return total + PENALTY_PER_PARAMETER * f.n_params / mean_size(P)
 
 
-def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnosis:
-    """Steps 2-8 of the module docstring on a Problem whose runout nuisance is set."""
+def _one_effect_stage(P, rig, effects, n_joint, model_tolerance, workers, t0) -> dict:
+    """Steps 2-7 of the module docstring on a Problem whose runout nuisance is set: the tolerance, the screening,
+    the joint fits and the choice among one effect, the drift and none. Returns what the two-effect stage
+    (:func:`_two_effect_stage`, step 8) goes on from, ``explained`` (the chosen one effect leaves no cell well
+    above the noise) and ``models`` (the fits compared, by effect)."""
     say = logging.getLogger(__name__).info
     dparams = drift_params(rig)
     S = P.screen
@@ -715,12 +725,11 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
     # by the fold fit that left it out, every other one by the fit that saw it (a cell still well above the noise
     # after the model was fitted to it is unexplained a fortiori: a rub at one speed only, never held out)
     left = left_over(cells(P, chosen, P.all_ids))
-    pair_fit, two = None, None
     # partners: when the chosen effect leaves the records unexplained (or above PAIR_J), every other screened
     # effect, ranked on top of it below; else the leading effects admitted on their own (step 6: significant
     # against the drift fit and better on the held-out records), which a second effect the chosen one does not
     # explain away is
-    partners, admitted = [], []
+    partners, admitted, short = [], [], False
     if best not in ("none", "parameter_drift"):
         short = bool(left) or held_score(P, chosen) / len(ids) > PAIR_J
         admitted = [e for e in lead if e != best and e in acc]
@@ -728,11 +737,30 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
         # the N_PARTNERS best there are tried (a second effect screened alone against the baseline competes with
         # the first one's residual: rf_014's cross coupling beside a misalignment was the fourth, not a leader)
         partners = [e for e in screening if e != best] if short else admitted
+    say(f"one effect: {best} (explained: {not left}): {time.perf_counter() - t0:.1f} s")
+    return {"problem": P, "rig": rig, "workers": workers, "t0": t0, "t1": t1, "t2": t2, "t3": t3, "best": best,
+            "models": models, "base": base, "drift": drift, "fits": fits, "screening": screening, "ranked": ranked,
+            "pending": pending, "dparams": dparams, "score": score, "nbar": nbar, "ids": ids, "finds": finds,
+            "chosen": chosen, "held_cells": held_cells, "left": left, "explained": not left, "partners": partners,
+            "admitted": admitted, "short": short, "tolerance": tolerance, "base_left": base_left,
+            "alike_places": alike_places}
+
+
+def _two_effect_stage(st) -> Diagnosis:
+    """Step 8 (the second effect, :func:`_second_effect`) and the extended model on the one-effect stage ``st``
+    (:func:`_one_effect_stage`): the Diagnosis."""
+    say = logging.getLogger(__name__).info
+    P, rig, workers, t0, best = st["problem"], st["rig"], st["workers"], st["t0"], st["best"]
+    models, base, drift, fits, screening = st["models"], st["base"], st["drift"], st["fits"], st["screening"]
+    dparams, score, nbar, ids, finds = st["dparams"], st["score"], st["nbar"], st["ids"], st["finds"]
+    chosen, held_cells, left, partners = st["chosen"], st["held_cells"], st["left"], st["partners"]
+    admitted, short, S = st["admitted"], st["short"], P.screen
+    pair_fit, two = None, None
     if partners:
         pair_fit, two = _second_effect(P, best, fits, screening, partners, dparams, rig, workers, score[best], nbar,
                                        S, keep=admitted if short else None,
-                                       elsewhere=_elsewhere(screening[best][0].candidate, ranked[best],
-                                                           pending[best][0]))
+                                       elsewhere=_elsewhere(screening[best][0].candidate, st["ranked"][best],
+                                                           st["pending"][best][0]))
         say(f"two effects: {two['decision']}")
         if pair_fit is not None:
             chosen = pair_fit
@@ -752,13 +780,13 @@ def _diagnose(P, rig, effects, n_joint, model_tolerance, workers, t0) -> Diagnos
             if entry["effect"] == best:
                 entry["fit"] = final
     say(f"cause {best} (explained: {not left}): {time.perf_counter() - t0:.1f} s")
-    stats = {"seconds": time.perf_counter() - t0, "screening_s": t2 - t1, "joint_s": t3 - t2,
+    stats = {"seconds": time.perf_counter() - t0, "screening_s": st["t2"] - st["t1"], "joint_s": st["t3"] - st["t2"],
              "evaluations": P.nfev, "selection_records": ids,
              "selection_on": "held-out records" if P.held else "training records (nothing held out)",
-             "model_tolerance": P.rho, "tolerance_calibration": tolerance, "score": score,
+             "model_tolerance": P.rho, "tolerance_calibration": st["tolerance"], "score": score,
              "screening_records": list(S), "explained": not left, "left": left, "held_out_cells": held_cells,
-             "baseline_left": base_left, "J_held_out_extended": held_score(P, chosen) / len(ids),
-             "two_effects": two, "alike": alike_places}
+             "baseline_left": st["base_left"], "J_held_out_extended": held_score(P, chosen) / len(ids),
+             "two_effects": two, "alike": st["alike_places"]}
     return Diagnosis(best, finds, base, drift, fits, screening, P.train, P.held, P.n_data, P.frfs, P.runs,
                      P.skipped, stats, P, pair_fit)
 
