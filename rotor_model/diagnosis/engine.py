@@ -552,7 +552,7 @@ def diagnose(rig, mset, *, held_out=None, effects=None, n_joint: int = 3,
     else:
         P.runout = False
         st_off = _one_effect_stage(P, rig, effects, n_joint, model_tolerance, workers, t0)
-        if st_off["explained"]:
+        if not st_off["left"]:
             runout.update(on=False, decision="the records are explained without it")
             st = st_off
         else:
@@ -599,8 +599,8 @@ def _common_score(P, f) -> float:
 def _one_effect_stage(P, rig, effects, n_joint, model_tolerance, workers, t0) -> dict:
     """Steps 2-7 of the module docstring on a Problem whose runout nuisance is set: the tolerance, the screening,
     the joint fits and the choice among one effect, the drift and none. Returns what the two-effect stage
-    (:func:`_two_effect_stage`, step 8) goes on from, ``explained`` (the chosen one effect leaves no cell well
-    above the noise) and ``models`` (the fits compared, by effect)."""
+    (:func:`_two_effect_stage`, step 8) goes on from, among it ``left`` (the cells the chosen one effect leaves
+    well above the noise: none when it explains the records) and ``models`` (the fits compared, by effect)."""
     say = logging.getLogger(__name__).info
     dparams = drift_params(rig)
     S = P.screen
@@ -737,11 +737,13 @@ def _one_effect_stage(P, rig, effects, n_joint, model_tolerance, workers, t0) ->
         # the N_PARTNERS best there are tried (a second effect screened alone against the baseline competes with
         # the first one's residual: rf_014's cross coupling beside a misalignment was the fourth, not a leader)
         partners = [e for e in screening if e != best] if short else admitted
+    # the first effect's best screened place elsewhere, for the pair screening (step 8)
+    elsewhere = (_elsewhere(screening[best][0].candidate, ranked[best], pending[best][0]) if partners else None)
     say(f"one effect: {best} (explained: {not left}): {time.perf_counter() - t0:.1f} s")
     return {"problem": P, "rig": rig, "workers": workers, "t0": t0, "t1": t1, "t2": t2, "t3": t3, "best": best,
-            "models": models, "base": base, "drift": drift, "fits": fits, "screening": screening, "ranked": ranked,
-            "pending": pending, "dparams": dparams, "score": score, "nbar": nbar, "ids": ids, "finds": finds,
-            "chosen": chosen, "held_cells": held_cells, "left": left, "explained": not left, "partners": partners,
+            "models": models, "base": base, "drift": drift, "fits": fits, "screening": screening,
+            "elsewhere": elsewhere, "dparams": dparams, "score": score, "nbar": nbar, "ids": ids, "finds": finds,
+            "chosen": chosen, "held_cells": held_cells, "left": left, "partners": partners,
             "admitted": admitted, "short": short, "tolerance": tolerance, "base_left": base_left,
             "alike_places": alike_places}
 
@@ -758,9 +760,7 @@ def _two_effect_stage(st) -> Diagnosis:
     pair_fit, two = None, None
     if partners:
         pair_fit, two = _second_effect(P, best, fits, screening, partners, dparams, rig, workers, score[best], nbar,
-                                       S, keep=admitted if short else None,
-                                       elsewhere=_elsewhere(screening[best][0].candidate, st["ranked"][best],
-                                                           st["pending"][best][0]))
+                                       S, keep=admitted if short else None, elsewhere=st["elsewhere"])
         say(f"two effects: {two['decision']}")
         if pair_fit is not None:
             chosen = pair_fit
